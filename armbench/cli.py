@@ -4,6 +4,10 @@
     armbench models    model reports: corrections and the comparison with the seeds' printed terms
     armbench tune      tune a controller's gains on a scenario (gradient descent, PSO or SPSA)
     armbench reproduce re-run a seed paper's experiments: markdown tables "paper vs ours" and plots
+    armbench train     train a residual (or pure) RL agent with Stable-Baselines3
+    armbench evaluate  evaluate a trained agent against its base controller
+    armbench study     the classical-versus-learned study (the main job)
+    armbench export-hdl  quantise a controller or policy into fixed-point VHDL, simulate and synthesise it
 """
 
 from __future__ import annotations
@@ -107,6 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
     reproduce.add_argument("--tiny", action="store_true", help="a tiny budget (short runs, one gain row, 2 seeds)")
     reproduce.add_argument("--quiet", action="store_true", help="no progress bars")
     reproduce.set_defaults(func=_reproduce)
+
+    # the later jobs define their own subcommands (argument definitions only; heavy imports happen in the handlers)
+    from armbench.agents.commands import register as register_agents
+    from armbench.experiments.study.commands import register as register_study
+    from armbench.hdl.commands import register as register_hdl
+
+    for register in (register_agents, register_study, register_hdl):
+        register(sub)
     return parser
 
 

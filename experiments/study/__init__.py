@@ -1,0 +1,1 @@
+"""The classical-versus-learned study (issue 6)."""
