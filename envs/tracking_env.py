@@ -206,6 +206,9 @@ class TrackingEnv(gym.Env):
 
         #: optional ``(t, q_meas, qd_meas, ref) -> τ`` (n,) added at every physics step (residual agents)
         self.torque_hook: Callable | None = None
+        #: optional ``(t, q, qd, tau_commanded, tau_applied)`` called before every physics step with the true state
+        #: (rad, rad/s) at its start and the torques (N·m) held over it (episode recorders)
+        self.physics_recorder: Callable | None = None
         self.render_mode, self.render_width, self.render_height = render_mode, int(render_width), int(render_height)
         self._plant = None
         self._plant_key = None
@@ -349,6 +352,7 @@ class TrackingEnv(gym.Env):
                 qm, qdm = self._measure(q, qd)
                 tau = tau + np.asarray(self.torque_hook(t, qm, qdm, self.reference(t)), dtype=np.float64)
             sums["commanded"] += tau
+            tau_commanded = tau
             for key, d in zip(self._disturbance_keys, self.disturbances, strict=True):
                 if d.kind == "command":
                     new = d.command(t, tau)
@@ -360,6 +364,8 @@ class TrackingEnv(gym.Env):
                     dist_sums[key] += added
                     tau = tau + added
             sums["applied"] += tau
+            if self.physics_recorder is not None:
+                self.physics_recorder(t, q, qd, tau_commanded, tau)
             try:
                 plant.step(tau)
             except (ValueError, RuntimeError, np.linalg.LinAlgError):

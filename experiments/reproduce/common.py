@@ -4,9 +4,9 @@ seeds' "40% noise" amplitude rule, and a few small metrics the seeds define them
 An episode (:func:`run_episode`) is ``gym.make("armbench/Puma560-v0" | "armbench/PRob-v0", backend=..., ...)`` with
 the controller attached as the env's torque hook (:func:`armbench.baselines.attach_as_torque_hook`): the
 controller runs at every physics step (1 ms) from the measured state and the env's reference, the agent's action
-is zero. The hook is wrapped so that every physics step is recorded: its start time t_k, the state q(t_k), the
-reference q_d(t_k) and the controller's torque τ_k (held over the step). Nothing else differs from any other use
-of the environments.
+is zero; :func:`armbench.experiments.episodes.record_episode` records every physics step: its start time t_k, the
+state q(t_k), the reference q_d(t_k) and the controller's torque τ_k (held over the step). Nothing else differs
+from any other use of the environments.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from armbench.envs.scenarios import ENV_IDS
+from armbench.experiments.episodes import EpisodeRecord, record_episode
 
-#: the environment id of each robot
-ENV_IDS = {"puma560": "armbench/Puma560-v0", "prob": "armbench/PRob-v0"}
 #: the two plants every reproduction runs on: the seeds' own closed-form model, and the URDF arm in PyBullet
 BACKENDS = ("analytic", "pybullet")
 #: what each backend is, for the tables
@@ -93,38 +93,6 @@ class Options:
     progress: bool = True
 
 
-@dataclasses.dataclass
-class EpisodeRecord:
-    """One closed-loop episode sampled at every physics step k (t_k = k·dt, the step's start).
-
-    :param t: times, s (T,).
-    :param q: joint positions, rad (T, n).
-    :param q_ref: reference positions, rad (T, n).
-    :param tau: controller torque (after the hook's optional clipping), N·m (T, n).
-    :param diverged: the env ended the episode by divergence.
-    :param extra: per-step signals a caller asked for (e.g. the observer's estimate), each (T, n).
-    :param torque_limit: the robot's torque limits, N·m (n,).
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    q_ref: np.ndarray
-    tau: np.ndarray
-    diverged: bool
-    extra: dict[str, np.ndarray]
-    torque_limit: np.ndarray
-
-    @property
-    def e(self) -> np.ndarray:
-        """Tracking error e = q_d − q (rad), (T, n): the seeds' convention."""
-        return self.q_ref - self.q
-
-    def peak_torque_ratio(self, joints: Sequence[int] | None = None) -> float:
-        """The largest |τ_j| / τ_max,j over the run and the joints (1 = at a drive's limit)."""
-        idx = slice(None) if joints is None else list(joints)
-        return float(np.max(np.abs(self.tau[:, idx]) / self.torque_limit[idx]))
-
-
 def run_episode(
     robot: str,
     backend: str,
@@ -154,35 +122,11 @@ def run_episode(
         raise ValueError(f"unknown robot {robot!r}; accepted: {list(ENV_IDS)}")
     env = gym.make(ENV_IDS[robot], backend=backend, episode_seconds=episode_seconds, physics_dt=PHYSICS_DT,
                    control_dt=CONTROL_DT, disable_env_checker=True, **env_kwargs)
-    rows: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
-    extras: list[Mapping[str, np.ndarray]] = []
     try:
-        hook = attach_as_torque_hook(controller, env, clip=clip)
-
-        def recorder(t: float, q: np.ndarray, qd: np.ndarray, ref: Any) -> np.ndarray:
-            tau = hook(t, q, qd, ref)
-            rows.append((t, np.array(q, dtype=np.float64), np.array(ref[0], dtype=np.float64), tau.copy()))
-            if extra is not None:
-                extras.append({k: np.array(v, dtype=np.float64) for k, v in extra(controller).items()})
-            return tau
-
-        base = env.unwrapped
-        base.torque_hook = recorder
-        env.reset(seed=int(seed))
-        action = np.zeros(env.action_space.shape, dtype=np.float32)
-        diverged = False
-        while True:
-            _, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                diverged = bool(info.get("diverged", False))
-                break
-        limit = np.asarray(base.limits.torque, dtype=np.float64).copy()
+        attach_as_torque_hook(controller, env, clip=clip)
+        return record_episode(env, None, seed=seed, extra=None if extra is None else (lambda: extra(controller)))
     finally:
         env.close()
-    t = np.array([r[0] for r in rows])
-    out_extra = {k: np.array([x[k] for x in extras]) for k in (extras[0] if extras else {})}
-    return EpisodeRecord(t, np.array([r[1] for r in rows]), np.array([r[2] for r in rows]),
-                         np.array([r[3] for r in rows]), diverged, out_extra, limit)
 
 
 # ------------------------------------------------------------------------------------------ the 40% noise
