@@ -1,0 +1,85 @@
+"""Fixed-point formats of armbench.hdl.fixed: round trip, rounding modes, saturation counts, wide integers."""
+
+import numpy as np
+import pytest
+from armbench.hdl.fixed import FixedFormat, format_for_range, rescale, shift_right
+
+
+def test_properties_and_round_trip():
+    f = FixedFormat(16, 8)
+    assert (f.min_int, f.max_int, f.lsb) == (-32768, 32767, 1 / 256)
+    x = np.arange(-32768, 32768) / 256.0
+    ints, over = f.quantise(x)
+    assert over == 0 and ints.dtype == np.int64
+    np.testing.assert_array_equal(f.to_float(ints), x)
+    u = FixedFormat(8, 0, signed=False)
+    assert (u.min_int, u.max_int) == (0, 255)
+
+
+def test_rounding_modes():
+    f = FixedFormat(8, 1)  # lsb 0.5
+    x = np.array([0.25, 0.24, -0.25, -0.26, 0.74, -0.75])
+    near, _ = f.quantise(x, "nearest")
+    trunc, _ = f.quantise(x, "truncate")
+    np.testing.assert_array_equal(near, [1, 0, 0, -1, 1, -1])   # half up: 0.5 → 1, -0.5 → 0
+    np.testing.assert_array_equal(trunc, [0, 0, -1, -1, 1, -2])  # floor
+    # shift_right agrees with the float definitions
+    i = np.arange(-1000, 1000)
+    np.testing.assert_array_equal(shift_right(i, 3, "nearest"), np.floor(i / 8 + 0.5).astype(int))
+    np.testing.assert_array_equal(shift_right(i, 3, "truncate"), np.floor(i / 8).astype(int))
+    np.testing.assert_array_equal(shift_right(i, -2), i * 4)
+
+
+def test_saturation_counts_and_extremes():
+    f = FixedFormat(8, 4)  # [-8, 7.9375]
+    ints, over = f.quantise([100.0, -100.0, 7.96, -8.0, 0.0, np.inf, -np.inf])
+    np.testing.assert_array_equal(ints, [127, -128, 127, -128, 0, 127, -128])
+    assert over == 4  # ±100 and ±inf; 7.96·16 = 127.36 rounds to 127 and -8 is -128: both fit
+    _, over2 = f.quantise([7.97])  # 127.52 → 128 → saturates
+    assert over2 == 1
+
+
+def test_rescale():
+    to = FixedFormat(8, 2)
+    ints, over = rescale(np.array([1023, -1024, 5, 6, -6]), 4, to)  # >> 2 with round half up
+    np.testing.assert_array_equal(ints, [127, -128, 1, 2, -1])
+    assert over == 2
+    ints, over = rescale(np.array([3]), 0, FixedFormat(8, 4))  # left shift
+    assert ints[0] == 48 and over == 0
+    with pytest.raises(ValueError, match="integers"):
+        rescale(np.array([1.5]), 0, to)
+
+
+def test_wide_integers_are_exact():
+    f = FixedFormat(80, 70)
+    ints, over = f.quantise([0.5, -1.0, 1e6])
+    assert ints.dtype == object and over == 1
+    assert ints[0] == 1 << 69 and ints[1] == -(1 << 70) and ints[2] == f.max_int
+    back, _ = rescale(ints, 70, FixedFormat(16, 8))
+    np.testing.assert_array_equal(back.astype(np.int64), [128, -256, 32767])
+    big, _ = rescale(np.array([1 << 60], dtype=np.int64), 0, FixedFormat(100, 20))
+    assert big[0] == (1 << 80)
+
+
+def test_format_for_range():
+    f = format_for_range(-3.0, 2.5, frac=8, margin_bits=0)
+    assert f.frac == 8 and f.quantise([-3.0, 2.5])[1] == 0
+    assert FixedFormat(f.width - 1, 8).quantise([-3.0, 2.5])[1] > 0  # narrowest
+    g = format_for_range(-3.0, 2.5, frac=8, margin_bits=2)
+    assert g.width == f.width + 2
+    assert format_for_range(0.0, 0.0, frac=4).width >= 2
+
+
+@pytest.mark.parametrize("kwargs", [dict(width=1, frac=0), dict(width=8.0, frac=0), dict(width=8, frac=1.5)])
+def test_bad_formats(kwargs):
+    with pytest.raises(ValueError):
+        FixedFormat(**kwargs)
+
+
+def test_bad_inputs():
+    with pytest.raises(ValueError, match="NaN"):
+        FixedFormat(8, 0).quantise([np.nan])
+    with pytest.raises(ValueError, match="rounding"):
+        FixedFormat(8, 0).quantise([1.0], rounding="even")
+    with pytest.raises(ValueError, match="range"):
+        format_for_range(1.0, -1.0, 4)
