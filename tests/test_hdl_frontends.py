@@ -1,0 +1,102 @@
+"""The "smc-full" and "ctc-pd" front ends: their float Dags equal the Python controllers and the nominal model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from armbench.baselines import make_controller
+from armbench.envs.dynamics import load_model
+from armbench.hdl.frontends import smc_full
+
+N_STATES = 1000
+
+
+def _joint(x: dict, name: str, k: int) -> np.ndarray:
+    return np.array([x[f"{name}{i + 1}"][k] for i in range(6)])
+
+
+def _controller_torques(name: str, x: dict, **gains) -> np.ndarray:
+    model = load_model("puma560")
+    ctrl = make_controller(name, model, **gains)
+    lim = model.limits.torque
+    out = []
+    for k in range(len(x["q1"])):
+        ctrl.reset()
+        ref = (_joint(x, "q_d", k), _joint(x, "qd_d", k), _joint(x, "qdd_d", k))
+        out.append(np.clip(ctrl.compute(0.0, _joint(x, "q", k), _joint(x, "qd", k), ref), -lim, lim))
+    return np.array(out)
+
+
+def _dag_torques(dag, x: dict) -> np.ndarray:
+    out = dag.evaluate(x)
+    return np.stack([out[f"tau{i + 1}"] for i in range(6)], -1)
+
+
+@pytest.mark.parametrize("trig", smc_full.TRIG_FORMS)
+def test_smc_full_dag_equals_the_controller(trig):
+    x = smc_full.reference_inputs("puma560", N_STATES, seed=1)
+    ref = _controller_torques("smc-cf", x)
+    got = _dag_torques(smc_full.build_dag("puma560", trig=trig), x)
+    inside = np.abs(ref) < 0.999 * load_model("puma560").limits.torque
+    assert inside.mean() > 0.5  # mostly not at the torque limits: the law itself is compared
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-9)
+
+
+def test_smc_full_dag_equals_the_controller_at_large_errors():
+    x = smc_full.reference_inputs("puma560", 300, seed=5, error=3.0, speed_error=8.0, acceleration=50.0)
+    ref = _controller_torques("smc-cf", x)
+    assert (np.abs(ref) >= load_model("puma560").limits.torque).mean() > 0.5  # the output clamp is exercised
+    np.testing.assert_allclose(_dag_torques(smc_full.build_dag("puma560"), x), ref, rtol=0, atol=1e-9)
+
+
+def test_smc_full_gain_overrides_reach_the_graph():
+    x = smc_full.reference_inputs("puma560", 200, seed=2)
+    gains = dict(lam=3.0, ka=[5.0, 6.0, 7.0, 1.0, 1.0, 1.0], kb=20.0, phi=0.1)
+    got = _dag_torques(smc_full.build_dag("puma560", gains=gains), x)
+    np.testing.assert_allclose(got, _controller_torques("smc-cf", x, **gains), rtol=0, atol=1e-9)
+    assert np.abs(got - _controller_torques("smc-cf", x)).max() > 1e-3  # the gains matter
+
+
+def test_ctc_dag_equals_the_controller():
+    x = smc_full.reference_inputs("puma560", N_STATES, seed=3)
+    got = _dag_torques(smc_full.build_ctc_dag("puma560"), x)
+    np.testing.assert_allclose(got, _controller_torques("ctc-pd", x), rtol=0, atol=1e-9)
+
+
+def test_dynamics_dag_equals_the_model():
+    model = load_model("puma560")
+    rng = np.random.default_rng(4)
+    lim = model.limits
+    q = rng.uniform(lim.position_low, lim.position_high, (N_STATES, 6))
+    qd = rng.uniform(-lim.velocity, lim.velocity, (N_STATES, 6))
+    out = smc_full.dynamics_dag("puma560").evaluate(
+        {**{f"q{i + 1}": q[:, i] for i in range(6)}, **{f"qd{i + 1}": qd[:, i] for i in range(6)}})
+    M = np.stack([np.stack([out[f"M{i + 1}{j + 1}"] for j in range(6)], -1) for i in range(6)], -2)
+    np.testing.assert_allclose(M, model.mass_matrix(q), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.stack([out[f"G{i + 1}"] for i in range(6)], -1), model.gravity(q), atol=1e-9)
+    cqd = np.einsum("bij,bj->bi", model.coriolis(q, qd), qd)
+    np.testing.assert_allclose(np.stack([out[f"Cqd{i + 1}"] for i in range(6)], -1), cqd, rtol=0, atol=1e-9)
+
+
+def test_op_summary_counts_every_multiply_once():
+    dag = smc_full.build_dag("puma560")
+    s = smc_full.op_summary(dag)
+    assert s["mul"] == dag.op_counts()["mul"]
+    # every q̇_j q̇_k product and every sin/cos appears once (shared by all rows)
+    keys = [n.args for n in dag.nodes if n.op in ("sin", "cos", "mul")]
+    ops = [n.op for n in dag.nodes if n.op in ("sin", "cos", "mul")]
+    assert len(set(zip(ops, keys, strict=True))) == len(keys)
+    assert s["sin"] == 5 and s["cos"] == 5  # sin, cos of q2, q3, q2+q3, q4, q5
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(surface="pid"), "surface 'pid'"),
+    (dict(switching="sign"), "switching 'sign'"),
+    (dict(joints=3), "joints=3"),
+    (dict(trig="horner"), "trig form"),
+    (dict(robot="kuka"), "unknown robot"),
+    (dict(gains={"kz": 1.0}), "kz"),
+])
+def test_bad_input_names_the_cause(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        smc_full.build_dag(**kwargs)
