@@ -15,6 +15,7 @@ Nodes (``Node.op``; ``args`` are node ids, ``param`` an op's constant data):
 | ``neg`` | −a | — |
 | ``clamp`` | min(max(a, lo), hi) | (lo, hi) |
 | ``sin``, ``cos``, ``tanh``, ``relu`` | the function of a (rad for sin/cos) | — |
+| ``cast`` | a (identity: where the fixed-point back end may narrow a signal to its own format) | — |
 | ``delay`` | a at the previous sample (0 before the first) | — |
 | ``output`` | a, exported under a name | its name |
 
@@ -32,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-UNARY = ("neg", "sin", "cos", "tanh", "relu", "delay", "clamp", "output")
+UNARY = ("neg", "sin", "cos", "tanh", "relu", "delay", "clamp", "cast", "output")
 BINARY = ("add", "sub", "mul")
 OPS = ("input", "const", *BINARY, *UNARY)
 
@@ -55,6 +56,8 @@ class Dag:
         self._consts: dict[float, int] = {}
         self._inputs: dict[str, int] = {}
         self._outputs: dict[str, int] = {}
+        #: optional readable names of nodes (id → name), used in reports and generated code; no effect on values
+        self.labels: dict[int, str] = {}
 
     # -- building ----------------------------------------------------------------------------------------------
     def _add(self, op: str, args: tuple[int, ...] = (), param: Any = None) -> int:
@@ -111,6 +114,10 @@ class Dag:
     def relu(self, a: int) -> int:
         return self._add("relu", (a,))
 
+    def cast(self, a: int) -> int:
+        """``a`` unchanged in float; the fixed-point back end gives it its own (usually narrower) format."""
+        return self._add("cast", (a,))
+
     def delay(self, a: int) -> int:
         """``a`` one sample earlier (0 at the first sample)."""
         return self._add("delay", (a,))
@@ -120,6 +127,15 @@ class Dag:
             raise ValueError(f"output {name!r} is defined twice")
         self._outputs[name] = self._add("output", (a,), name)
         return self._outputs[name]
+
+    def set_label(self, node: int, label: str) -> int:
+        """Give node ``node`` a readable name (reports, generated signal names); returns ``node``."""
+        if not (isinstance(node, int) and 0 <= node < len(self.nodes)):
+            raise ValueError(f"set_label: {node!r} is not a node id of this graph")
+        if not (isinstance(label, str) and label.isidentifier()):
+            raise ValueError(f"set_label: label must be an identifier, got {label!r}")
+        self.labels[node] = label
+        return node
 
     # -- reading -----------------------------------------------------------------------------------------------
     @property
@@ -175,7 +191,7 @@ class Dag:
                 v = np.maximum(a[0], 0.0)
             elif node.op == "delay":
                 v = np.concatenate([[0.0], a[0][:-1]])
-            elif node.op == "output":
+            elif node.op in ("output", "cast"):
                 v = a[0]
             else:  # pragma: no cover - _add only creates known ops
                 raise AssertionError(node.op)

@@ -1,0 +1,292 @@
+"""``armbench export-hdl``: quantise → generate → simulate → synthesise a controller, and write the report.
+
+Steps (each reported through ``progress``):
+
+1. front end: the controller as a float :class:`~armbench.hdl.dag.Dag` ("smc-cf" here; "smc-full" and "policy"
+   from :mod:`armbench.hdl.frontends.smc_full` / ``.policy`` when present);
+2. ranges: the float graph controls the analytic plant in the scenario (:func:`~armbench.hdl.ranges.log_closed_loop`),
+   min/max of every node → formats (:func:`~armbench.hdl.ranges.assign_formats`);
+3. golden model and quantisation report (bits per signal, SQNR of the outputs, overflows on the log);
+4. VHDL (:func:`~armbench.hdl.vhdl.generate_vhdl`) → ``OUT/<entity>.vhd``;
+5. GHDL + cocotb: bit-exact on random vectors (extremes and overflow cases included), closed loop vs float;
+6. synthesis (ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5), unless skipped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .dag import Dag
+from .fixed import FixedFormat
+from .golden import FloatStepper, QuantisedDag, sqnr_db
+from .ranges import assign_formats, log_closed_loop, node_label, node_ranges
+from .vhdl import VhdlDesign, generate_vhdl
+
+CONTROLLERS = ("smc-cf", "smc-full", "policy:PATH", "best:STUDY_DIR")
+
+
+@dataclasses.dataclass
+class ExportConfig:
+    """Parameters of one export (widths in bits; clock in MHz; seconds of simulated plant time)."""
+
+    robot: str = "puma560"
+    controller: str = "smc-cf"
+    out: str = "build/hdl"
+    joints: int = 6
+    scenario: str = "nominal"
+    input_width: int = 26
+    width: int = 18
+    output_width: int = 18
+    margin_bits: int = 1
+    max_width: int = 48
+    rounding: str = "nearest"
+    clock_mhz: float = 150.0
+    reuse: int = 1
+    vectors: int = 10_000
+    closed_loop_seconds: float = 2.0
+    range_seconds: float = 3.0
+    seed: int = 0
+    simulate: bool = True
+    synth: bool = True
+    overrides: Mapping[str, int] = dataclasses.field(default_factory=dict)
+
+
+def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, Any]]:
+    """(float graph, format overrides the front end asks for, parameters for the header) of ``cfg.controller``."""
+    spec = cfg.controller
+    if spec.startswith("best:"):
+        spec = resolve_best(Path(spec[5:]), cfg.robot)
+    if spec == "smc-cf":
+        from .frontends import smc_cf
+
+        dag = smc_cf.build_dag(cfg.robot, joints=cfg.joints)
+        gains = smc_cf.smc_cf_gains(cfg.robot, joints=cfg.joints)
+        params = {"controller": "smc-cf (seed 000 model-free part)", "robot": cfg.robot, "joints": cfg.joints,
+                  **{k: np.round(v, 6).tolist() for k, v in gains.items()}, "Ts": smc_cf.SAMPLE_TIME}
+        return dag, smc_cf.format_overrides(cfg.joints, cfg.input_width), params
+    if spec == "smc-full":
+        try:
+            from .frontends import smc_full
+        except ImportError as exc:
+            raise ValueError(f"controller 'smc-full' is not available in this checkout ({exc})") from exc
+        dag = smc_full.build_dag(cfg.robot, joints=cfg.joints)
+        return dag, {}, {"controller": "smc-full", "robot": cfg.robot, "joints": cfg.joints}
+    if spec.startswith("policy:"):
+        try:
+            from .frontends import policy
+        except ImportError as exc:
+            raise ValueError(f"controller 'policy' is not available in this checkout ({exc})") from exc
+        build = getattr(policy, "build_dag", None)
+        if build is None:
+            raise ValueError("controller 'policy' is not available: armbench.hdl.frontends.policy has no build_dag")
+        dag = build(spec[len("policy:"):])
+        return dag, {}, {"controller": spec, "robot": cfg.robot}
+    raise ValueError(f"unknown controller {cfg.controller!r}; accepted: {', '.join(CONTROLLERS)}")
+
+
+def resolve_best(study_dir: Path, robot: str) -> str:
+    """The controller spec of ``robot``'s best controller in ``study_dir/best.json`` (smc-cf or a policy run)."""
+    path = study_dir / "best.json"
+    if not path.exists():
+        raise ValueError(f"best:{study_dir}: no best.json there (written by the study)")
+    best = json.loads(path.read_text())
+    if robot not in best:
+        raise ValueError(f"best:{study_dir}: best.json has no entry for robot {robot!r} (has {list(best)})")
+    entry = best[robot]
+    name, kind, run = entry.get("controller"), entry.get("kind"), entry.get("run")
+    if name == "smc-cf":
+        return "smc-cf"
+    if kind in ("residual", "rl") and run:
+        return f"policy:{run}"
+    raise ValueError(f"best:{study_dir}: the best controller of {robot} is {name!r} (kind {kind!r}), which the HDL "
+                     "generator cannot map; mapped: smc-cf, and residual/rl policies with a run directory")
+
+
+def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = None
+             ) -> tuple[QuantisedDag, dict[str, np.ndarray], dict[int, tuple[float, float]]]:
+    """Range analysis on a closed-loop float run and the formats: (golden model, logged inputs, ranges)."""
+    log = log_closed_loop(dag, cfg.robot, cfg.scenario, cfg.range_seconds, joints=cfg.joints, seed=cfg.seed)
+    ranges = node_ranges(dag, log)
+    formats = assign_formats(dag, ranges, width=cfg.width, input_width=cfg.input_width,
+                             output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=cfg.max_width,
+                             overrides={**dict(overrides or {}), **dict(cfg.overrides)})
+    return QuantisedDag(dag, formats, rounding=cfg.rounding), log, ranges
+
+
+def quantisation_report(qdag: QuantisedDag, log: Mapping[str, np.ndarray],
+                        ranges: Mapping[int, tuple[float, float]]) -> dict[str, Any]:
+    """Bits per signal, SQNR of every output vs the float graph, overflow counts, on the logged inputs."""
+    dag = qdag.dag
+    fixed_out, res = qdag.evaluate(log)
+    float_out = dag.evaluate(log)
+    _, in_over = qdag.quantise_inputs(log)
+    signals = []
+    for i, node in enumerate(dag.nodes):
+        f: FixedFormat = qdag.formats[i]
+        signals.append({"id": i, "name": node_label(dag, i), "op": node.op, "format": str(f), "width": f.width,
+                        "frac": f.frac, "range": list(ranges.get(i, (node.param, node.param)))
+                        if node.op != "const" else [node.param, node.param],
+                        "overflows": int(in_over.get(node.param, 0)) if node.op == "input" else res.overflows[i]})
+    outputs = {name: {"format": str(qdag.output_format(name)), "sqnr_db": sqnr_db(float_out[name], fixed_out[name]),
+                      "max_abs_error": float(np.max(np.abs(float_out[name] - fixed_out[name])))}
+               for name in dag.outputs}
+    return {"samples": int(len(next(iter(log.values())))), "signals": signals, "outputs": outputs,
+            "overflows_total": int(sum(s["overflows"] for s in signals))}
+
+
+def test_vectors(qdag: QuantisedDag, n: int, seed: int, log: Mapping[str, np.ndarray] | None = None
+                 ) -> dict[str, np.ndarray]:
+    """``n`` input samples (integers): the extremes of every input format first (all min, all max, zero,
+    alternating), then uniform over the full formats (overflow cases), then values inside the logged ranges.
+    """
+    if n < 8:
+        raise ValueError(f"need at least 8 test vectors, got {n}")
+    rng = np.random.default_rng(seed)
+    names = list(qdag.dag.inputs)
+    fmts = [qdag.input_format(k) for k in names]
+    cols = []
+    for k, f in enumerate(fmts):
+        fixed = [f.min_int, f.max_int, 0, f.max_int if k % 2 else f.min_int, f.min_int if k % 2 else f.max_int,
+                 -1, 1, f.min_int + 1]
+        n_full = (n - len(fixed)) // 2
+        full = rng.integers(f.min_int, f.max_int, size=n_full, endpoint=True)
+        if log is not None and names[k] in log:
+            lo, hi = float(np.min(log[names[k]])), float(np.max(log[names[k]]))
+            span = max(hi - lo, 4 * f.lsb)
+            x = rng.uniform(lo - 0.25 * span, hi + 0.25 * span, size=n - len(fixed) - n_full)
+            typical, _ = f.quantise(x)
+        else:
+            typical = rng.integers(f.min_int // 64, f.max_int // 64, size=n - len(fixed) - n_full, endpoint=True)
+        cols.append(np.concatenate([np.array(fixed, dtype=np.int64), full, typical]))
+    # the same time order for every input; shuffle the random part so the delays see mixed histories
+    order = np.concatenate([np.arange(8), 8 + rng.permutation(n - 8)])
+    return {name: col[order] for name, col in zip(names, cols, strict=True)}
+
+
+def simulate_bit_exact(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, build_dir: Path, n: int,
+                       seed: int, log: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
+    """GHDL + cocotb: the entity against the golden model on ``n`` vectors; a summary with the pass flag."""
+    from .sim.runner import run_cocotb
+    from .sim.tb_vectors import read_result, write_vectors
+
+    vectors = test_vectors(qdag, n, seed, log)
+    res = qdag.evaluate_int(vectors)
+    expected = {design.ports_out[name]: res.values[i] for name, i in qdag.dag.outputs.items()}
+    inputs = {design.ports_in[name]: v for name, v in vectors.items()}
+    build_dir.mkdir(parents=True, exist_ok=True)
+    vec = write_vectors(build_dir / "vectors.npz", inputs, expected, design.latency)
+    result = build_dir / "result.npz"
+    sim = run_cocotb([vhdl_path], design.entity, "armbench.hdl.sim.tb_vectors", build_dir / "ghdl",
+                     extra_env={"ARMBENCH_TB_VECTORS": str(vec), "ARMBENCH_TB_RESULT": str(result)},
+                     testcase="bit_exact")
+    equal = None
+    if result.exists():
+        got = read_result(result)
+        equal = int(sum(int(np.sum(got[p] != np.asarray(expected[p], dtype=object))) for p in expected))
+    return {"passed": sim.passed, "vectors": n, "outputs_compared": n * len(expected), "outputs_differing": equal,
+            "golden_overflows": int(sum(res.overflows.values())), "log_tail": sim.log[-3000:] if not sim.passed else ""}
+
+
+def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, build_dir: Path,
+                         cfg: ExportConfig) -> dict[str, Any]:
+    """GHDL controller vs float controller on the analytic plant: per-joint RMS tracking errors of both."""
+    from .sim.plant import run_loop
+    from .sim.runner import run_cocotb
+    from .sim.tb_closed_loop import write_config
+
+    loop_kwargs = dict(robot=cfg.robot, scenario=cfg.scenario, seconds=cfg.closed_loop_seconds, joints=cfg.joints,
+                       seed=cfg.seed)
+    float_loop, _ = run_loop(FloatStepper(qdag.dag).step, qdag.dag.inputs, **loop_kwargs)
+    rms_float = float_loop.rms_error()
+    build_dir.mkdir(parents=True, exist_ok=True)
+    conf = write_config(build_dir / "closed_loop.pkl", qdag, design.latency, loop_kwargs)
+    result = build_dir / "closed_loop.json"
+    sim = run_cocotb([vhdl_path], design.entity, "armbench.hdl.sim.tb_closed_loop", build_dir / "ghdl_cl",
+                     extra_env={"ARMBENCH_TB_CLOSED_LOOP": str(conf), "ARMBENCH_TB_RESULT": str(result)},
+                     testcase="closed_loop")
+    out: dict[str, Any] = {"passed_golden": sim.passed, "seconds": cfg.closed_loop_seconds,
+                           "rms_float": rms_float.tolist(), "log_tail": sim.log[-3000:] if not sim.passed else ""}
+    if result.exists():
+        data = json.loads(result.read_text())
+        rms_hdl = np.array(data["rms_error"])
+        out.update(rms_hdl=rms_hdl.tolist(), samples=data["samples"], golden_mismatches=data["golden_mismatches"])
+        total_f, total_h = float(np.sqrt(np.mean(rms_float**2))), float(np.sqrt(np.mean(rms_hdl**2)))
+        out.update(rms_float_all=total_f, rms_hdl_all=total_h, relative_difference=abs(total_h - total_f) / total_f,
+                   within_5_percent=bool(abs(total_h - total_f) <= 0.05 * total_f))
+    return out
+
+
+def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run every step for ``cfg``; writes ``OUT/<entity>.vhd``, ``OUT/report.json`` and ``OUT/report.md``."""
+    from armbench.experiments.reproduce.report import write_text_atomically
+
+    from .report import markdown_report
+
+    out = Path(cfg.out)
+    out.mkdir(parents=True, exist_ok=True)
+    progress(f"[1/6] front end: {cfg.controller} for {cfg.robot}, {cfg.joints} joints")
+    dag, overrides, params = build_controller(cfg)
+    progress(f"      graph {dag.name}: {dict(dag.op_counts())}")
+    progress(f"[2/6] ranges: float controller in scenario {cfg.scenario!r} for {cfg.range_seconds:g} s")
+    qdag, log, ranges = quantise(dag, cfg, overrides)
+    progress("[3/6] golden model and quantisation report")
+    qrep = quantisation_report(qdag, log, ranges)
+    progress(f"[4/6] VHDL for {cfg.clock_mhz:g} MHz")
+    params = {**params, "scenario": cfg.scenario, "input_width": cfg.input_width, "width": cfg.width,
+              "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": cfg.rounding}
+    design = generate_vhdl(qdag, dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=params)
+    vhdl_path = out / f"{design.entity}.vhd"
+    write_text_atomically(vhdl_path, design.text)
+    progress(f"      {vhdl_path}: latency {design.latency} cycles, {design.multipliers} multipliers")
+    report: dict[str, Any] = {"config": {k: v for k, v in dataclasses.asdict(cfg).items()},
+                              "entity": design.entity, "vhdl": str(vhdl_path), "latency_cycles": design.latency,
+                              "multipliers": design.multipliers, "quantisation": qrep}
+    if cfg.simulate:
+        progress(f"[5/6] GHDL: bit-exact on {cfg.vectors} vectors")
+        report["bit_exact"] = simulate_bit_exact(qdag, design, vhdl_path, out / "sim", cfg.vectors, cfg.seed, log)
+        progress(f"      passed: {report['bit_exact']['passed']}")
+        progress(f"[5/6] GHDL: closed loop for {cfg.closed_loop_seconds:g} s against the float controller")
+        report["closed_loop"] = simulate_closed_loop(qdag, design, vhdl_path, out / "sim", cfg)
+        cl = report["closed_loop"]
+        if "rms_hdl_all" in cl:
+            progress(f"      RMS error HDL {cl['rms_hdl_all']:.3e} rad, float {cl['rms_float_all']:.3e} rad "
+                     f"({100 * cl['relative_difference']:.2f} %)")
+    else:
+        progress("[5/6] simulation skipped")
+    if cfg.synth:
+        from .synth import synthesise
+
+        progress("[6/6] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
+        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz)
+        report["synthesis"] = syn.as_dict()
+        if syn.fmax_mhz:
+            report["synthesis"]["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
+    else:
+        progress("[6/6] synthesis skipped")
+    write_text_atomically(out / "report.json", json.dumps(report, indent=1, default=_json_default))
+    text = markdown_report(report)
+    write_text_atomically(out / "report.md", text)
+    report["markdown"] = text
+    return report
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Path):
+        return str(obj)
+    return str(obj)
+
+
+__all__ = ["CONTROLLERS", "ExportConfig", "build_controller", "export", "quantisation_report", "quantise",
+           "resolve_best", "simulate_bit_exact", "simulate_closed_loop", "test_vectors"]

@@ -1,0 +1,314 @@
+"""The bit-accurate integer golden model of a quantised :class:`~armbench.hdl.dag.Dag` (what the VHDL computes).
+
+Every node ``i`` stores an integer of its format ``formats[i]`` (:class:`~armbench.hdl.fixed.FixedFormat`). Each
+operation is computed exactly in integers (its *raw* format, wide enough for any operand values), then re-aligned
+to the node's format with the design's rounding and saturated (:func:`~armbench.hdl.fixed.rescale`):
+
+| op | raw result (exact) |
+|---|---|
+| ``add``/``sub`` | operands left-shifted to the larger fraction F, added: frac F, width max(w + F − f) + 1 |
+| ``mul`` | product: frac fa + fb, width wa + wb |
+| ``neg`` | −a: frac fa, width wa + 1 |
+| ``clamp`` | a clipped to the bounds quantised (nearest, saturating) in a's format |
+| ``relu`` | max(a, 0) |
+| ``cast``, ``output`` | a (re-aligned to the node's format) |
+| ``sin``/``cos``/``tanh`` | a ROM of 2^A entries, A = min(table_bits, wa), addressed by the top A bits of |
+| | a − min_int(a); entry k: f(centre of its bin) quantised to the node's format |
+| ``delay`` | the argument's integer at the previous sample (0 after reset); its format is the argument's |
+| ``const`` | the value quantised (nearest) to its format; a constant that saturates is an error |
+| ``input`` | the sample quantised to its format by :meth:`QuantisedDag.quantise_inputs` (saturating, counted) |
+
+Integers are int64 when every raw width is ≤ 62 bits, otherwise Python ints (exact either way).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .dag import Dag
+from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, rescale
+
+TABLE_OPS = {"sin": np.sin, "cos": np.cos, "tanh": np.tanh}
+DEFAULT_TABLE_BITS = 10
+
+
+@dataclasses.dataclass
+class GoldenResult:
+    """Integer value of every node (id → (T,) ints), saturations per node, and the final delay state."""
+
+    values: dict[int, np.ndarray]
+    overflows: dict[int, int]
+    state: dict[int, int]
+
+
+class QuantisedDag:
+    """A :class:`Dag` with a fixed-point format per node: the golden model of the generated hardware.
+
+    :param dag: the float graph.
+    :param formats: node id → format, for every node (``delay`` nodes: the argument's format).
+    :param rounding: the rounding of every re-alignment (``"nearest"`` = round half up, or ``"truncate"``).
+    :param table_bits: address bits of the sin/cos/tanh tables.
+    :raises ValueError: a node without a format, a delay whose format differs from its argument's, a constant
+        that does not fit its format, an unknown op.
+    """
+
+    def __init__(self, dag: Dag, formats: Mapping[int, FixedFormat], *, rounding: Rounding = "nearest",
+                 table_bits: int = DEFAULT_TABLE_BITS):
+        if rounding not in ("nearest", "truncate"):
+            raise ValueError(f"rounding must be 'nearest' or 'truncate', got {rounding!r}")
+        if not (isinstance(table_bits, int) and 1 <= table_bits <= 16):
+            raise ValueError(f"table_bits must be an int in 1..16, got {table_bits!r}")
+        self.dag, self.rounding, self.table_bits = dag, rounding, table_bits
+        missing = [i for i in range(len(dag.nodes)) if i not in formats]
+        if missing:
+            raise ValueError(f"graph {dag.name!r}: no fixed-point format for nodes {missing[:10]}")
+        self.formats: dict[int, FixedFormat] = {i: formats[i] for i in range(len(dag.nodes))}
+        self.raw: dict[int, FixedFormat] = {}
+        self.const_ints: dict[int, int] = {}
+        self.clamp_ints: dict[int, tuple[int, int]] = {}
+        self.tables: dict[int, np.ndarray] = {}
+        self.table_shift: dict[int, int] = {}
+        for i, node in enumerate(dag.nodes):
+            f = self.formats[i]
+            a = [self.formats[j] for j in node.args]
+            if not f.signed or any(not x.signed for x in a):
+                raise ValueError(f"node {self.label(i)}: only signed formats are supported")
+            if node.op in ("input", "output", "relu", "cast"):
+                self.raw[i] = a[0] if a else f
+            elif node.op == "const":
+                ints, over = f.quantise(node.param)
+                if over:
+                    raise ValueError(f"constant {node.param!r} ({self.label(i)}) does not fit its format {f}")
+                self.const_ints[i] = int(ints)
+                self.raw[i] = f
+            elif node.op in ("add", "sub"):
+                frac = max(a[0].frac, a[1].frac)
+                width = max(x.width + frac - x.frac for x in a) + 1
+                self.raw[i] = FixedFormat(width, frac)
+            elif node.op == "mul":
+                self.raw[i] = FixedFormat(a[0].width + a[1].width, a[0].frac + a[1].frac)
+            elif node.op == "neg":
+                self.raw[i] = FixedFormat(a[0].width + 1, a[0].frac)
+            elif node.op == "clamp":
+                lo, hi = (int(a[0].quantise(b)[0]) for b in node.param)
+                self.clamp_ints[i] = (lo, hi)
+                self.raw[i] = a[0]
+            elif node.op == "delay":
+                if f != a[0]:
+                    raise ValueError(f"delay {self.label(i)} must have its argument's format {a[0]}, got {f}")
+                self.raw[i] = f
+            elif node.op in TABLE_OPS:
+                self._build_table(i, node.op, a[0], f)
+                self.raw[i] = f
+            else:
+                raise ValueError(f"node {self.label(i)}: op {node.op!r} has no fixed-point mapping; "
+                                 f"supported: input const add sub mul neg clamp relu cast sin cos tanh delay output")
+        self.wide = max(r.width for r in self.raw.values()) > INT64_SAFE_BITS
+
+    # -- construction helpers ------------------------------------------------------------------------------------
+    def label(self, i: int) -> str:
+        """A readable name of node ``i`` (its label, input/output name, or ``n<i>_<op>``)."""
+        node = self.dag.nodes[i]
+        name = getattr(self.dag, "labels", {}).get(i)
+        if name is None and node.op in ("input", "output"):
+            name = node.param
+        return f"{name}" if name else f"n{i}_{node.op}"
+
+    def _build_table(self, i: int, op: str, fa: FixedFormat, f: FixedFormat) -> None:
+        bits = min(self.table_bits, fa.width)
+        shift = fa.width - bits
+        k = np.arange(1 << bits)
+        centre = fa.min_int + k * (1 << shift) + ((1 << shift) - 1) / 2.0
+        ints, _ = f.quantise(TABLE_OPS[op](np.ldexp(centre, -fa.frac)))
+        self.tables[i] = ints.astype(object) if f.width > INT64_SAFE_BITS else ints
+        self.table_shift[i] = shift
+
+    # -- evaluation ----------------------------------------------------------------------------------------------
+    def input_format(self, name: str) -> FixedFormat:
+        return self.formats[self.dag.inputs[name]]
+
+    def output_format(self, name: str) -> FixedFormat:
+        return self.formats[self.dag.outputs[name]]
+
+    def quantise_inputs(self, inputs: Mapping[str, object]) -> tuple[dict[str, np.ndarray], dict[str, int]]:
+        """Float input samples → integers of the input formats (nearest, saturating); (ints, overflows per input)."""
+        self._check_names(inputs)
+        ints, over = {}, {}
+        for name, i in self.dag.inputs.items():
+            ints[name], over[name] = self.formats[i].quantise(np.atleast_1d(np.asarray(inputs[name], float)))
+        return ints, over
+
+    def _check_names(self, inputs: Mapping[str, object]) -> None:
+        missing = [k for k in self.dag.inputs if k not in inputs]
+        unknown = [k for k in inputs if k not in self.dag.inputs]
+        if missing or unknown:
+            raise ValueError(f"graph {self.dag.name!r}: missing inputs {missing}, unknown inputs {unknown}")
+
+    def evaluate_int(self, input_ints: Mapping[str, object], state: Mapping[int, int] | None = None) -> GoldenResult:
+        """Integer value of every node for integer input samples (T,) in time order.
+
+        :param state: delay node id → the integer its argument had at the sample before the first (default 0).
+        :raises ValueError: an input integer outside its format.
+        """
+        self._check_names(input_ints)
+        bits = INT64_SAFE_BITS + 1 if self.wide else INT64_SAFE_BITS
+        arrays = {k: as_ints(np.atleast_1d(np.asarray(v)), bits) for k, v in input_ints.items()}
+        length = max(a.shape[0] for a in arrays.values()) if arrays else 1
+        values: dict[int, np.ndarray] = {}
+        overflows: dict[int, int] = {}
+        new_state: dict[int, int] = {}
+        state = dict(state or {})
+        for i, node in enumerate(self.dag.nodes):
+            f = self.formats[i]
+            a = [values[j] for j in node.args]
+            fa = [self.formats[j] for j in node.args]
+            over = 0
+            if node.op == "input":
+                v = np.broadcast_to(arrays[node.param], (length,)).copy()
+                bad = (v < f.min_int) | (v > f.max_int)
+                if np.any(bad):
+                    raise ValueError(f"input {node.param!r}: integers outside its format {f} "
+                                     f"[{f.min_int}, {f.max_int}]")
+            elif node.op == "const":
+                v = as_ints(np.full(length, self.const_ints[i], dtype=object), bits)
+            elif node.op in ("add", "sub"):
+                frac = self.raw[i].frac
+                x, y = (_shl(a[k], frac - fa[k].frac) for k in range(2))
+                v, over = rescale(x + y if node.op == "add" else x - y, frac, f, self.rounding)
+            elif node.op == "mul":
+                v, over = rescale(a[0] * a[1], self.raw[i].frac, f, self.rounding)
+            elif node.op == "neg":
+                v, over = rescale(-a[0], fa[0].frac, f, self.rounding)
+            elif node.op == "clamp":
+                lo, hi = self.clamp_ints[i]
+                v, over = rescale(_clip(a[0], lo, hi), fa[0].frac, f, self.rounding)
+            elif node.op == "relu":
+                v, over = rescale(_clip(a[0], 0, None), fa[0].frac, f, self.rounding)
+            elif node.op in TABLE_OPS:
+                addr = (a[0] - fa[0].min_int) >> self.table_shift[i]
+                v = self.tables[i][as_ints(addr, INT64_SAFE_BITS)]
+            elif node.op == "delay":
+                first = as_ints(np.array([state.get(i, 0)], dtype=object), bits)
+                v = np.concatenate([first, a[0][:-1]])
+                new_state[i] = int(a[0][-1])
+            elif node.op in ("output", "cast"):
+                v, over = rescale(a[0], fa[0].frac, f, self.rounding)
+            else:  # pragma: no cover - rejected in __init__
+                raise AssertionError(node.op)
+            values[i] = as_ints(v, bits)
+            overflows[i] = int(over)
+        return GoldenResult(values, overflows, new_state)
+
+    def evaluate(self, inputs: Mapping[str, object]) -> tuple[dict[str, np.ndarray], GoldenResult]:
+        """Float inputs → float outputs of the quantised design (and the integer result of every node)."""
+        ints, _ = self.quantise_inputs(inputs)
+        res = self.evaluate_int(ints)
+        out = {name: self.formats[i].to_float(res.values[i]) for name, i in self.dag.outputs.items()}
+        return out, res
+
+    def stepper(self) -> GoldenStepper:
+        """A per-sample evaluator keeping the delay registers between calls (for closed-loop runs)."""
+        return GoldenStepper(self)
+
+
+class GoldenStepper:
+    """One sample at a time through the golden model (delay registers kept, reset to 0)."""
+
+    def __init__(self, qdag: QuantisedDag):
+        self.qdag = qdag
+        self.state: dict[int, int] = {}
+
+    def reset(self) -> None:
+        self.state = {}
+
+    def step_int(self, input_ints: Mapping[str, int]) -> dict[str, int]:
+        res = self.qdag.evaluate_int({k: [v] for k, v in input_ints.items()}, self.state)
+        self.state = res.state
+        return {name: int(res.values[i][0]) for name, i in self.qdag.dag.outputs.items()}
+
+    def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
+        ints, _ = self.qdag.quantise_inputs(inputs)
+        out = self.step_int({k: int(v[0]) for k, v in ints.items()})
+        return {k: float(self.qdag.output_format(k).to_float(np.array([v]))[0]) for k, v in out.items()}
+
+
+class FloatStepper:
+    """One sample at a time through the float graph (``Dag.evaluate`` semantics, delay state kept)."""
+
+    def __init__(self, dag: Dag):
+        self.dag = dag
+        self._split, self._state_inputs, self._state_outputs = split_delays(dag)
+        self.reset()
+
+    def reset(self) -> None:
+        self.state = {d: 0.0 for d in self._state_inputs}
+
+    def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
+        feed = {**{k: float(v) for k, v in inputs.items()},
+                **{name: self.state[d] for d, name in self._state_inputs.items()}}
+        out = self._split.evaluate(feed)
+        self.state = {d: float(out[self._state_outputs[d]][0]) for d in self._state_inputs}
+        return {name: float(out[name][0]) for name in self.dag.outputs}
+
+
+def split_delays(dag: Dag) -> tuple[Dag, dict[int, str], dict[int, str]]:
+    """A copy of ``dag`` whose delay nodes are inputs and whose delay arguments are extra outputs.
+
+    :returns: (the new graph, delay id → its input name, delay id → the output name of its argument).
+    """
+    out = Dag(dag.name + "_split")
+    ids: dict[int, int] = {}
+    state_in, state_out = {}, {}
+    for i, node in enumerate(dag.nodes):
+        if node.op == "delay":
+            state_in[i] = f"__delay{i}"
+            ids[i] = out.input(state_in[i])
+        elif node.op == "input":
+            ids[i] = out.input(node.param)
+        elif node.op == "const":
+            ids[i] = out.const(node.param)
+        elif node.op == "output":
+            ids[i] = out.output(node.param, ids[node.args[0]])
+        else:
+            ids[i] = out._add(node.op, tuple(ids[a] for a in node.args), node.param)
+    for i, node in enumerate(dag.nodes):
+        if node.op == "delay":
+            state_out[i] = f"__delay{i}_next"
+            out.output(state_out[i], ids[node.args[0]])
+    return out, state_in, state_out
+
+
+def sqnr_db(reference: np.ndarray, quantised: np.ndarray) -> float:
+    """Signal-to-quantisation-noise ratio 10·log10(Σ ref² / Σ (ref − q)²), dB (inf when identical)."""
+    ref = np.asarray(reference, float)
+    err = ref - np.asarray(quantised, float)
+    p_err = float(np.sum(err * err))
+    p_ref = float(np.sum(ref * ref))
+    if p_err == 0.0:
+        return math.inf
+    if p_ref == 0.0:
+        return -math.inf
+    return 10.0 * math.log10(p_ref / p_err)
+
+
+def _shl(x: np.ndarray, s: int) -> np.ndarray:
+    if s == 0:
+        return x
+    return x * (1 << s) if x.dtype == object else x << s
+
+
+def _clip(x: np.ndarray, lo: int | None, hi: int | None) -> np.ndarray:
+    if x.dtype == object:
+        out = np.empty(x.shape, dtype=object)
+        out.ravel()[:] = [min(max(int(v), lo if lo is not None else int(v)), hi if hi is not None else int(v))
+                          for v in x.ravel()]
+        return out
+    return np.clip(x, lo, hi)
+
+
+__all__ = ["DEFAULT_TABLE_BITS", "TABLE_OPS", "FloatStepper", "GoldenResult", "GoldenStepper", "QuantisedDag",
+           "split_delays", "sqnr_db"]

@@ -1,0 +1,154 @@
+"""Range analysis and fixed-point format assignment of a :class:`~armbench.hdl.dag.Dag`.
+
+Ranges come from the float graph evaluated on logged input samples (:func:`node_ranges`, e.g. from a closed-loop
+run of the float controller in its scenario, :func:`log_closed_loop`); :func:`assign_formats` turns them into a
+format per node:
+
+- width-driven (default): every signal gets ``width`` bits (inputs ``input_width``, outputs ``output_width``), the
+  integer bits its range needs plus ``margin_bits``, and the rest as fraction bits;
+- precision-driven (``frac`` given): every signal gets ``frac`` fraction bits and the width its range needs;
+- constants get ``const_width`` bits with as many fraction bits as fit; ``delay`` takes its argument's format;
+- ``clamp`` and table ops (sin, cos, tanh) use their static bounds ([lo, hi], [−1, 1]), not the log;
+- ``overrides``: node label / input or output name / node id → a :class:`FixedFormat` or a width;
+- a format wider than ``max_width`` → ``ValueError`` naming the signal.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .dag import Dag
+from .fixed import FixedFormat, format_for_range
+
+RANGE_FLOOR = 2.0**-12  # a signal that never left 0 in the log is given this magnitude
+
+
+def node_ranges(dag: Dag, inputs: Mapping[str, object]) -> dict[int, tuple[float, float]]:
+    """(min, max) of every node of ``dag`` over the float evaluation on ``inputs`` (input name → (T,) samples)."""
+    values = dag.evaluate(inputs, all_nodes=True)
+    out = {}
+    for k, v in values.items():
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"graph {dag.name!r}: node {k} ({dag.nodes[int(k)].op}) is not finite on the log")
+        out[int(k)] = (float(np.min(v)), float(np.max(v)))
+    return out
+
+
+def node_label(dag: Dag, i: int) -> str:
+    """The readable name of node ``i``: its label, input/output name, or ``n<i>_<op>``."""
+    node = dag.nodes[i]
+    if i in getattr(dag, "labels", {}):
+        return dag.labels[i]
+    if node.op in ("input", "output"):
+        return str(node.param)
+    return f"n{i}_{node.op}"
+
+
+def const_format(value: float, width: int) -> FixedFormat:
+    """At most ``width`` bits with the most fraction bits that still hold ``value`` (nearest rounding, no
+    saturation), trailing zero bits of the quantised value dropped (a narrower multiplier operand)."""
+    if value == 0.0:
+        return FixedFormat(2, 0)
+    frac = width - 1 - (math.floor(math.log2(abs(value))) + 1)
+    while FixedFormat(width, frac).quantise(value)[1]:
+        frac -= 1
+    ints = int(FixedFormat(width, frac).quantise(value)[0])
+    zeros = (ints & -ints).bit_length() - 1
+    zeros = min(zeros, width - 2)
+    return FixedFormat(width - zeros, frac - zeros)
+
+
+def width_format(lo: float, hi: float, width: int, margin_bits: int) -> FixedFormat:
+    """``width`` bits, the integer bits [lo, hi] needs plus ``margin_bits``, the rest fraction bits."""
+    peak = max(abs(lo), abs(hi), RANGE_FLOOR)
+    frac = width - 1 - margin_bits - (math.floor(math.log2(peak)) + 1)
+    while format_for_range(lo, hi, frac, margin_bits).width > width:
+        frac -= 1
+    while format_for_range(lo, hi, frac + 1, margin_bits).width <= width:
+        frac += 1
+    return FixedFormat(width, frac)
+
+
+def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width: int = 18,
+                   input_width: int | None = None, output_width: int | None = None, const_width: int = 18,
+                   frac: int | None = None, margin_bits: int = 1,
+                   overrides: Mapping[str | int, FixedFormat | int] | None = None,
+                   max_width: int = 48) -> dict[int, FixedFormat]:
+    """A fixed-point format for every node (see the module docstring for the rules).
+
+    :raises ValueError: a missing range, an unknown override key, a format wider than ``max_width``.
+    """
+    for name, w in (("width", width), ("const_width", const_width), ("max_width", max_width),
+                    ("input_width", input_width or 2), ("output_width", output_width or 2)):
+        if not (isinstance(w, int) and w >= 2):
+            raise ValueError(f"{name} must be an int ≥ 2, got {w!r}")
+    labels = {node_label(dag, i): i for i in range(len(dag.nodes))}
+    by_id: dict[int, FixedFormat | int] = {}
+    for key, value in (overrides or {}).items():
+        if isinstance(key, int) and 0 <= key < len(dag.nodes):
+            by_id[key] = value
+        elif key in labels:
+            by_id[labels[key]] = value
+        else:
+            raise ValueError(f"override {key!r} names no signal of graph {dag.name!r}; signals: "
+                             f"{', '.join(list(labels)[:40])}{' ...' if len(labels) > 40 else ''}")
+    formats: dict[int, FixedFormat] = {}
+    for i, node in enumerate(dag.nodes):
+        label = node_label(dag, i)
+        if node.op == "const":
+            f = const_format(node.param, const_width)
+        elif node.op == "delay":
+            f = formats[node.args[0]]
+        else:
+            if i not in ranges:
+                raise ValueError(f"no range for signal {label!r}")
+            lo, hi = ranges[i]
+            margin = margin_bits
+            if node.op == "clamp":
+                arg = formats[node.args[0]]
+                lo = max(node.param[0], arg.min_value)
+                hi = min(node.param[1], arg.max_value)
+                margin = 0
+            elif node.op in ("sin", "cos", "tanh"):
+                lo, hi, margin = -1.0, 1.0, 0
+            elif node.op == "output":
+                arg_node = dag.nodes[node.args[0]]
+                if arg_node.op == "clamp":
+                    lo, hi = arg_node.param
+                    margin = 0
+            w = (input_width if node.op == "input" else output_width if node.op == "output" else None) or width
+            override = by_id.get(i)
+            if isinstance(override, FixedFormat):
+                f = override
+            elif frac is not None and override is None:
+                f = format_for_range(lo, hi, frac, margin)
+            else:
+                f = width_format(lo, hi, int(override) if override is not None else w, margin)
+        if f.width > max_width:
+            raise ValueError(f"signal {label!r} ({node.op}) needs {f.width} bits ({f}), more than max_width "
+                             f"= {max_width}: its range is {ranges.get(i)}; allow more bits or lower the precision")
+        formats[i] = f
+    return formats
+
+
+def log_closed_loop(dag: Dag, robot: str = "puma560", scenario: str = "nominal", seconds: float = 3.0,
+                    joints: int | None = None, seed: int = 0) -> dict[str, np.ndarray]:
+    """Input samples of ``dag`` logged while its float evaluation controls ``robot`` in ``scenario``.
+
+    One sample per 1 ms control period on the analytic plant (:class:`armbench.hdl.sim.plant.PlantLoop`).
+    """
+    from .golden import FloatStepper
+    from .sim.plant import run_loop
+
+    n = joints if joints is not None else len(dag.outputs)
+    stepper = FloatStepper(dag)
+    _, log = run_loop(stepper.step, dag.inputs, robot=robot, scenario=scenario, seconds=seconds, joints=n,
+                      seed=seed)
+    return {k: np.asarray(v) for k, v in log.items()}
+
+
+__all__ = ["RANGE_FLOOR", "assign_formats", "const_format", "log_closed_loop", "node_label", "node_ranges",
+           "width_format"]

@@ -1,0 +1,392 @@
+"""VHDL-2008 (numeric_std only) generation from a :class:`~armbench.hdl.golden.QuantisedDag`.
+
+The generated entity computes exactly what the golden model computes (same raw widths, same rounding: add
+2^(s−1) then shift right arithmetically, same saturation, same table contents):
+
+- ports: ``clk``, ``rst`` (synchronous, active high), ``strobe`` (one-cycle pulse: a new sample on the inputs),
+  one ``signed`` port per graph input and output, ``valid`` (one-cycle pulse: new outputs);
+- the inputs are registered on ``strobe`` and held, outputs are registered and change only with ``valid``;
+- a pipeline: each node is placed in a stage by a timing model (:func:`schedule`, budget from the target clock);
+  a value used in a later stage is read from its pipeline register. The outputs are valid ``LATENCY`` =
+  (last stage + 1) clock cycles after the strobe edge; the ``delay`` registers (the previous sample) are updated
+  on that same edge, so strobes must be at least ``LATENCY + 1`` cycles apart (the control period is 1 ms);
+- no vendor primitives; multipliers are ``*`` of ``signed`` (synthesis maps them to DSP blocks).
+
+The header says what generated the file and with which parameters, and carries no date (reproducible output).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import re
+from collections.abc import Mapping
+
+from .golden import TABLE_OPS, QuantisedDag
+from .ranges import node_label
+
+GENERATOR = "armbench.hdl.vhdl"
+GENERATOR_VERSION = "1"
+STABLE_OPS = ("input", "const", "delay")  # held for the whole sample period: read directly, never re-registered
+RESERVED = {
+    "abs", "access", "after", "alias", "all", "and", "architecture", "array", "assert", "attribute", "begin",
+    "block", "body", "buffer", "bus", "case", "component", "configuration", "constant", "disconnect", "downto",
+    "else", "elsif", "end", "entity", "exit", "file", "for", "function", "generate", "generic", "group", "guarded",
+    "if", "impure", "in", "inertial", "inout", "is", "label", "library", "linkage", "literal", "loop", "map", "mod",
+    "nand", "new", "next", "nor", "not", "null", "of", "on", "open", "or", "others", "out", "package", "port",
+    "postponed", "procedure", "process", "pure", "range", "record", "register", "reject", "rem", "report", "return",
+    "rol", "ror", "select", "severity", "signal", "shared", "sla", "sll", "sra", "srl", "subtype", "then", "to",
+    "transport", "type", "unaffected", "units", "until", "use", "variable", "wait", "when", "while", "with", "xnor",
+    "xor", "context", "force", "parameter", "release", "default", "protected", "sequence", "property", "clk", "rst",
+    "strobe", "valid", "std_logic", "signed", "unsigned", "integer", "rescale", "clampv", "relu",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class TimingModel:
+    """Rough ECP5 combinational delays (ns) used to place pipeline registers; calibrated against nextpnr-ecp5.
+
+    ``budget`` is the clock period minus ``overhead`` (clock-to-out, setup, clock skew)."""
+
+    route: float = 0.6          # per operation (a routing hop)
+    carry_per_bit: float = 0.03  # a carry chain, per bit
+    carry_base: float = 0.5
+    mul18: float = 3.6          # one MULT18X18D (operands ≤ 18 bits)
+    mul_wide: float = 6.0       # a multiplier split over several DSPs plus the adder of the partial products
+    table: float = 1.6
+    overhead: float = 1.3
+
+    def adder(self, width: int) -> float:
+        return self.carry_base + self.carry_per_bit * width
+
+    def budget(self, clock_mhz: float) -> float:
+        return 1000.0 / clock_mhz - self.overhead
+
+
+def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
+    """Estimated combinational delay of node ``i`` including its re-alignment (rounding add, saturation), ns."""
+    node = qdag.dag.nodes[i]
+    if node.op in STABLE_OPS:
+        return 0.0
+    raw, f = qdag.raw[i], qdag.formats[i]
+    a = [qdag.formats[j] for j in node.args]
+    t = tm.route
+    if node.op in ("add", "sub", "neg"):
+        t += tm.adder(raw.width)
+    elif node.op == "mul":
+        t += tm.mul18 if max(x.width for x in a) <= 18 else tm.mul_wide
+    elif node.op == "clamp":
+        t += tm.adder(raw.width) + 0.4
+    elif node.op == "relu":
+        t += 0.4
+    elif node.op in TABLE_OPS:
+        return t + tm.table
+    shift = (a[0].frac if node.op in ("neg", "clamp", "relu", "cast", "output") else raw.frac) - f.frac
+    if shift > 0 and qdag.rounding == "nearest":
+        t += tm.adder(raw.width - shift + 1)
+    if raw.width - shift > f.width:  # saturation: a compare and a mux
+        t += tm.adder(raw.width - shift) + 0.4
+    return t
+
+
+def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None) -> dict[int, int]:
+    """Pipeline stage of every node: ASAP, a register inserted where the estimated path exceeds the budget."""
+    tm = tm or TimingModel()
+    budget = tm.budget(clock_mhz)
+    if budget <= 0:
+        raise ValueError(f"clock {clock_mhz} MHz leaves no time per stage (overhead {tm.overhead} ns)")
+    stage: dict[int, int] = {}
+    arrival: dict[int, float] = {}
+    for i, node in enumerate(qdag.dag.nodes):
+        d = op_delay(qdag, i, tm)
+        live = [j for j in node.args if qdag.dag.nodes[j].op not in STABLE_OPS]
+        s = max((stage[j] for j in live), default=0)
+        t = max((arrival[j] for j in live if stage[j] == s), default=0.0) + d
+        if t > budget and any(arrival[j] > 0 for j in live if stage[j] == s):
+            s, t = s + 1, d
+        stage[i], arrival[i] = s, t
+    return stage
+
+
+def vhdl_name(name: str) -> str:
+    """A legal, readable VHDL identifier for ``name`` (graph input/output names, labels)."""
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    ident = re.sub(r"_+", "_", ident).strip("_") or "x"
+    if not ident[0].isalpha():
+        ident = "p_" + ident
+    if ident.lower() in RESERVED:
+        ident = "p_" + ident
+    return ident
+
+
+def _bits(value: int, width: int) -> str:
+    return format(value & ((1 << width) - 1), f"0{width}b")
+
+
+@dataclasses.dataclass
+class VhdlDesign:
+    """Generated VHDL and its facts (the entity name, pipeline latency in clock cycles, stages, ports)."""
+
+    entity: str
+    text: str
+    latency: int
+    stages: dict[int, int]
+    ports_in: dict[str, str]
+    ports_out: dict[str, str]
+    clock_mhz: float
+    multipliers: int
+    dsp_estimate: int
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+
+def dsp_count(qdag: QuantisedDag) -> tuple[int, int]:
+    """(number of multipliers, estimated MULT18X18D blocks: ⌈(wa−1)/17⌉·⌈(wb−1)/17⌉ per multiplier)."""
+    n, dsp = 0, 0
+    for node in qdag.dag.nodes:
+        if node.op == "mul":
+            n += 1
+            wa, wb = (qdag.formats[j].width for j in node.args)
+            dsp += -(-(wa - 1) // 17) * -(-(wb - 1) // 17) if max(wa, wb) > 18 else 1
+    return n, dsp
+
+
+def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: float = 150.0, reuse: int = 1,
+                  parameters: Mapping[str, object] | None = None, tm: TimingModel | None = None) -> VhdlDesign:
+    """The VHDL-2008 entity of ``qdag`` (see the module docstring).
+
+    :param reuse: multiplier reuse factor; only 1 (fully parallel) is implemented by this emitter.
+    :param parameters: extra generation parameters written into the header (e.g. the controller's gains).
+    :raises ValueError: reuse ≠ 1, names that collide in VHDL (case-insensitive).
+    """
+    if reuse != 1:
+        raise ValueError(f"reuse factor {reuse!r}: this generic emitter is fully parallel (reuse = 1) only; "
+                         "time-multiplexed multipliers are not implemented")
+    dag = qdag.dag
+    entity = vhdl_name(entity or dag.name)
+    stages = schedule(qdag, clock_mhz, tm)
+    n_mul, n_dsp = dsp_count(qdag)
+    ports_in = {name: vhdl_name(name) for name in dag.inputs}
+    ports_out = {name: vhdl_name(name) for name in dag.outputs}
+    lowered = [p.lower() for p in (*ports_in.values(), *ports_out.values())]
+    if len(set(lowered)) != len(lowered):
+        raise ValueError(f"graph {dag.name!r}: input/output names collide as VHDL identifiers "
+                         f"(case-insensitive): {sorted(lowered)}")
+    sig = {}
+    for i, node in enumerate(dag.nodes):
+        label = node_label(dag, i)
+        base = f"n{i}" if label == f"n{i}_{node.op}" else f"n{i}_{vhdl_name(label)}"
+        sig[i] = {"input": f"in_{ports_in.get(node.param, '')}", "const": f"c{i}", "delay": f"d{i}_"
+                  + vhdl_name(label)}.get(node.op, base)
+    consumers: dict[int, list[int]] = {i: [] for i in range(len(dag.nodes))}
+    for i, node in enumerate(dag.nodes):
+        for j in node.args:
+            consumers[j].append(i)
+    registered = {j for j, cs in consumers.items()
+                  if dag.nodes[j].op not in STABLE_OPS and any(stages[c] > stages[j] for c in cs)}
+    ends = [i for i, n in enumerate(dag.nodes) if n.op == "output"] + [n.args[0] for n in dag.nodes if n.op == "delay"]
+    last = max((stages[i] for i in ends), default=0)
+    latency = last + 1
+    rnd = "true" if qdag.rounding == "nearest" else "false"
+
+    def ref(j: int, user: int) -> str:
+        if dag.nodes[j].op in STABLE_OPS or stages[j] == stages[user]:
+            return sig[j]
+        return sig[j] + "_r"
+
+    def fmt_of(i: int) -> str:
+        f = qdag.formats[i]
+        return f"signed({f.width - 1} downto 0)"
+
+    lines: list[str] = []
+    w = lines.append
+    # -- header
+    params = dict(parameters or {})
+    w(f"-- {entity}: generated by {GENERATOR} v{GENERATOR_VERSION} (armbench) from the graph {dag.name!r}.")
+    w("-- Do not edit: regenerate with `armbench export-hdl`. VHDL-2008, ieee.numeric_std only.")
+    w("--")
+    w(f"-- Pipeline: LATENCY = {latency} clock cycles from the strobe edge to valid outputs "
+      f"(stages scheduled for {clock_mhz:g} MHz).")
+    w("-- Inputs are registered on strobe and held; outputs and the delay registers (previous sample) update on")
+    w(f"-- the edge where valid rises. Strobes must be >= {latency + 1} cycles apart. rst: synchronous, active high.")
+    w(f"-- Fixed point: two's complement, sN.F = N bits with F fraction bits; rounding {qdag.rounding!r}"
+      f"{' (add 2^(s-1), shift right)' if qdag.rounding == 'nearest' else ' (floor)'}; every narrowing saturates.")
+    w(f"-- Multipliers: {n_mul} (reuse factor {reuse}; about {n_dsp} MULT18X18D).")
+    for k, v in params.items():
+        w(f"-- {k}: {v}")
+    w("-- Ports:")
+    for name, p in ports_in.items():
+        w(f"--   {p:<12} in   {qdag.formats[dag.inputs[name]]}")
+    for name, p in ports_out.items():
+        w(f"--   {p:<12} out  {qdag.formats[dag.outputs[name]]}")
+    w("")
+    w("library ieee;")
+    w("use ieee.std_logic_1164.all;")
+    w("use ieee.numeric_std.all;")
+    w("")
+    w(f"entity {entity} is")
+    w("  port (")
+    w("    clk    : in  std_logic;")
+    w("    rst    : in  std_logic;")
+    w("    strobe : in  std_logic;")
+    for name, p in ports_in.items():
+        w(f"    {p} : in  {fmt_of(dag.inputs[name])};")
+    for name, p in ports_out.items():
+        w(f"    {p} : out {fmt_of(dag.outputs[name])};")
+    w("    valid  : out std_logic")
+    w("  );")
+    w(f"end entity {entity};")
+    w("")
+    w(f"architecture rtl of {entity} is")
+    w("  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate")
+    w("  function rescale(x : signed; s : integer; w : positive; rnd : boolean) return signed is")
+    w("    constant L : positive := x'length + 2 + maximum(-s, 0);")
+    w("    variable v : signed(L - 1 downto 0);")
+    w("    variable hi, lo : signed(L - 1 downto 0);")
+    w("  begin")
+    w("    v := resize(x, L);")
+    w("    if s > 0 then")
+    w("      if rnd then")
+    w("        v := v + shift_left(to_signed(1, L), s - 1);")
+    w("      end if;")
+    w("      v := shift_right(v, s);")
+    w("    elsif s < 0 then")
+    w("      v := shift_left(v, -s);")
+    w("    end if;")
+    w("    if L > w then")
+    w("      hi := shift_left(to_signed(1, L), w - 1) - 1;")
+    w("      lo := -shift_left(to_signed(1, L), w - 1);")
+    w("      if v > hi then")
+    w("        v := hi;")
+    w("      elsif v < lo then")
+    w("        v := lo;")
+    w("      end if;")
+    w("    end if;")
+    w("    return resize(v, w);")
+    w("  end function;")
+    w("")
+    w("  function clampv(x, lo, hi : signed) return signed is")
+    w("  begin")
+    w("    if x < lo then")
+    w("      return lo;")
+    w("    elsif x > hi then")
+    w("      return hi;")
+    w("    end if;")
+    w("    return x;")
+    w("  end function;")
+    w("")
+    w(f"  constant LATENCY : positive := {latency};")
+    w("  signal vpipe : std_logic_vector(LATENCY - 1 downto 0);")
+    table_types = []
+    for i, node in enumerate(dag.nodes):
+        f = qdag.formats[i]
+        if node.op == "const":
+            w(f"  constant {sig[i]} : {fmt_of(i)} := \"{_bits(qdag.const_ints[i], f.width)}\";  "
+              f"-- {node.param!r} as {f}")
+        elif node.op == "clamp":
+            fa = qdag.formats[node.args[0]]
+            lo, hi = qdag.clamp_ints[i]
+            w(f"  constant {sig[i]}_lo : signed({fa.width - 1} downto 0) := \"{_bits(lo, fa.width)}\";"
+              f"  -- {node.param[0]!r}")
+            w(f"  constant {sig[i]}_hi : signed({fa.width - 1} downto 0) := \"{_bits(hi, fa.width)}\";"
+              f"  -- {node.param[1]!r}")
+        elif node.op in TABLE_OPS:
+            table = qdag.tables[i]
+            tname = f"{sig[i]}_rom_t"
+            table_types.append(i)
+            w(f"  type {tname} is array (0 to {len(table) - 1}) of {fmt_of(i)};")
+            w(f"  constant {sig[i]}_rom : {tname} := (  -- {node.op} over the argument's range, {f}")
+            entries = [f"\"{_bits(int(v), f.width)}\"" for v in table]
+            for k in range(0, len(entries), 4):
+                w("    " + ", ".join(entries[k:k + 4]) + ("," if k + 4 < len(entries) else ""))
+            w("  );")
+    for i, node in enumerate(dag.nodes):
+        if node.op == "const":
+            continue
+        comment = f"  -- {node_label(dag, i)}: {node.op}, {qdag.formats[i]}, stage {stages[i]}"
+        w(f"  signal {sig[i]} : {fmt_of(i)};{comment if node.op not in ('input',) else ''}")
+        if i in registered:
+            w(f"  signal {sig[i]}_r : {fmt_of(i)};")
+    for name, p in ports_out.items():
+        w(f"  signal out_{p} : {fmt_of(dag.outputs[name])};")
+    w("  signal valid_r : std_logic;")
+    w("begin")
+    w("  -- combinational datapath (stage by stage)")
+    for i, node in enumerate(dag.nodes):
+        op = node.op
+        if op in STABLE_OPS:
+            continue
+        f = qdag.formats[i]
+        raw = qdag.raw[i]
+        a = [ref(j, i) for j in node.args]
+        fa = [qdag.formats[j] for j in node.args]
+        if op in ("add", "sub"):
+            terms = [f"shift_left(resize({a[k]}, {raw.width}), {raw.frac - fa[k].frac})" for k in range(2)]
+            sign = "+" if op == "add" else "-"
+            expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd})"
+        elif op == "mul":
+            expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd})"
+        elif op == "neg":
+            expr = f"rescale(-resize({a[0]}, {raw.width}), {fa[0].frac - f.frac}, {f.width}, {rnd})"
+        elif op == "clamp":
+            expr = f"rescale(clampv({a[0]}, {sig[i]}_lo, {sig[i]}_hi), {fa[0].frac - f.frac}, {f.width}, {rnd})"
+        elif op == "relu":
+            zero = f"to_signed(0, {fa[0].width})"
+            expr = f"rescale(clampv({a[0]}, {zero}, {a[0]}), {fa[0].frac - f.frac}, {f.width}, {rnd})"
+        elif op in TABLE_OPS:
+            bits = fa[0].width - qdag.table_shift[i]
+            top = fa[0].width - 1
+            addr = f"(not {a[0]}({top})) & {a[0]}({top - 1} downto {qdag.table_shift[i]})" if bits > 1 else \
+                f"(0 => not {a[0]}({top}))"
+            expr = f"{sig[i]}_rom(to_integer(unsigned(std_logic_vector'({addr}))))"
+        elif op in ("cast", "output"):
+            expr = f"rescale({a[0]}, {fa[0].frac - f.frac}, {f.width}, {rnd})"
+        else:  # pragma: no cover - QuantisedDag rejects other ops
+            raise AssertionError(op)
+        w(f"  {sig[i]} <= {expr};")
+    w("")
+    w("  process (clk)")
+    w("  begin")
+    w("    if rising_edge(clk) then")
+    w("      if rst = '1' then")
+    w("        vpipe <= (others => '0');")
+    w("        valid_r <= '0';")
+    for i, node in enumerate(dag.nodes):
+        if node.op in ("input", "delay") or i in registered:
+            w(f"        {sig[i] + ('_r' if i in registered else '')} <= (others => '0');")
+    for p in ports_out.values():
+        w(f"        out_{p} <= (others => '0');")
+    w("      else")
+    w("        if strobe = '1' then  -- sample the inputs")
+    for name, p in ports_in.items():
+        w(f"          {sig[dag.inputs[name]]} <= {p};")
+    w("        end if;")
+    w("        vpipe <= vpipe(LATENCY - 2 downto 0) & strobe;" if latency > 1 else "        vpipe(0) <= strobe;")
+    if registered:
+        w("        -- pipeline registers")
+    for i in sorted(registered):
+        w(f"        {sig[i]}_r <= {sig[i]};")
+    w("        valid_r <= vpipe(LATENCY - 1);")
+    w("        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays")
+    for name, p in ports_out.items():
+        w(f"          out_{p} <= {sig[dag.outputs[name]]};")
+    for i, node in enumerate(dag.nodes):
+        if node.op == "delay":
+            w(f"          {sig[i]} <= {sig[node.args[0]]};")
+    w("        end if;")
+    w("      end if;")
+    w("    end if;")
+    w("  end process;")
+    w("")
+    for p in ports_out.values():
+        w(f"  {p} <= out_{p};")
+    w("  valid <= valid_r;")
+    w("end architecture rtl;")
+    text = "\n".join(lines) + "\n"
+    return VhdlDesign(entity, text, latency, stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
+
+
+__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "dsp_count", "generate_vhdl", "op_delay",
+           "schedule", "vhdl_name"]
