@@ -236,7 +236,7 @@ def run_cell(cell: Mapping[str, Any], out: str | Path, gains: Mapping[str, Any] 
 def run_tune_job(job: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
     """Tune ``job["controller"]`` on ``job["robot"]`` (gd with a torch law, else spsa on the env's plant); write
     ``out/jobs/<key>.json`` with the tuned gains and the tuner's costs (seed vs tuned gains, tuning and held-out
-    seeds)."""
+    seeds, evaluated with the exact controller on the study's plant ``job["backend"]``)."""
     import torch
     from armbench.baselines.tuning import TORCH_LAWS, tune
     from armbench.experiments.study.plan import tuning_scenario
@@ -246,7 +246,7 @@ def run_tune_job(job: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
     method = job["method"] if job["controller"] in TORCH_LAWS else "spsa"
     res = tune(job["controller"], tuning_scenario(job["robot"]), method=method, iterations=int(job["iterations"]),
                tune_seeds=job["tune_seeds"], held_out_seeds=job["held_out_seeds"], plant=job["backend"],
-               progress=False)
+               eval_plant=job["backend"], progress=False)
     result = {"key": job["key"], "robot": job["robot"], "controller": job["controller"], "method": method,
               "scenario": res.scenario.name, "description": res.scenario.description,
               "gains": res.tuned_gains, "seed_gains": res.seed_gains,

@@ -26,8 +26,8 @@ quick:
   tuned:
     controllers: [ctc-pd, smc-cf]
     method: gd
-    iterations: 6
-    tune_seeds: 3
+    iterations: 3
+    tune_seeds: 2
     held_out_seeds: 2
   agents:
     - {algo: sac, base: ctc-pd}

@@ -408,7 +408,8 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
                   "Each tuned controller was tuned by `armbench.baselines.tuning.tune` on the study's tuning scenario "
                   "(the robot's task with the time-only disturbances of `constant` and `noise40`, PUMA also with "
                   "its plant constants drawn within tolerance) on tuning seeds disjoint from the evaluation seeds. "
-                  "Costs J (the tuner's ITAE + RMS + effort + chattering) on the analytic plant:", ""]
+                  "Costs J (the tuner's ITAE + RMS + effort + chattering) of the exact controller on the "
+                  f"{tunes[0].get('eval_plant', 'analytic')} plant:", ""]
         body = [[t["robot"], t["controller"], t["method"], str(t["iterations"]), str(len(t["tune_seeds"])),
                  _fmt_gains(t["seed_gains"]), _fmt_gains(t["gains"]), fmt(t["cost"]["seed/tune"]),
                  fmt(t["cost"]["tuned/tune"]), fmt(t["cost"]["seed/held_out"]), fmt(t["cost"]["tuned/held_out"]),
@@ -451,8 +452,8 @@ def _reproductions(out: Path, plan: Mapping[str, Any] | None) -> list[str]:
         text = path.read_text(encoding="utf-8")
         rel = path.parent.resolve()
         for line in text.splitlines():
-            if line.startswith("#"):
-                line = "##" + line
+            if line.startswith("#"):  # one level down, under "## Seed reproductions"
+                line = "#" + line
             line = line.replace("](", f"]({rel}/") if "](" in line and "](http" not in line else line
             parts.append(line)
         parts.append("")
