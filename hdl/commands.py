@@ -1,9 +1,59 @@
-"""Subcommands of this package for the ``armbench`` command line (placeholder: filled by the issue that builds it)."""
+"""``armbench export-hdl``: quantise, generate, simulate and synthesise a controller as fixed-point VHDL."""
 
 from __future__ import annotations
 
+import argparse
+import sys
 from typing import Any
 
 
 def register(sub: Any) -> None:
-    """Add this package's subcommands to the ``armbench`` subparsers ``sub``."""
+    """Add ``export-hdl`` to the ``armbench`` subparsers ``sub``."""
+    p = sub.add_parser("export-hdl", help="controller → fixed-point VHDL, verified in GHDL, synthesised for ECP5",
+                       description="Quantise a controller (range analysis on a closed-loop float run), generate "
+                                   "VHDL-2008, check it bit-exact against the golden model and in closed loop with "
+                                   "GHDL + cocotb, and synthesise it with ghdl/yosys/nextpnr-ecp5. Writes OUT/*.vhd, "
+                                   "OUT/report.json and OUT/report.md.")
+    p.add_argument("--robot", default="puma560", choices=["puma560", "prob"])
+    p.add_argument("--controller", default="smc-cf",
+                   help="smc-cf | smc-full | policy:PATH | best:STUDY_DIR (default smc-cf)")
+    p.add_argument("--out", default="build/hdl", help="output directory (default build/hdl)")
+    p.add_argument("--joints", type=int, default=6, help="controlled joints 1..N (default 6)")
+    p.add_argument("--scenario", default="nominal", help="scenario of the range-analysis and closed-loop runs")
+    p.add_argument("--reuse", type=int, default=1, help="multiplier reuse factor (1 = fully parallel)")
+    p.add_argument("--clock-mhz", type=float, default=150.0, help="target clock for pipelining and nextpnr")
+    p.add_argument("--input-width", type=int, default=26, help="bits of every input port (default 26)")
+    p.add_argument("--width", type=int, default=18, help="bits of internal signals (default 18)")
+    p.add_argument("--output-width", type=int, default=18, help="bits of every output port (default 18)")
+    p.add_argument("--max-width", type=int, default=48, help="widest signal allowed (default 48)")
+    p.add_argument("--rounding", default="nearest", choices=["nearest", "truncate"])
+    p.add_argument("--vectors", type=int, default=10_000, help="random vectors of the bit-exact check")
+    p.add_argument("--seconds", type=float, default=2.0, help="closed-loop co-simulation length, s")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-sim", action="store_true", help="skip the GHDL simulations")
+    p.add_argument("--no-synth", action="store_true", help="skip synthesis")
+    p.set_defaults(func=_export_hdl)
+
+
+def _export_hdl(args: argparse.Namespace) -> int:
+    from .export import ExportConfig, export
+    from .sim.runner import GHDL_MISSING, ghdl_available
+
+    cfg = ExportConfig(robot=args.robot, controller=args.controller, out=args.out, joints=args.joints,
+                       scenario=args.scenario, reuse=args.reuse, clock_mhz=args.clock_mhz,
+                       input_width=args.input_width, width=args.width, output_width=args.output_width,
+                       max_width=args.max_width, rounding=args.rounding, vectors=args.vectors,
+                       closed_loop_seconds=args.seconds, seed=args.seed, simulate=not args.no_sim,
+                       synth=not args.no_synth)
+    if (cfg.simulate or cfg.synth) and not ghdl_available():
+        print(f"error: {GHDL_MISSING}", file=sys.stderr)
+        return 2
+    try:
+        report = export(cfg, progress=lambda msg: print(msg, flush=True))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print()
+    print(report["markdown"])
+    ok = report.get("bit_exact", {}).get("passed", True) and report.get("closed_loop", {}).get("passed_golden", True)
+    return 0 if ok else 1

@@ -46,6 +46,7 @@ class ExportConfig:
     margin_bits: int = 1
     max_width: int = 48
     rounding: str = "nearest"
+    exact_products: bool = True
     clock_mhz: float = 150.0
     reuse: int = 1
     vectors: int = 10_000
@@ -115,6 +116,7 @@ def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = 
     ranges = node_ranges(dag, log)
     formats = assign_formats(dag, ranges, width=cfg.width, input_width=cfg.input_width,
                              output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=cfg.max_width,
+                             exact_products=cfg.exact_products,
                              overrides={**dict(overrides or {}), **dict(cfg.overrides)})
     return QuantisedDag(dag, formats, rounding=cfg.rounding), log, ranges
 

@@ -76,9 +76,11 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
                    input_width: int | None = None, output_width: int | None = None, const_width: int = 18,
                    frac: int | None = None, margin_bits: int = 1,
                    overrides: Mapping[str | int, FixedFormat | int] | None = None,
-                   max_width: int = 48) -> dict[int, FixedFormat]:
+                   max_width: int = 48, exact_products: bool = False) -> dict[int, FixedFormat]:
     """A fixed-point format for every node (see the module docstring for the rules).
 
+    :param exact_products: multiplier outputs keep the full product (width wa + wb, frac fa + fb): no rounding
+        or saturation right after a DSP block (shorter pipeline stages), the narrowing happens at the next op.
     :raises ValueError: a missing range, an unknown override key, a format wider than ``max_width``.
     """
     for name, w in (("width", width), ("const_width", const_width), ("max_width", max_width),
@@ -102,6 +104,9 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
             f = const_format(node.param, const_width)
         elif node.op == "delay":
             f = formats[node.args[0]]
+        elif node.op == "mul" and exact_products and i not in by_id:
+            fa, fb = (formats[j] for j in node.args)
+            f = FixedFormat(fa.width + fb.width, fa.frac + fb.frac)
         else:
             if i not in ranges:
                 raise ValueError(f"no range for signal {label!r}")

@@ -48,13 +48,13 @@ class TimingModel:
 
     ``budget`` is the clock period minus ``overhead`` (clock-to-out, setup, clock skew)."""
 
-    route: float = 0.6          # per operation (a routing hop)
-    carry_per_bit: float = 0.03  # a carry chain, per bit
-    carry_base: float = 0.5
-    mul18: float = 3.6          # one MULT18X18D (operands ≤ 18 bits)
-    mul_wide: float = 6.0       # a multiplier split over several DSPs plus the adder of the partial products
+    route: float = 1.0          # per operation (a routing hop; nextpnr shows 1–2 ns)
+    carry_per_bit: float = 0.02  # a carry chain, per bit
+    carry_base: float = 0.45
+    mul18: float = 4.0          # one MULT18X18D (operands ≤ 18 bits): a stage of its own at 150 MHz
+    mul_wide: float = 7.0       # a multiplier split over several DSPs plus the adder of the partial products
     table: float = 1.6
-    overhead: float = 1.3
+    overhead: float = 0.9
 
     def adder(self, width: int) -> float:
         return self.carry_base + self.carry_per_bit * width
@@ -338,8 +338,8 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
         elif op in TABLE_OPS:
             bits = fa[0].width - qdag.table_shift[i]
             top = fa[0].width - 1
-            addr = f"(not {a[0]}({top})) & {a[0]}({top - 1} downto {qdag.table_shift[i]})" if bits > 1 else \
-                f"(0 => not {a[0]}({top}))"
+            addr = (f"(not {a[0]}({top})) & std_logic_vector({a[0]}({top - 1} downto {qdag.table_shift[i]}))"
+                    if bits > 1 else f"(0 => not {a[0]}({top}))")
             expr = f"{sig[i]}_rom(to_integer(unsigned(std_logic_vector'({addr}))))"
         elif op in ("cast", "output"):
             expr = f"rescale({a[0]}, {fa[0].frac - f.frac}, {f.width}, {rnd})"

@@ -56,20 +56,22 @@ def run_cocotb(vhdl_files: Sequence[str | Path], toplevel: str, test_module: str
     runner = get_runner("ghdl")
     sources = [Path(f).resolve() for f in vhdl_files]
     try:
-        runner.build(vhdl_sources=sources, hdl_toplevel=toplevel, build_args=["--std=08"], build_dir=build_dir,
+        runner.build(sources=sources, hdl_toplevel=toplevel, build_args=["--std=08"], build_dir=build_dir,
                      always=True, log_file=build_log)
-    except Exception as exc:  # the runner raises on a non-zero GHDL exit; the reason is in the log
+    except (Exception, SystemExit) as exc:  # the runner raises on a non-zero GHDL exit; the reason is in the log
         log = build_log.read_text(errors="replace") if build_log.exists() else ""
         return SimResult(False, 0, 0, f"GHDL build failed: {exc}\n{log}", build_dir, None)
     results_xml = build_dir / "results.xml"
+    results_xml.unlink(missing_ok=True)
     env = {"PYTHONHASHSEED": "0", **(extra_env or {})}
     try:
         runner.test(test_module=test_module, hdl_toplevel=toplevel, hdl_toplevel_lang="vhdl", testcase=testcase,
                     seed=seed, build_dir=build_dir, test_dir=build_dir, results_xml=str(results_xml),
                     test_args=["--std=08"], extra_env=env, waves=waves, log_file=test_log)
-    except Exception as exc:
-        log = test_log.read_text(errors="replace") if test_log.exists() else ""
-        return SimResult(False, 0, 0, f"simulation failed: {exc}\n{log}", build_dir, None)
+    except (Exception, SystemExit) as exc:  # cocotb's runner exits with status 1 when a test fails
+        if not results_xml.exists():
+            log = test_log.read_text(errors="replace") if test_log.exists() else ""
+            return SimResult(False, 0, 0, f"simulation failed: {exc!r}\n{log}", build_dir, None)
     log = test_log.read_text(errors="replace") if test_log.exists() else ""
     if not results_xml.exists():
         return SimResult(False, 0, 0, "no results.xml written\n" + log, build_dir, None)

@@ -1,0 +1,75 @@
+"""Synthesis benchmark of the HDL exports against the issue-7 targets (ECP5 LFE5U-45F, nextpnr-ecp5 Fmax).
+
+    .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full]
+
+Targets: smc-cf (6 joints) ≥ 150 MHz with ≤ 4 cycles latency; smc-full ≥ 100 MHz with ≤ 1 µs latency; the policy's
+latency at its Fmax for the chosen reuse factor. Prints the table beside seed 000's Spartan-3E figures; the
+designs that are not available in this checkout are reported as such.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from armbench.hdl.export import ExportConfig, build_controller, quantise
+from armbench.hdl.report import synthesis_table
+from armbench.hdl.synth import synthesise
+from armbench.hdl.vhdl import generate_vhdl
+
+
+def run(controller: str, clock_mhz: float, out: str) -> dict:
+    cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0)
+    dag, overrides, _ = build_controller(cfg)
+    qdag, _, _ = quantise(dag, cfg, overrides)
+    design = generate_vhdl(qdag, dag.name, clock_mhz=clock_mhz)
+    path = f"{out}/{controller}/{design.entity}.vhd"
+    import pathlib
+
+    pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
+    pathlib.Path(path).write_text(design.text)
+    t0 = time.perf_counter()
+    syn = synthesise([path], design.entity, f"{out}/{controller}/synth", target_mhz=clock_mhz)
+    row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0}
+    if syn.fmax_mhz:
+        row["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
+    ins = [qdag.input_format(n).width for n in dag.inputs]
+    outs = [qdag.output_format(n).width for n in dag.outputs]
+    row["io_bits"] = f"{max(ins)} / {max(outs)}"
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="build/bench_hdl")
+    ap.add_argument("--clock-mhz", type=float, default=150.0)
+    ap.add_argument("--skip-full", action="store_true", help="skip smc-full")
+    args = ap.parse_args()
+    rows, notes = {}, []
+    for controller, clock in (("smc-cf", args.clock_mhz), ("smc-full", 100.0)):
+        if controller == "smc-full" and args.skip_full:
+            continue
+        try:
+            rows[controller] = run(controller, clock, args.out)
+        except (ValueError, RuntimeError, ImportError) as exc:
+            notes.append(f"{controller}: not available ({str(exc).splitlines()[0]})")
+    notes.append("policy: not benchmarked here (its layer-structured VHDL is built by hdl/mlp*, issue 7 part B)")
+    print(synthesis_table(rows))
+    print()
+    targets = {"smc-cf": (150.0, None, 4), "smc-full": (100.0, 1000.0, None)}
+    for name, row in rows.items():
+        fmin, ns_max, cyc_max = targets[name]
+        ok_f = row["fmax_mhz"] is not None and row["fmax_mhz"] >= fmin
+        ok_l = (cyc_max is None or row["latency_cycles"] <= cyc_max) and (
+            ns_max is None or (row.get("latency_ns") or 1e9) <= ns_max)
+        target = f"≤ {cyc_max} cycles" if cyc_max else f"≤ {ns_max:g} ns"
+        print(f"{name}: Fmax {row['fmax_mhz']:.1f} MHz (target ≥ {fmin:g}: {'met' if ok_f else 'NOT met'}), latency "
+              f"{row['latency_cycles']} cycles = {row.get('latency_ns', float('nan')):.1f} ns (target "
+              f"{target}: {'met' if ok_l else 'NOT met'}); "
+              f"synthesis + place and route {row['seconds']:.0f} s")
+    for n in notes:
+        print(n)
+
+
+if __name__ == "__main__":
+    main()
