@@ -1,0 +1,167 @@
+"""Training configuration: :class:`TrainConfig`, the profiles of ``hyperparameters.yaml`` and the seed ranges.
+
+Seed ranges (every episode's disturbance draws come from its reset seed, see ``armbench.envs.scenarios``):
+
+| range | used by |
+|---|---|
+| [0, 80 000) | training resets (drawn per episode from ``SeedSequence([cfg.seed, env index, episode index])``) |
+| :data:`EVAL_SEEDS` = 90 000 … 90 009 | the periodic evaluation during training (best-model selection) |
+| [95 000, 100 000) | ``armbench evaluate`` and ``benchmarks/bench_residual.py`` (from 95 000 up) |
+| ≥ 100 000 | the study (issue 6) |
+
+So training never sees an evaluation seed, and the best model is not selected on the seeds it is reported on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+#: the held-out seeds of the periodic evaluation during training (never used by training resets)
+EVAL_SEEDS: tuple[int, ...] = tuple(range(90_000, 90_010))
+#: training resets draw their seeds in [0, TRAIN_SEED_END)
+TRAIN_SEED_END = 80_000
+#: first seed of ``armbench evaluate`` and of the benchmark (held out from training and from model selection)
+EVALUATE_SEED_START = 95_000
+#: the study's seeds start here
+STUDY_SEED_START = 100_000
+
+ALGOS = ("sac", "td3", "ppo")
+ROBOTS = ("puma560", "prob")
+BACKENDS = ("pybullet", "analytic")
+HYPERPARAMETERS_FILE = Path(__file__).with_name("hyperparameters.yaml")
+#: keys of hyperparameters.yaml that are armbench's, not the SB3 constructor's
+ARMBENCH_KEYS = ("timesteps", "eval_freq", "checkpoint_freq", "norm_reward", "action_noise", "torch_threads",
+                 "init_output_scale")
+
+
+@functools.lru_cache(maxsize=1)
+def _load_profiles() -> dict[str, dict[str, dict[str, Any]]]:
+    import yaml
+
+    data = yaml.safe_load(HYPERPARAMETERS_FILE.read_text(encoding="utf-8"))
+    if not isinstance(data, dict):
+        raise ValueError(f"{HYPERPARAMETERS_FILE}: expected a mapping profile -> algorithm -> hyperparameters")
+    for profile, table in data.items():
+        missing = [a for a in ALGOS if a not in (table or {})]
+        if missing:
+            raise ValueError(f"{HYPERPARAMETERS_FILE}: profile {profile!r} lacks algorithm(s) {missing}")
+    return data
+
+
+#: profile name -> algorithm -> hyperparameters (a read-only view of hyperparameters.yaml)
+PROFILES: Mapping[str, Mapping[str, Mapping[str, Any]]] = _load_profiles()
+
+
+def hyperparameters(profile: str, algo: str) -> dict[str, Any]:
+    """A fresh copy of the hyperparameters of ``algo`` in ``profile`` (``ValueError`` if either is unknown)."""
+    import copy
+
+    if profile not in PROFILES:
+        raise ValueError(f"unknown profile {profile!r}; accepted: {list(PROFILES)}")
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; accepted: {list(ALGOS)}")
+    return copy.deepcopy(dict(PROFILES[profile][algo]))
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """Everything that defines one training run (saved as ``config.yaml`` beside the model).
+
+    :param robot: ``"puma560"`` or ``"prob"``.
+    :param base: the base controller's name (``armbench.baselines``) or ``"none"`` (pure RL).
+    :param algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
+    :param scenario: a scenario name of ``armbench.envs.scenarios`` (``"+"`` joins several).
+    :param timesteps: training budget in agent steps (summed over envs); ``None`` → the profile's.
+    :param seed: the run's seed (SB3's, and the root of the training resets' seeds).
+    :param n_envs: parallel training envs (``SubprocVecEnv`` when > 1).
+    :param profile: ``"quick"`` or ``"full"`` (``hyperparameters.yaml``).
+    :param backend: ``"pybullet"`` or ``"analytic"``.
+    :param gains: overrides of the base's default gains (``None``: ``baselines/gains.yaml``).
+    :param alpha: residual bound as a fraction of the torque limit (``None``: 0.2 with a base, 1.0 without).
+    :param control_dt: the agent's control period, s (a multiple of the 1 ms physics step).
+    :param overrides: hyperparameters replacing the profile's (same keys as ``hyperparameters.yaml``).
+    """
+
+    robot: str = "puma560"
+    base: str = "ctc-pd"
+    algo: str = "sac"
+    scenario: str = "uncertainty+payload"
+    timesteps: int | None = None
+    seed: int = 0
+    n_envs: int = 1
+    profile: str = "quick"
+    backend: str = "pybullet"
+    gains: dict[str, Any] | None = None
+    alpha: float | None = None
+    control_dt: float = 0.01
+    overrides: dict[str, Any] | None = None
+
+    def __post_init__(self) -> None:
+        from armbench.baselines import CONTROLLERS
+        from armbench.envs.scenarios import scenario_names
+
+        def choice(name: str, value: Any, accepted: tuple[str, ...]) -> None:
+            if value not in accepted:
+                raise ValueError(f"unknown {name} {value!r}; accepted: {list(accepted)}")
+
+        choice("robot", self.robot, ROBOTS)
+        choice("base", self.base, ("none", *CONTROLLERS))
+        choice("algo", self.algo, ALGOS)
+        choice("profile", self.profile, tuple(PROFILES))
+        choice("backend", self.backend, BACKENDS)
+        scenario_names(self.scenario)
+        for name in ("seed", "n_envs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "n_envs" else 0):
+                raise ValueError(f"{name} must be an integer >= {1 if name == 'n_envs' else 0}, got {v!r}")
+        if self.timesteps is not None and (isinstance(self.timesteps, bool) or not isinstance(self.timesteps, int)
+                                           or self.timesteps < 1):
+            raise ValueError(f"timesteps must be a positive integer or None (the profile's), got {self.timesteps!r}")
+        if self.alpha is not None and not (isinstance(self.alpha, (int, float)) and 0 < self.alpha <= 1):
+            raise ValueError(f"alpha must be in (0, 1] or None, got {self.alpha!r}")
+        if self.gains is not None and not isinstance(self.gains, Mapping):
+            raise ValueError(f"gains must be a mapping of gain name -> value or None, got {self.gains!r}")
+        if self.gains and self.base == "none":
+            raise ValueError("gains given with base='none' (pure RL has no controller)")
+        if not (isinstance(self.control_dt, (int, float)) and self.control_dt > 0):
+            raise ValueError(f"control_dt must be a positive time in s, got {self.control_dt!r}")
+        unknown = sorted(set(self.overrides or {}) - set(hyperparameters(self.profile, self.algo)) -
+                         set(ARMBENCH_KEYS))
+        if unknown:
+            raise ValueError(f"unknown hyperparameter override(s) {unknown} for {self.algo}; accepted: "
+                             f"{sorted(set(hyperparameters(self.profile, self.algo)) | set(ARMBENCH_KEYS))}")
+
+    @property
+    def hyperparameters(self) -> dict[str, Any]:
+        """The profile's hyperparameters of ``algo`` with ``overrides`` applied."""
+        hp = hyperparameters(self.profile, self.algo)
+        hp.update(dict(self.overrides or {}))
+        return hp
+
+    @property
+    def total_timesteps(self) -> int:
+        """``timesteps`` or the profile's budget."""
+        return int(self.timesteps if self.timesteps is not None else self.hyperparameters["timesteps"])
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (lists instead of arrays) for YAML."""
+        from armbench.experiments.reproduce.report import _plain
+
+        return _plain(dataclasses.asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"unknown TrainConfig key(s) {unknown}; accepted: {sorted(names)}")
+        return cls(**dict(data))
+
+
+__all__ = ["ALGOS", "EVALUATE_SEED_START", "EVAL_SEEDS", "PROFILES", "STUDY_SEED_START", "TRAIN_SEED_END",
+           "TrainConfig", "hyperparameters"]
