@@ -34,6 +34,16 @@ def _parse_gains(text: str | None, robot: str | None, base: str | None) -> dict[
 
 
 def _train(args: argparse.Namespace) -> int:
+    try:
+        return _train_checked(args)
+    except ValueError as exc:
+        import sys
+
+        print(f"armbench train: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _train_checked(args: argparse.Namespace) -> int:
     import dataclasses
     import sys
     from pathlib import Path
@@ -63,6 +73,16 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
+    try:
+        return _evaluate_checked(args)
+    except ValueError as exc:
+        import sys
+
+        print(f"armbench evaluate: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _evaluate_checked(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from armbench.agents.evaluation import evaluate, metrics_table, plot_episode

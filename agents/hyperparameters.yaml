@@ -2,8 +2,9 @@
 #
 # "quick": fits about 10 minutes of training on 2 CPU cores (measured on the project machine, PUMA on PyBullet
 #   with the ctc-pd base: the env + base step at ~1000 agent steps/s (10 ms control period, 10 physics steps each);
-#   an SAC update with [64, 64] nets and batch 256 on one torch thread takes ~5.5 ms). So SAC/TD3 run ~150 agent
-#   steps/s with one update per step: 60 000 steps ≈ 7 min of updates + periodic evaluation.
+#   an SAC update with [64, 64] nets and batch 256 on one torch thread takes ~5.8 ms). So SAC/TD3 run ~150 agent
+#   steps/s with one update per step on a free core: 40 000 steps ≈ 4.5 min + periodic evaluation (~0.5 min), one
+#   core per training.
 # "full": the same algorithms with 10× the budget and wider nets, for the study's final runs.
 #
 # Every key except the ones listed under "armbench keys" is passed unchanged to the SB3 algorithm's constructor
@@ -22,14 +23,14 @@
 
 quick:
   sac:
-    timesteps: 60000          # 200 episodes of 3 s (300 agent steps each)
-    eval_freq: 6000           # 10 evaluations over training
-    checkpoint_freq: 15000    # 4 checkpoints
+    timesteps: 40000          # 133 episodes of 3 s (300 agent steps each)
+    eval_freq: 4000           # 10 evaluations over training
+    checkpoint_freq: 10000    # 4 checkpoints
     norm_reward: true         # the two robots' error scales differ by 20× (PUMA ~0.05 rad, P-Rob ~0.9 rad)
     torch_threads: 1          # one core per training; the env runs in the same process (n_envs = 1)
     init_output_scale: 0.01   # untrained residual ≈ 0
     learning_rate: 0.001      # high for a short budget; small nets tolerate it
-    buffer_size: 60000        # the whole run fits (no sample is forgotten)
+    buffer_size: 40000        # the whole run fits (no sample is forgotten)
     learning_starts: 1500     # 5 episodes of the base alone (action ≈ 0) before the first update
     batch_size: 256
     tau: 0.01                 # target-network Polyak rate, faster than SB3's 0.005 for the short run
@@ -41,15 +42,15 @@ quick:
       net_arch: [64, 64]      # actor and critics: 2 hidden layers of 64 ReLU units
       log_std_init: -3.0      # initial exploration σ ≈ 0.05 of the residual bound
   td3:
-    timesteps: 60000
-    eval_freq: 6000
-    checkpoint_freq: 15000
+    timesteps: 40000
+    eval_freq: 4000
+    checkpoint_freq: 10000
     norm_reward: true
     torch_threads: 1
     init_output_scale: 0.01
     action_noise: 0.1         # Gaussian exploration σ = 0.1 (of the residual bound)
     learning_rate: 0.001
-    buffer_size: 60000
+    buffer_size: 40000
     learning_starts: 1500
     batch_size: 256
     tau: 0.01
@@ -60,7 +61,7 @@ quick:
     policy_kwargs:
       net_arch: [64, 64]
   ppo:
-    timesteps: 150000         # PPO's updates are cheaper per step (batched epochs): 500 episodes in ~8 min
+    timesteps: 150000         # PPO updates are cheaper per step (batched epochs): 500 episodes in ~4 min
     eval_freq: 15000
     checkpoint_freq: 30000
     norm_reward: true
