@@ -14,7 +14,7 @@ import time
 
 from armbench.hdl.export import ExportConfig, build_controller, quantise
 from armbench.hdl.report import synthesis_table
-from armbench.hdl.synth import synthesise
+from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
 from armbench.hdl.vhdl import generate_vhdl
 
 
@@ -23,6 +23,10 @@ def run(controller: str, clock_mhz: float, out: str) -> dict:
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
     design = generate_vhdl(qdag, dag.name, clock_mhz=clock_mhz)
+    if design.dsp_estimate > ECP5_45F_MULT18:
+        raise ValueError(f"{design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D, the "
+                         f"LFE5U-45F has {ECP5_45F_MULT18}; needs multiplier sharing (reuse > 1, not implemented); "
+                         f"latency {design.latency} cycles at the scheduled {clock_mhz:g} MHz")
     path = f"{out}/{controller}/{design.entity}.vhd"
     import pathlib
 
@@ -52,7 +56,7 @@ def main() -> None:
         try:
             rows[controller] = run(controller, clock, args.out)
         except (ValueError, RuntimeError, ImportError) as exc:
-            notes.append(f"{controller}: not available ({str(exc).splitlines()[0]})")
+            notes.append(f"{controller}: not synthesised: {str(exc).splitlines()[0]}")
     notes.append("policy: not benchmarked here (its layer-structured VHDL is built by hdl/mlp*, issue 7 part B)")
     print(synthesis_table(rows))
     print()

@@ -26,6 +26,7 @@ from .dag import Dag
 from .fixed import FixedFormat
 from .golden import FloatStepper, QuantisedDag, sqnr_db
 from .ranges import assign_formats, log_closed_loop, node_label, node_ranges
+from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
 CONTROLLERS = ("smc-cf", "smc-full", "policy:PATH", "best:STUDY_DIR")
@@ -243,6 +244,11 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     params = {**params, "scenario": cfg.scenario, "input_width": cfg.input_width, "width": cfg.width,
               "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": cfg.rounding}
     design = generate_vhdl(qdag, dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=params)
+    if cfg.synth and design.dsp_estimate > ECP5_45F_MULT18:
+        raise ValueError(f"{dag.name}: {design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D "
+                         f"but the LFE5U-45F has {ECP5_45F_MULT18}, at reuse factor {cfg.reuse} (multiplier sharing, "
+                         "reuse > 1, is not implemented by this back end); use fewer joints, or --no-synth to "
+                         "generate and simulate only")
     vhdl_path = out / f"{design.entity}.vhd"
     write_text_atomically(vhdl_path, design.text)
     progress(f"      {vhdl_path}: latency {design.latency} cycles, {design.multipliers} multipliers")

@@ -108,6 +108,47 @@ class QuantisedDag:
                 raise ValueError(f"node {self.label(i)}: op {node.op!r} has no fixed-point mapping; "
                                  f"supported: input const add sub mul neg clamp relu cast sin cos tanh delay output")
         self.wide = max(r.width for r in self.raw.values()) > INT64_SAFE_BITS
+        self.bounds, self.saturates = self._static_bounds()
+
+    def _static_bounds(self) -> tuple[dict[int, tuple[float, float]], dict[int, bool]]:
+        """Interval of every node's value implied by the formats (inputs anywhere in theirs) and, per node,
+        whether its re-alignment can saturate at all (if not, the VHDL needs no saturation logic there)."""
+        bounds: dict[int, tuple[float, float]] = {}
+        sat: dict[int, bool] = {}
+        for i, node in enumerate(self.dag.nodes):
+            f = self.formats[i]
+            b = [bounds[j] for j in node.args]
+            if node.op == "input":
+                raw = (f.min_value, f.max_value)
+            elif node.op == "const":
+                v = self.const_ints[i] * f.lsb
+                raw = (v, v)
+            elif node.op == "add":
+                raw = (b[0][0] + b[1][0], b[0][1] + b[1][1])
+            elif node.op == "sub":
+                raw = (b[0][0] - b[1][1], b[0][1] - b[1][0])
+            elif node.op == "mul":
+                p = [x * y for x in b[0] for y in b[1]]
+                raw = (min(p), max(p))
+            elif node.op == "neg":
+                raw = (-b[0][1], -b[0][0])
+            elif node.op == "clamp":
+                fa = self.formats[node.args[0]]
+                lo, hi = (v * fa.lsb for v in self.clamp_ints[i])
+                raw = (min(max(b[0][0], lo), hi), max(min(b[0][1], hi), lo))
+            elif node.op == "relu":
+                raw = (max(b[0][0], 0.0), max(b[0][1], 0.0))
+            elif node.op in TABLE_OPS:
+                raw = (float(np.min(self.tables[i])) * f.lsb, float(np.max(self.tables[i])) * f.lsb)
+            else:  # delay, cast, output
+                raw = b[0]
+            # a right shift (rounding or truncating) moves a value by less than one LSB of the target
+            src = self.raw[i].frac if node.op in ("add", "sub", "mul") else (
+                self.formats[node.args[0]].frac if node.args else f.frac)
+            slack = f.lsb if src > f.frac else 0.0
+            sat[i] = raw[0] - slack < f.min_value or raw[1] + slack > f.max_value
+            bounds[i] = (max(raw[0], f.min_value), min(raw[1], f.max_value))
+        return bounds, sat
 
     # -- construction helpers ------------------------------------------------------------------------------------
     def label(self, i: int) -> str:

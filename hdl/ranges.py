@@ -79,7 +79,7 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
                    max_width: int = 48, exact_products: bool = False) -> dict[int, FixedFormat]:
     """A fixed-point format for every node (see the module docstring for the rules).
 
-    :param exact_products: multiplier outputs keep the full product (width wa + wb, frac fa + fb): no rounding
+    :param exact_products: multiplier outputs keep the full product (width wa + wb ≤ 2·width, frac fa + fb): no rounding
         or saturation right after a DSP block (shorter pipeline stages), the narrowing happens at the next op.
     :raises ValueError: a missing range, an unknown override key, a format wider than ``max_width``.
     """
@@ -97,6 +97,12 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
         else:
             raise ValueError(f"override {key!r} names no signal of graph {dag.name!r}; signals: "
                              f"{', '.join(list(labels)[:40])}{' ...' if len(labels) > 40 else ''}")
+    # the argument of a clamp must reach the clamp's bounds, so that the clamp (not the format) limits the value
+    ranges = dict(ranges)
+    for node in dag.nodes:
+        if node.op == "clamp" and node.args[0] in ranges:
+            lo, hi = ranges[node.args[0]]
+            ranges[node.args[0]] = (min(lo, node.param[0]), max(hi, node.param[1]))
     formats: dict[int, FixedFormat] = {}
     for i, node in enumerate(dag.nodes):
         label = node_label(dag, i)
@@ -104,7 +110,8 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
             f = const_format(node.param, const_width)
         elif node.op == "delay":
             f = formats[node.args[0]]
-        elif node.op == "mul" and exact_products and i not in by_id:
+        elif (node.op == "mul" and exact_products and i not in by_id
+              and sum(formats[j].width for j in node.args) <= 2 * width):
             fa, fb = (formats[j] for j in node.args)
             f = FixedFormat(fa.width + fb.width, fa.frac + fb.frac)
         else:
@@ -128,15 +135,36 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
             override = by_id.get(i)
             if isinstance(override, FixedFormat):
                 f = override
+            elif override == "exact":
+                f = _exact_format(dag, i, formats)
             elif frac is not None and override is None:
                 f = format_for_range(lo, hi, frac, margin)
             else:
                 f = width_format(lo, hi, int(override) if override is not None else w, margin)
+        if node.op in ("clamp", "relu", "cast", "output", "neg") and not isinstance(by_id.get(i), FixedFormat):
+            arg = formats[node.args[0]]
+            if f.frac > arg.frac:  # no more fraction bits than the argument has: they would only be zeros
+                f = FixedFormat(f.width, arg.frac)
         if f.width > max_width:
             raise ValueError(f"signal {label!r} ({node.op}) needs {f.width} bits ({f}), more than max_width "
                              f"= {max_width}: its range is {ranges.get(i)}; allow more bits or lower the precision")
         formats[i] = f
     return formats
+
+
+def _exact_format(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> FixedFormat:
+    node = dag.nodes[i]
+    a = [formats[j] for j in node.args]
+    if node.op in ("add", "sub"):
+        frac = max(x.frac for x in a)
+        return FixedFormat(max(x.width + frac - x.frac for x in a) + 1, frac)
+    if node.op == "neg":
+        return FixedFormat(a[0].width + 1, a[0].frac)
+    if node.op in ("cast", "output", "relu"):
+        return a[0]
+    if node.op == "mul":
+        return FixedFormat(a[0].width + a[1].width, a[0].frac + a[1].frac)
+    raise ValueError(f"override 'exact' is not defined for {node_label(dag, i)!r} (op {node.op})")
 
 
 def log_closed_loop(dag: Dag, robot: str = "puma560", scenario: str = "nominal", seconds: float = 3.0,

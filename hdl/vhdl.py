@@ -48,13 +48,18 @@ class TimingModel:
 
     ``budget`` is the clock period minus ``overhead`` (clock-to-out, setup, clock skew)."""
 
-    route: float = 1.0          # per operation (a routing hop; nextpnr shows 1–2 ns)
+    # calibrated on single registered operations through yosys 0.70 / nextpnr-ecp5 (LFE5U-45F, speed 6):
+    # a 27-bit subtract 287 MHz; the same with saturation to 18 bits 144.5 MHz; an 18×18 product 143.8 MHz;
+    # a clamp, an add and its rounding in series ≈ 10 ns (smc-cf critical path)
+    route: float = 1.0          # per operation (a routing hop)
     carry_per_bit: float = 0.02  # a carry chain, per bit
     carry_base: float = 0.45
-    mul18: float = 4.0          # one MULT18X18D (operands ≤ 18 bits): a stage of its own at 150 MHz
-    mul_wide: float = 7.0       # a multiplier split over several DSPs plus the adder of the partial products
+    mul18: float = 4.45         # one MULT18X18D (operands ≤ 18 bits), combinational (yosys packs no registers)
+    mul_wide: float = 7.5       # a multiplier split over several DSPs plus the adder of the partial products
     table: float = 1.6
-    overhead: float = 0.9
+    saturate: float = 3.4       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
+    mux: float = 0.4            # a wide 2:1 or 3:1 select
+    overhead: float = 1.5       # clock-to-out, setup, the register's input mux
 
     def adder(self, width: int) -> float:
         return self.carry_base + self.carry_per_bit * width
@@ -76,16 +81,18 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
     elif node.op == "mul":
         t += tm.mul18 if max(x.width for x in a) <= 18 else tm.mul_wide
     elif node.op == "clamp":
-        t += tm.adder(raw.width) + 0.4
+        t += tm.adder(raw.width) + tm.mux
     elif node.op == "relu":
         t += 0.4
     elif node.op in TABLE_OPS:
         return t + tm.table
     shift = (a[0].frac if node.op in ("neg", "clamp", "relu", "cast", "output") else raw.frac) - f.frac
+    if node.op in ("cast", "output") and shift == 0 and not qdag.saturates[i]:
+        return 0.0  # a wire
     if shift > 0 and qdag.rounding == "nearest":
         t += tm.adder(raw.width - shift + 1)
-    if raw.width - shift > f.width:  # saturation: a compare and a mux
-        t += tm.adder(raw.width - shift) + 0.4
+    if qdag.saturates[i]:  # saturation: a LUT tree on the top bits and a mux
+        t += tm.saturate
     return t
 
 
@@ -240,11 +247,13 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     w(f"end entity {entity};")
     w("")
     w(f"architecture rtl of {entity} is")
-    w("  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate")
-    w("  function rescale(x : signed; s : integer; w : positive; rnd : boolean) return signed is")
-    w("    constant L : positive := x'length + 2 + maximum(-s, 0);")
+    w("  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate when sat")
+    w("  -- (sat is false only where the formats prove that the value fits)")
+    w("  function rescale(x : signed; s : integer; w : positive; rnd : boolean; sat : boolean := true)")
+    w("    return signed is")
+    w("    constant L : positive := maximum(x'length + 2 + maximum(-s, 0), w + 1);")
     w("    variable v : signed(L - 1 downto 0);")
-    w("    variable hi, lo : signed(L - 1 downto 0);")
+    w("    variable r : signed(w - 1 downto 0);")
     w("  begin")
     w("    v := resize(x, L);")
     w("    if s > 0 then")
@@ -255,16 +264,13 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     w("    elsif s < 0 then")
     w("      v := shift_left(v, -s);")
     w("    end if;")
-    w("    if L > w then")
-    w("      hi := shift_left(to_signed(1, L), w - 1) - 1;")
-    w("      lo := -shift_left(to_signed(1, L), w - 1);")
-    w("      if v > hi then")
-    w("        v := hi;")
-    w("      elsif v < lo then")
-    w("        v := lo;")
-    w("      end if;")
+    w("    r := v(w - 1 downto 0);")
+    w("    -- overflow when the bits above w-1 are not copies of the sign bit: saturate (no comparator chain)")
+    w("    if sat and v(L - 1 downto w - 1) /= (L - 1 downto w - 1 => v(L - 1)) then")
+    w("      r := (others => not v(L - 1));")
+    w("      r(w - 1) := v(L - 1);")
     w("    end if;")
-    w("    return resize(v, w);")
+    w("    return r;")
     w("  end function;")
     w("")
     w("  function clampv(x, lo, hi : signed) return signed is")
@@ -322,19 +328,20 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
         raw = qdag.raw[i]
         a = [ref(j, i) for j in node.args]
         fa = [qdag.formats[j] for j in node.args]
+        nosat = "" if qdag.saturates[i] else ", false"
         if op in ("add", "sub"):
             terms = [f"shift_left(resize({a[k]}, {raw.width}), {raw.frac - fa[k].frac})" for k in range(2)]
             sign = "+" if op == "add" else "-"
-            expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd})"
+            expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "mul":
-            expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd})"
+            expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "neg":
-            expr = f"rescale(-resize({a[0]}, {raw.width}), {fa[0].frac - f.frac}, {f.width}, {rnd})"
+            expr = f"rescale(-resize({a[0]}, {raw.width}), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "clamp":
-            expr = f"rescale(clampv({a[0]}, {sig[i]}_lo, {sig[i]}_hi), {fa[0].frac - f.frac}, {f.width}, {rnd})"
+            expr = f"rescale(clampv({a[0]}, {sig[i]}_lo, {sig[i]}_hi), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "relu":
             zero = f"to_signed(0, {fa[0].width})"
-            expr = f"rescale(clampv({a[0]}, {zero}, {a[0]}), {fa[0].frac - f.frac}, {f.width}, {rnd})"
+            expr = f"rescale(clampv({a[0]}, {zero}, {a[0]}), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op in TABLE_OPS:
             bits = fa[0].width - qdag.table_shift[i]
             top = fa[0].width - 1
@@ -342,7 +349,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
                     if bits > 1 else f"(0 => not {a[0]}({top}))")
             expr = f"{sig[i]}_rom(to_integer(unsigned(std_logic_vector'({addr}))))"
         elif op in ("cast", "output"):
-            expr = f"rescale({a[0]}, {fa[0].frac - f.frac}, {f.width}, {rnd})"
+            expr = f"rescale({a[0]}, {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
         else:  # pragma: no cover - QuantisedDag rejects other ops
             raise AssertionError(op)
         w(f"  {sig[i]} <= {expr};")

@@ -79,10 +79,10 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     return dag
 
 
-def format_overrides(joints: int, input_width: int) -> dict[str, int]:
-    """Widths the law needs beyond the defaults: e = q_d − q exact (input width + 1), so that Δe (multiplied by
-    Kb/Ts and Ka/(φ·Ts), up to 4·10⁵) keeps the inputs' resolution."""
-    return {f"e{j + 1}": input_width + 1 for j in range(joints)}
+def format_overrides(joints: int, input_width: int) -> dict[str, int | str]:
+    """Formats the law needs beyond the defaults: e = q_d − q exact (no rounding, no saturation), so that Δe
+    (multiplied by Kb/Ts and Ka/(φ·Ts), up to 4·10⁵) keeps the inputs' resolution."""
+    return {f"e{j + 1}": "exact" for j in range(joints)}
 
 
 def reference_law(q_d: np.ndarray, q: np.ndarray, robot: str = "puma560", gains: Mapping[str, Any] | None = None,
