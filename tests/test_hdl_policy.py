@@ -5,40 +5,45 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from armbench.hdl import mlp
 from armbench.hdl.frontends.policy import load_policy, mlp_dag
+from armbench.hdl.sim.runner import GHDL_MISSING, ghdl_available
 
 N_OBS, N_ACT = 6, 3
 
 
-class _BoxEnv(gym.Env):
-    """A tiny continuous env: 6 observations in ±5 (offset), 3 actions in [-2, 2]; random dynamics."""
+def _box_env(n_obs: int = N_OBS, n_act: int = N_ACT):
+    """A tiny continuous env class: observations around an offset ramp (clipped to ±5), actions in [-2, 2]."""
 
-    observation_space = gym.spaces.Box(-5.0, 5.0, (N_OBS,), np.float32)
-    action_space = gym.spaces.Box(-2.0, 2.0, (N_ACT,), np.float32)
+    class BoxEnv(gym.Env):
+        observation_space = gym.spaces.Box(-5.0, 5.0, (n_obs,), np.float32)
+        action_space = gym.spaces.Box(-2.0, 2.0, (n_act,), np.float32)
 
-    def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
-        return self._obs(), {}
+        def reset(self, *, seed=None, options=None):
+            super().reset(seed=seed)
+            return self._obs(), {}
 
-    def _obs(self):
-        return (self.np_random.normal(0.0, 1.5, N_OBS) + np.arange(N_OBS) * 0.5).astype(np.float32).clip(-5, 5)
+        def _obs(self):
+            return (self.np_random.normal(0.0, 1.5, n_obs) + np.arange(n_obs) * 0.5).astype(np.float32).clip(-5, 5)
 
-    def step(self, action):
-        return self._obs(), 0.0, False, False, {}
+        def step(self, action):
+            return self._obs(), 0.0, False, False, {}
+
+    return BoxEnv
 
 
-def _save_run(tmp_path, algo: str, activation=None, normalise=True, net_arch=(32, 32)):
+def _save_run(tmp_path, algo: str, activation=None, normalise=True, net_arch=(32, 32), n_obs=N_OBS, n_act=N_ACT):
     import stable_baselines3 as sb3
     import torch
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    venv = DummyVecEnv([_BoxEnv])
+    venv = DummyVecEnv([_box_env(n_obs, n_act)])
     venv.seed(0)
     if normalise:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=3.0)
         venv.reset()
         for _ in range(300):  # collect observation statistics
-            venv.step(np.zeros((1, N_ACT), np.float32))
+            venv.step(np.zeros((1, n_act), np.float32))
     kwargs = dict(net_arch=list(net_arch))
     if activation is not None:
         kwargs["activation_fn"] = activation
@@ -56,9 +61,9 @@ def _save_run(tmp_path, algo: str, activation=None, normalise=True, net_arch=(32
     return run, model, venv
 
 
-def _observations(n: int, seed: int) -> np.ndarray:
+def _observations(n: int, seed: int, n_obs: int = N_OBS) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    return (rng.normal(0.0, 2.0, (n, N_OBS)) + np.arange(N_OBS) * 0.5).astype(np.float32)
+    return (rng.normal(0.0, 2.0, (n, n_obs)) + np.arange(n_obs) * 0.5).astype(np.float32)
 
 
 @pytest.mark.parametrize("algo", ["SAC", "TD3", "PPO"])
@@ -100,3 +105,72 @@ def test_missing_normalisation_file_is_an_error(tmp_path):
         load_policy(run)
     with pytest.raises(ValueError, match="no policy model"):
         load_policy(tmp_path / "nowhere")
+
+
+# -- fixed point ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("algo", ["SAC", "PPO"])
+def test_quantised_policy_is_close_to_the_float_policy(tmp_path, algo):
+    run, _, _ = _save_run(tmp_path, algo)
+    spec = load_policy(run)
+    obs = _observations(3000, 4)
+    q = mlp.quantise_mlp(spec, obs[:2000])
+    rep = q.report(obs[2000:])  # held-out observations
+    assert rep["sqnr_db"] > 35.0, rep
+    assert rep["max_abs_error"] < 0.1  # of actions in [-2, 2]
+    assert [s["signal"] for s in rep["signals"]][:2] == ["input", "norm.weight"]
+
+
+def test_golden_model_matches_its_definition(tmp_path):
+    """The integer model against a direct float evaluation of the quantised net (same formats, exact rational
+    arithmetic in float64 at these widths): catches a wrong shift, bias alignment or table index."""
+    run, _, _ = _save_run(tmp_path, "TD3", net_arch=(16,))
+    q = mlp.quantise_mlp(load_policy(run), _observations(2000, 5))
+    ints = mlp.bit_exact_vectors(q, 2000, seed=1)
+    out, trace = mlp.golden_mlp(q, ints, trace=True)
+    x = q.in_fmt.to_float(ints)
+    for layer, got in zip(q.layers, trace["outputs"], strict=True):
+        w = layer.w_fmt.to_float(layer.dense_weight())
+        acc = x @ w.T + np.ldexp(layer.bias.astype(np.float64), -layer.acc_frac)
+        y = np.clip(np.floor(np.ldexp(acc, layer.out_fmt.frac) + 0.5), layer.lo, layer.hi).astype(np.int64)
+        if layer.table is not None:
+            y = layer.table[y - layer.out_fmt.min_int]
+        np.testing.assert_array_equal(got, y)
+        x = layer.result_fmt.to_float(got)
+    assert sum(trace["overflows"]) > 0  # the extreme vectors do saturate somewhere
+
+
+def test_reuse_too_small_for_the_device_names_the_layer(tmp_path):
+    run, _, _ = _save_run(tmp_path, "SAC", net_arch=(64, 64))
+    q = mlp.quantise_mlp(load_policy(run), _observations(500, 6))
+    with pytest.raises(ValueError, match=r"dense1 with 64 .*raise reuse to at least"):
+        mlp.emit_mlp_vhdl(q, reuse=64, out_dir=tmp_path)
+    em = mlp.emit_mlp_vhdl(q, reuse=256, out_dir=tmp_path)
+    assert em.dsp_blocks <= mlp.ECP5_45F_MULTIPLIERS
+    assert em.latency == sum(s.cycles + 2 + (la.table is not None) for s, la in zip(em.schedule, q.layers, strict=True))
+    assert f"Latency: {em.latency} clock cycles" in em.path.read_text()
+
+
+def test_range_beyond_the_allowed_bits_is_an_error(tmp_path):
+    run, _, _ = _save_run(tmp_path, "TD3", normalise=False, net_arch=(8,))
+    spec = load_policy(run)
+    with pytest.raises(ValueError, match="input: its values reach"):
+        mlp.quantise_mlp(spec, _observations(100, 7) * 1e6, in_width=12)
+
+
+@pytest.mark.skipif(not ghdl_available(), reason=GHDL_MISSING)
+@pytest.mark.parametrize("algo, net_arch, n_random", [("TD3", (8, 8), 10000), ("PPO", (8,), 2000)])
+def test_ghdl_mlp_is_bit_exact(tmp_path, algo, net_arch, n_random):
+    """The generated VHDL in GHDL equals the golden model on every vector (TD3: ReLU + squash ROM; PPO: tanh
+    ROM + output clip), and done comes exactly at the documented latency (checked inside the cocotb test)."""
+    run, _, _ = _save_run(tmp_path, algo, net_arch=net_arch, n_obs=4, n_act=2)
+    spec = load_policy(run)
+    obs = _observations(1000, 8, n_obs=4)
+    q = mlp.quantise_mlp(spec, obs)
+    em = mlp.emit_mlp_vhdl(q, reuse=8, out_dir=tmp_path / "hdl")
+    vectors = mlp.bit_exact_vectors(q, n_random, obs[:200], seed=2)
+    got = mlp.simulate_mlp(em, vectors, spec.n_act, tmp_path / "sim")
+    want = mlp.golden_mlp(q, vectors)
+    bad = np.nonzero(np.any(got != want, axis=1))[0]
+    assert bad.size == 0, f"{bad.size} of {len(vectors)} vectors differ, first {vectors[bad[:3]]}: " \
+                          f"GHDL {got[bad[:3]]} vs golden {want[bad[:3]]}"
+    assert len(vectors) >= n_random + 200

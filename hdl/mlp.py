@@ -1,0 +1,685 @@
+"""The layer-structured fixed-point MLP: quantisation, bit-exact integer golden model, VHDL-2008 with a reuse factor.
+
+Entry points (for ``armbench export-hdl --controller policy:PATH``)::
+
+    qmlp = armbench.hdl.mlp.quantise_mlp(spec, observations, ...)     # per-layer formats from range analysis
+    ints = qmlp.quantise_obs(obs)                                       # raw observations → input integers
+    out  = armbench.hdl.mlp.golden_mlp(qmlp, ints)                      # integers of the actions (bit-exact)
+    acts = qmlp.actions(out)                                            # → float actions
+    emitted = armbench.hdl.mlp.emit_mlp_vhdl(qmlp, reuse=R, out_dir=...)  # writes <entity>.vhd, returns EmittedMlp
+    qmlp.report(observations)                                           # bits per signal, SQNR, overflow counts
+
+Arithmetic (the same in :func:`golden_mlp` and the VHDL). Stage 0 normalises the raw observation as VecNormalize
+does (a diagonal layer: weight 1/σ, bias −μ/σ, saturated at ±clip_obs); then each dense layer computes, for every
+output j, the exact integer sum ``acc_j = b_j + Σ_k W_jk·x_k`` (fraction bits f_x + f_w, accumulator wide enough
+for any input: no overflow inside a layer), re-aligns it to the layer's output format with the rounding mode
+(``"nearest"``: round half up; ``"truncate"``: floor) and saturates it to ``[lo, hi]``. ReLU is exact and fused
+into the saturation (``lo = 0``); tanh (hidden layers) and the output squash ``low + (tanh(a) + 1)(high − low)/2``
+are ROMs addressed by the saturated pre-activation (``table_bits`` wide, range ±``table_range``), whose entries
+are f(address value) rounded to nearest; the output clip of PPO is the saturation bounds.
+
+Hardware (:func:`emit_mlp_vhdl`): layers run one after the other; a layer with P weight products and reuse factor
+R has ``m = ceil(P/R)`` multipliers, each doing one product per clock for ``C = ceil(P/m)`` ≤ R cycles (products in
+input-major order, so multiplier i mostly feeds accumulator i), weights in per-multiplier ROM constants. Latency
+of a layer: C + 2 cycles (+1 with a table); the whole net: ``Σ (C_l + 2 + table_l)`` cycles from the clock edge that
+samples ``start = '1'`` to the one after which ``done = '1'`` (one cycle) and the outputs hold the result.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from armbench.hdl.fixed import FixedFormat, Rounding, format_for_range, shift_right
+from armbench.hdl.frontends.policy import MlpSpec
+
+#: MULT18X18D blocks of the ECP5 LFE5U-45F (the synthesis target)
+ECP5_45F_MULTIPLIERS = 72
+MAX_CONST_BITS = 31  # weights and table entries are VHDL integers
+
+
+@dataclasses.dataclass
+class QLayer:
+    """One quantised stage: ``acc = b + W x`` (or ``b + w ⊙ x`` when ``diagonal``), re-aligned to ``out_fmt``,
+    saturated to ``[lo, hi]``, then looked up in ``table`` (ints of ``table_fmt``) when it has one."""
+
+    name: str
+    weight: np.ndarray  # int64 (n_out, n_in); for a diagonal stage (n,) on the diagonal
+    bias: np.ndarray  # int64 (n_out,), fraction bits in_fmt.frac + w_fmt.frac
+    in_fmt: FixedFormat
+    w_fmt: FixedFormat
+    out_fmt: FixedFormat
+    lo: int
+    hi: int
+    activation: str  # "relu" | "identity" | "tanh" | "squash" | "clip"
+    table: np.ndarray | None = None
+    table_fmt: FixedFormat | None = None
+    diagonal: bool = False
+
+    @property
+    def n_out(self) -> int:
+        return int(self.bias.shape[0])
+
+    @property
+    def n_in(self) -> int:
+        return self.n_out if self.diagonal else int(self.weight.shape[1])
+
+    @property
+    def acc_frac(self) -> int:
+        return self.in_fmt.frac + self.w_fmt.frac
+
+    @property
+    def result_fmt(self) -> FixedFormat:
+        """Format of what the stage hands on (the table's when it has one)."""
+        return self.table_fmt if self.table is not None else self.out_fmt
+
+    def dense_weight(self) -> np.ndarray:
+        return np.diag(self.weight) if self.diagonal else self.weight
+
+    @property
+    def acc_width(self) -> int:
+        """Bits (signed) that hold ``acc`` for any input of ``in_fmt``: no overflow inside a stage."""
+        peak_x = max(abs(self.in_fmt.min_int), abs(self.in_fmt.max_int))
+        w = np.abs(self.dense_weight()).astype(object)
+        bound = max(int(abs(int(b))) + int(sum(w[j])) * peak_x for j, b in enumerate(self.bias))
+        return bound.bit_length() + 1
+
+    def products(self) -> list[tuple[int, int, int]]:
+        """Non-zero weight products ``(j, k, w)`` in input-major order (k outer, j inner)."""
+        W = self.dense_weight()
+        return [(j, k, int(W[j, k])) for k in range(self.n_in) for j in range(self.n_out) if W[j, k] != 0]
+
+
+@dataclasses.dataclass
+class QuantisedMlp:
+    """A quantised :class:`MlpSpec`: input format of the raw observation, stages, rounding."""
+
+    spec: MlpSpec
+    in_fmt: FixedFormat
+    layers: list[QLayer]
+    rounding: Rounding
+    params: dict
+
+    @property
+    def out_fmt(self) -> FixedFormat:
+        return self.layers[-1].result_fmt
+
+    def quantise_obs(self, obs: np.ndarray) -> tuple[np.ndarray, int]:
+        """Raw observations (..., n_obs) → input integers (saturating); (ints, number saturated)."""
+        return self.in_fmt.quantise(np.asarray(obs, dtype=np.float64), self.rounding)
+
+    def actions(self, out_ints: np.ndarray) -> np.ndarray:
+        """Output integers → actions (float)."""
+        return self.out_fmt.to_float(out_ints)
+
+    def report(self, observations: np.ndarray) -> dict:
+        """Quantisation report on ``observations`` (N, n_obs): bits per signal, overflow counts, SQNR (dB) and
+        max |error| of the actions against the float policy."""
+        obs = np.asarray(observations, dtype=np.float64)
+        ints, n_in_over = self.quantise_obs(obs)
+        out, trace = golden_mlp(self, ints, trace=True)
+        ref = self.spec.forward(obs)
+        got = self.actions(out)
+        err = got - ref
+        noise = float(np.mean(err ** 2))
+        sqnr = float("inf") if noise == 0 else 10.0 * math.log10(float(np.mean(ref ** 2)) / noise)
+        signals = [dict(signal="input", format=str(self.in_fmt), overflows=n_in_over)]
+        for layer, over in zip(self.layers, trace["overflows"], strict=True):
+            signals.append(dict(signal=f"{layer.name}.weight", format=str(layer.w_fmt), overflows=0))
+            signals.append(dict(signal=f"{layer.name}.acc", format=f"s{layer.acc_width}.{layer.acc_frac}",
+                                overflows=0))
+            signals.append(dict(signal=f"{layer.name}.out", format=str(layer.out_fmt), overflows=over,
+                                saturation=[layer.lo, layer.hi]))
+            if layer.table is not None:
+                signals.append(dict(signal=f"{layer.name}.table", format=str(layer.table_fmt), overflows=0,
+                                    entries=len(layer.table)))
+        return dict(samples=int(obs.shape[0]), sqnr_db=sqnr, max_abs_error=float(np.max(np.abs(err))),
+                    signals=signals)
+
+
+# -- quantisation ----------------------------------------------------------------------------------------------
+def _widest_frac(lo: float, hi: float, width: int, margin_bits: int) -> int:
+    """The largest fraction such that [lo, hi] fits ``width`` bits with ``margin_bits`` headroom."""
+    peak = max(abs(lo), abs(hi), 2.0 ** -40)
+    frac = width - 1 - margin_bits - math.ceil(math.log2(peak)) + 1
+    while format_for_range(lo, hi, frac, margin_bits).width > width:
+        frac -= 1
+    while format_for_range(lo, hi, frac + 1, margin_bits).width <= width:
+        frac += 1
+    return frac
+
+
+def _weight_format(values: np.ndarray, width: int, name: str, overrides: Mapping[str, FixedFormat]) -> FixedFormat:
+    if f"{name}.weight" in overrides:
+        return overrides[f"{name}.weight"]
+    lo, hi = float(np.min(values)), float(np.max(values))
+    return FixedFormat(width, _widest_frac(lo, hi, width, 0))
+
+
+def _act_format(lo: float, hi: float, width: int, margin_bits: int, name: str,
+                overrides: Mapping[str, FixedFormat]) -> FixedFormat:
+    if f"{name}.out" in overrides:
+        return overrides[f"{name}.out"]
+    frac = _widest_frac(lo, hi, width, margin_bits)
+    if frac < 0:
+        raise ValueError(f"{name}: its values reach {max(abs(lo), abs(hi)):.3g}, which needs more than the "
+                         f"{width} bits allowed even without fraction bits; raise act_width or override "
+                         f"'{name}.out'")
+    return FixedFormat(width, frac)
+
+
+def _quantise_weights(w: np.ndarray, fmt: FixedFormat, name: str) -> np.ndarray:
+    ints, over = fmt.quantise(w, "nearest")
+    if over:
+        raise ValueError(f"{name}: {over} weights do not fit {fmt} (max |w| = {np.max(np.abs(w)):.4g})")
+    return np.asarray(ints, dtype=np.int64)
+
+
+def _bias_ints(b: np.ndarray, frac: int, name: str) -> np.ndarray:
+    ints = np.floor(np.ldexp(np.asarray(b, dtype=np.float64), frac) + 0.5)
+    if np.max(np.abs(ints), initial=0) >= 2.0 ** 62:
+        raise ValueError(f"{name}: biases need more than 62 bits at {frac} fraction bits")
+    return ints.astype(np.int64)
+
+
+def _table(fn, addr: FixedFormat, fmt: FixedFormat, name: str) -> np.ndarray:
+    x = addr.to_float(np.arange(addr.min_int, addr.max_int + 1, dtype=np.int64))
+    ints, over = fmt.quantise(fn(x), "nearest")
+    if over:
+        raise ValueError(f"{name}: table values do not fit {fmt}")
+    return np.asarray(ints, dtype=np.int64)
+
+
+def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_width: int = 16,
+                 weight_width: int = 16, act_width: int = 16, table_bits: int = 10, table_range: float = 4.0,
+                 table_width: int = 16, margin_bits: int = 1, rounding: Rounding = "nearest",
+                 overrides: Mapping[str, FixedFormat] | None = None, n_random: int = 4096,
+                 seed: int = 0) -> QuantisedMlp:
+    """Per-stage fixed-point formats for ``spec`` from the ranges its signals take on ``observations``.
+
+    :param observations: raw observations (N, n_obs), e.g. from logged episodes; ``None``: ``n_random`` draws
+        from N(mean, std) of the VecNormalize statistics (an error when the policy has none).
+    :param in_width, weight_width, act_width: bits of the raw input, of every weight, of every stage output.
+    :param table_bits, table_range: tanh/squash ROM address bits and input range ±table_range.
+    :param table_width: bits of a tanh/squash table entry.
+    :param margin_bits: headroom bits above the observed range of inputs and stage outputs.
+    :param overrides: formats by signal name: ``"input"``, ``"<stage>.weight"``, ``"<stage>.out"`` (stages are
+        ``norm``, ``dense0``, ``dense1``, …).
+    :raises ValueError: a signal that needs more bits than allowed, constants too wide, bad arguments.
+    """
+    overrides = dict(overrides or {})
+    for key, value in (("in_width", in_width), ("weight_width", weight_width), ("act_width", act_width),
+                       ("table_width", table_width)):
+        if not (isinstance(value, int) and 2 <= value <= MAX_CONST_BITS):
+            raise ValueError(f"{key} must be an int in 2..{MAX_CONST_BITS}, got {value!r}")
+    if not (isinstance(table_bits, int) and 4 <= table_bits <= 16):
+        raise ValueError(f"table_bits must be an int in 4..16, got {table_bits!r}")
+    if rounding not in ("nearest", "truncate"):
+        raise ValueError(f"rounding must be 'nearest' or 'truncate', got {rounding!r}")
+    if observations is None:
+        if spec.obs_mean is None:
+            raise ValueError("the policy has no observation statistics: give observations (N, n_obs) for the "
+                             "range analysis")
+        rng = np.random.default_rng(seed)
+        observations = rng.normal(spec.obs_mean, spec.obs_std, (n_random, spec.n_obs))
+    obs = np.asarray(observations, dtype=np.float64)
+    if obs.ndim != 2 or obs.shape[1] != spec.n_obs or obs.shape[0] < 1 or not np.all(np.isfinite(obs)):
+        raise ValueError(f"observations must be finite, of shape (N, {spec.n_obs}); got {obs.shape}")
+    in_fmt = overrides.get("input") or _act_format(float(obs.min()), float(obs.max()), in_width, margin_bits,
+                                                   "input", {})
+    layers: list[QLayer] = []
+    fmt = in_fmt
+    x = obs
+    if spec.obs_mean is not None:
+        name = "norm"
+        w = 1.0 / spec.obs_std
+        b = -spec.obs_mean / spec.obs_std
+        w_fmt = _weight_format(w, weight_width, name, overrides)
+        c = spec.clip_obs
+        y = spec.normalise(obs)
+        out_fmt = _act_format(min(float(y.min()), -c), max(float(y.max()), c), act_width, margin_bits, name,
+                              overrides)
+        lo, hi = out_fmt.quantise([-c, c], "nearest")[0]
+        layer = QLayer(name, _quantise_weights(w, w_fmt, name), _bias_ints(b, fmt.frac + w_fmt.frac, name), fmt,
+                       w_fmt, out_fmt, int(lo), int(hi), "clip", diagonal=True)
+        layers.append(layer)
+        fmt, x = out_fmt, y
+    addr = FixedFormat(table_bits, table_bits - 1 - math.ceil(math.log2(table_range)))
+    for idx, sl in enumerate(spec.layers):
+        name = f"dense{idx}"
+        last = idx == len(spec.layers) - 1
+        if sl.activation not in ("relu", "tanh", "identity"):
+            raise ValueError(f"{name}: unsupported activation {sl.activation!r}; accepted: relu, tanh, identity")
+        w_fmt = _weight_format(sl.weight, weight_width, name, overrides)
+        pre = x @ sl.weight.T + sl.bias
+        table = table_fmt = None
+        if last and spec.output == "squash":
+            lo_a, hi_a = spec.action_low, spec.action_high
+            if np.ptp(lo_a) or np.ptp(hi_a):
+                raise ValueError(f"{name}: the output squash needs the same action bounds on every output (one "
+                                 f"ROM); got low={lo_a.tolist()}, high={hi_a.tolist()}")
+            lo_v, hi_v = float(lo_a[0]), float(hi_a[0])
+            out_fmt = overrides.get(f"{name}.out", addr)
+            table_fmt = FixedFormat(table_width, _widest_frac(lo_v, hi_v, table_width, 0))
+            table = _table(lambda v, lo_v=lo_v, hi_v=hi_v: lo_v + (np.tanh(v) + 1.0) * 0.5 * (hi_v - lo_v),
+                           out_fmt, table_fmt, name)
+            lo, hi, act = out_fmt.min_int, out_fmt.max_int, "squash"
+            y = spec.forward(obs)
+        elif sl.activation == "tanh":
+            out_fmt = overrides.get(f"{name}.out", addr)
+            table_fmt = FixedFormat(table_width, table_width - 2)
+            table = _table(np.tanh, out_fmt, table_fmt, name)
+            lo, hi, act = out_fmt.min_int, out_fmt.max_int, "tanh"
+            y = np.tanh(pre)
+        elif last:  # PPO: clip to the action box
+            a_lo, a_hi = spec.action_low, spec.action_high
+            out_fmt = _act_format(float(min(np.min(a_lo), 0.0)), float(max(np.max(a_hi), 0.0)), act_width,
+                                  margin_bits, name, overrides)
+            lo_i, hi_i = out_fmt.quantise([np.min(a_lo), np.max(a_hi)], "nearest")[0]
+            if np.ptp(a_lo) or np.ptp(a_hi):
+                raise ValueError(f"{name}: the output clip needs the same action bounds on every output; got "
+                                 f"low={a_lo.tolist()}, high={a_hi.tolist()}")
+            lo, hi, act = int(lo_i), int(hi_i), "clip"
+            y = np.clip(pre, a_lo, a_hi)
+        else:
+            y = np.maximum(pre, 0.0) if sl.activation == "relu" else pre
+            out_fmt = _act_format(float(y.min()), float(y.max()), act_width, margin_bits, name, overrides)
+            lo = 0 if sl.activation == "relu" else out_fmt.min_int
+            hi, act = out_fmt.max_int, sl.activation
+        layer = QLayer(name, _quantise_weights(sl.weight, w_fmt, name),
+                       _bias_ints(sl.bias, fmt.frac + w_fmt.frac, name), fmt, w_fmt, out_fmt, int(lo), int(hi), act,
+                       table=table, table_fmt=table_fmt)
+        if layer.acc_width > 62:
+            raise ValueError(f"{name}: the accumulator needs {layer.acc_width} bits (> 62); narrow the formats")
+        layers.append(layer)
+        fmt, x = layer.result_fmt, y
+    params = dict(in_width=in_width, weight_width=weight_width, act_width=act_width, table_bits=table_bits,
+                  table_range=table_range, table_width=table_width, margin_bits=margin_bits, rounding=rounding,
+                  overrides={k: str(v) for k, v in overrides.items()}, range_samples=int(obs.shape[0]))
+    return QuantisedMlp(spec, in_fmt, layers, rounding, params)
+
+
+# -- golden model ----------------------------------------------------------------------------------------------
+def golden_layer(layer: QLayer, x: np.ndarray, rounding: Rounding) -> tuple[np.ndarray, int]:
+    """One stage on input integers ``x`` (N, n_in): (output integers (N, n_out), number saturated)."""
+    x = np.asarray(x, dtype=np.int64)
+    acc = x * layer.weight + layer.bias if layer.diagonal else x @ layer.weight.T + layer.bias
+    y = shift_right(acc, layer.acc_frac - layer.out_fmt.frac, rounding)
+    over = int(np.count_nonzero(y > layer.hi) + np.count_nonzero(y < layer.lo))
+    if layer.activation == "relu":
+        over -= int(np.count_nonzero(y < 0))  # the ReLU itself is not an overflow
+    y = np.clip(y, layer.lo, layer.hi)
+    if layer.table is not None:
+        y = layer.table[y - layer.out_fmt.min_int]
+    return y.astype(np.int64), over
+
+
+def golden_mlp(qmlp: QuantisedMlp, obs_ints: np.ndarray, *, trace: bool = False):
+    """The bit-exact integer model: input integers (N, n_obs) of ``qmlp.in_fmt`` → output integers (N, n_act) of
+    ``qmlp.out_fmt``; with ``trace``, also ``{"outputs": [per stage], "overflows": [per stage]}``."""
+    x = np.asarray(obs_ints, dtype=np.int64)
+    if x.ndim != 2 or x.shape[1] != qmlp.spec.n_obs:
+        raise ValueError(f"obs_ints must have shape (N, {qmlp.spec.n_obs}), got {x.shape}")
+    if x.size and (x.min() < qmlp.in_fmt.min_int or x.max() > qmlp.in_fmt.max_int):
+        raise ValueError(f"obs_ints outside the input format {qmlp.in_fmt}")
+    outs, overs = [], []
+    for layer in qmlp.layers:
+        x, over = golden_layer(layer, x, qmlp.rounding)
+        outs.append(x)
+        overs.append(over)
+    if trace:
+        return x, {"outputs": outs, "overflows": overs}
+    return x
+
+
+# -- VHDL ------------------------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class LayerSchedule:
+    name: str
+    products: int
+    multipliers: int
+    cycles: int
+    latency: int
+    dsp_per_multiplier: int
+
+
+@dataclasses.dataclass
+class EmittedMlp:
+    """What :func:`emit_mlp_vhdl` wrote: the file, its entity, the schedule, latency (cycles) and resources."""
+
+    path: Path
+    entity: str
+    reuse: int
+    schedule: list[LayerSchedule]
+    latency: int
+    multipliers: int
+    dsp_blocks: int
+    rom_bits: int
+
+
+def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F_MULTIPLIERS) -> list[LayerSchedule]:
+    """Multipliers, cycles and latency of every stage at reuse factor ``reuse``.
+
+    :raises ValueError: when the design needs more MULT18X18 blocks than ``max_multipliers`` (names the stages).
+    """
+    if not (isinstance(reuse, int) and reuse >= 1):
+        raise ValueError(f"reuse must be an int ≥ 1, got {reuse!r}")
+    out = []
+    for layer in qmlp.layers:
+        p = len(layer.products())
+        m = max(1, math.ceil(p / reuse))
+        c = max(1, math.ceil(p / m))
+        dsp = math.ceil(layer.in_fmt.width / 18) * math.ceil(layer.w_fmt.width / 18)
+        out.append(LayerSchedule(layer.name, p, m, c, c + 2 + (layer.table is not None), dsp))
+    total = sum(s.multipliers * s.dsp_per_multiplier for s in out)
+    if total > max_multipliers:
+        detail = ", ".join(f"{s.name}: {s.multipliers * s.dsp_per_multiplier}" for s in out)
+        worst = max(out, key=lambda s: s.multipliers * s.dsp_per_multiplier)
+        raise ValueError(f"reuse={reuse} needs {total} MULT18X18 blocks ({detail}) but the device has "
+                         f"{max_multipliers}; the largest is layer {worst.name} with "
+                         f"{worst.multipliers * worst.dsp_per_multiplier} ({worst.products} products): raise reuse "
+                         f"to at least {_min_reuse(qmlp, max_multipliers)}")
+    return out
+
+
+def _min_reuse(qmlp: QuantisedMlp, budget: int) -> int:
+    for r in range(1, 1 << 16):
+        need = 0
+        for layer in qmlp.layers:
+            p = len(layer.products())
+            need += max(1, math.ceil(p / r)) * math.ceil(layer.in_fmt.width / 18) * math.ceil(layer.w_fmt.width / 18)
+        if need <= budget:
+            return r
+    return 1 << 16
+
+
+def _bits(value: int, width: int) -> str:
+    return '"' + format(value & ((1 << width) - 1), f"0{width}b") + '"'
+
+
+def _int_rows(rows: list[list[int]], per_line: int = 16, indent: str = "    ") -> str:
+    out = []
+    for r, row in enumerate(rows):
+        chunks = [", ".join(str(v) for v in row[i:i + per_line]) for i in range(0, len(row), per_line)]
+        body = (",\n" + indent + "     ").join(chunks)
+        if len(row) == 1:
+            body = f"0 => {body}"
+        out.append(f"{indent}{r} => ({body})")
+    return ",\n".join(out)
+
+
+def _int_list(values: list[int], per_line: int = 16, indent: str = "    ") -> str:
+    if len(values) == 1:
+        return f"{indent}0 => {values[0]}"
+    chunks = [", ".join(str(v) for v in values[i:i + per_line]) for i in range(0, len(values), per_line)]
+    return indent + (",\n" + indent).join(chunks)
+
+
+def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) -> tuple[str, str]:
+    """(declarations, process) of stage ``li``."""
+    m, c = s.multipliers, s.cycles
+    prods = layer.products()
+    W = [[0] * c for _ in range(m)]
+    K = [[0] * c for _ in range(m)]
+    J = [[0] * c for _ in range(m)]
+    for p, (j, k, w) in enumerate(prods):
+        t, i = divmod(p, m)
+        W[i][t], K[i][t], J[i][t] = w, k, j
+    iw, ww, ow = layer.in_fmt.width, layer.w_fmt.width, layer.out_fmt.width
+    pw = iw + ww
+    aw = max(layer.acc_width, pw + 1)
+    shift = layer.acc_frac - layer.out_fmt.frac
+    rw = aw + 1 + max(0, -shift)  # width of the re-aligned value before saturation
+    rw = max(rw, ow + 1)
+    L = f"l{li}"
+    biases = ",\n".join(f"    {j} => {_bits(int(b), aw)}" for j, b in enumerate(layer.bias)) if layer.n_out > 1 \
+        else f"    0 => {_bits(int(layer.bias[0]), aw)}"
+    decl = [f"  -- stage {li} ({layer.name}): {layer.n_in} -> {layer.n_out}, {s.products} products on {m} "
+            f"multipliers x {c} cycles; in {layer.in_fmt}, weights {layer.w_fmt}, acc s{aw}.{layer.acc_frac}, "
+            f"out {layer.out_fmt} saturated to [{layer.lo}, {layer.hi}]"
+            + (f", then a {len(layer.table)}-entry {layer.activation} ROM of {layer.table_fmt}"
+               if layer.table is not None else ""),
+            f"  constant {L}_M : natural := {m};",
+            f"  constant {L}_C : natural := {c};",
+            f"  type {L}_w_t is array (0 to {m - 1}, 0 to {c - 1}) of signed({ww - 1} downto 0);",
+            f"  constant {L}_WI : int_2d(0 to {m - 1}, 0 to {c - 1}) := (\n{_int_rows(W)});",
+            f"  function {L}_rom return {L}_w_t is  -- the weights as signed constants (evaluated once)",
+            f"    variable r : {L}_w_t;",
+            "  begin",
+            f"    for i in 0 to {m - 1} loop for t in 0 to {c - 1} loop "
+            f"r(i, t) := to_signed({L}_WI(i, t), {ww}); end loop; end loop;",
+            "    return r;",
+            "  end function;",
+            f"  constant {L}_W : {L}_w_t := {L}_rom;",
+            f"  constant {L}_K : int_2d(0 to {m - 1}, 0 to {c - 1}) := (\n{_int_rows(K)});",
+            f"  constant {L}_J : int_2d(0 to {m - 1}, 0 to {c - 1}) := (\n{_int_rows(J)});",
+            f"  type {L}_acc_t is array (0 to {layer.n_out - 1}) of signed({aw - 1} downto 0);",
+            f"  type {L}_prod_t is array (0 to {m - 1}) of signed({pw - 1} downto 0);",
+            f"  constant {L}_B : {L}_acc_t := (\n{biases});",
+            f"  signal {L}_t : natural range 0 to {c + 3} := 0;",
+            f"  signal {L}_busy : std_logic := '0';",
+            f"  signal {L}_fin : std_logic := '0';",
+            f"  type {L}_y_t is array (0 to {layer.n_out - 1}) of signed({layer.result_fmt.width - 1} downto 0);",
+            f"  signal {L}_y : {L}_y_t;"]
+    if layer.table is not None:
+        decl += [f"  type {L}_q_t is array (0 to {layer.n_out - 1}) of signed({ow - 1} downto 0);",
+                 f"  signal {L}_q : {L}_q_t;",
+                 f"  constant {L}_TAB : int_1d(0 to {len(layer.table) - 1}) := (\n"
+                 f"{_int_list([int(v) for v in layer.table])});"]
+    x = "x_in" if li == 0 else f"l{li - 1}_y"
+    go = "go" if li == 0 else f"l{li - 1}_fin"
+    if shift > 0:
+        half = f" + to_signed({1 << (shift - 1)}, {rw})" if rounding == "nearest" else ""
+        realign = f"shift_right(resize({L}_acc(j), {rw}){half}, {shift})"
+    else:
+        realign = f"shift_left(resize({L}_acc(j), {rw}), {-shift})"
+    sat = (f"          r := {realign};\n"
+           f"          if r > {layer.hi} then r := to_signed({layer.hi}, {rw});\n"
+           f"          elsif r < {layer.lo} then r := to_signed({layer.lo}, {rw}); end if;\n")
+    if layer.table is None:
+        store = (f"        for j in 0 to {layer.n_out - 1} loop\n{sat}"
+                 f"          {L}_y(j) <= resize(r, {ow});\n        end loop;\n"
+                 f"        {L}_fin <= '1';\n        {L}_busy <= '0';\n")
+        table_step = ""
+    else:
+        store = (f"        for j in 0 to {layer.n_out - 1} loop\n{sat}"
+                 f"          {L}_q(j) <= resize(r, {ow});\n        end loop;\n")
+        tw = layer.table_fmt.width
+        table_step = (f"      elsif {L}_busy = '1' and {L}_t = {c + 2} then\n"
+                      f"        for j in 0 to {layer.n_out - 1} loop\n"
+                      f"          {L}_y(j) <= to_signed({L}_TAB(to_integer({L}_q(j)) + {-layer.out_fmt.min_int}), "
+                      f"{tw});\n        end loop;\n"
+                      f"        {L}_fin <= '1';\n        {L}_busy <= '0';\n")
+    proc = f"""  -- stage {li}: edge 0 (go): acc <= bias, product 0; edges 1..C-1: product t and accumulate t-1;
+  -- edge C: accumulate C-1; edge C+1: re-align, saturate{'; edge C+2: ROM' if layer.table is not None else ''}.
+  -- acc and prod are process variables (registers: read before written each cycle); as signals they cost the
+  -- simulator one scalar update per bit per cycle.
+  {L}_proc : process (clk)
+    variable {L}_acc : {L}_acc_t;
+    variable {L}_prod : {L}_prod_t;
+    variable r : signed({rw - 1} downto 0);
+  begin
+    if rising_edge(clk) then
+      {L}_fin <= '0';
+      if rst = '1' then
+        {L}_busy <= '0';
+        {L}_t <= 0;
+      elsif {go} = '1' then
+        {L}_acc := {L}_B;
+        for i in 0 to {m - 1} loop
+          {L}_prod(i) := {L}_W(i, 0) * {x}({L}_K(i, 0));
+        end loop;
+        {L}_t <= 1;
+        {L}_busy <= '1';
+      elsif {L}_busy = '1' and {L}_t <= {c} then
+        for i in 0 to {m - 1} loop  -- accumulate the products of cycle t-1 ("+" sign-extends to {aw} bits)
+          {L}_acc({L}_J(i, {L}_t - 1)) := {L}_acc({L}_J(i, {L}_t - 1)) + {L}_prod(i);
+        end loop;
+        if {L}_t < {c} then
+          for i in 0 to {m - 1} loop
+            {L}_prod(i) := {L}_W(i, {L}_t) * {x}({L}_K(i, {L}_t));
+          end loop;
+        end if;
+        {L}_t <= {L}_t + 1;
+      elsif {L}_busy = '1' and {L}_t = {c + 1} then
+{store}        {L}_t <= {c + 2};
+{table_step}      end if;
+    end if;
+  end process;
+"""
+    return "\n".join(decl), proc
+
+
+def emit_mlp_vhdl(qmlp: QuantisedMlp, reuse: int, out_dir: str | Path, *, entity: str = "policy_mlp",
+                  max_multipliers: int = ECP5_45F_MULTIPLIERS) -> EmittedMlp:
+    """Write ``<out_dir>/<entity>.vhd`` (VHDL-2008, numeric_std only) for ``qmlp`` at reuse factor ``reuse``.
+
+    Ports: ``clk``, ``rst`` (synchronous, active high), ``start`` (sampled when idle; registers ``obs_<i>``,
+    signed, ``qmlp.in_fmt``), ``done`` (one-cycle pulse; ``act_<j>``, signed ``qmlp.out_fmt``, valid from then
+    until the next ``done``). Latency in the header and in the returned :class:`EmittedMlp`.
+
+    :raises ValueError: too many multipliers for the device at this reuse (names the layer and the count).
+    """
+    if not entity.isidentifier():
+        raise ValueError(f"entity must be a VHDL identifier, got {entity!r}")
+    sched = schedule_mlp(qmlp, reuse, max_multipliers)
+    latency = sum(s.latency for s in sched)
+    spec = qmlp.spec
+    iw, ow = qmlp.in_fmt.width, qmlp.out_fmt.width
+    n_in, n_out = spec.n_obs, spec.n_act
+    decls, procs = [], []
+    for li, (layer, s) in enumerate(zip(qmlp.layers, sched, strict=True)):
+        d, p = _layer_vhdl(li, layer, s, qmlp.rounding)
+        decls.append(d)
+        procs.append(p)
+    last = f"l{len(qmlp.layers) - 1}"
+    rom_bits = sum(s.products * qmlp.layers[i].w_fmt.width for i, s in enumerate(sched)) + sum(
+        len(la.table) * la.table_fmt.width for la in qmlp.layers if la.table is not None)
+    mults = sum(s.multipliers for s in sched)
+    dsp = sum(s.multipliers * s.dsp_per_multiplier for s in sched)
+    table_lines = "\n".join(
+        f"--   {la.name:7s} {la.n_in:4d} -> {la.n_out:4d}  {la.activation:8s} in {str(la.in_fmt):8s} "
+        f"w {str(la.w_fmt):8s} out {str(la.out_fmt):8s}{' rom ' + str(la.table_fmt) if la.table is not None else ''}"
+        f"  products {s.products:5d}  multipliers {s.multipliers:3d}  cycles {s.cycles:4d}  latency {s.latency}"
+        for la, s in zip(qmlp.layers, sched, strict=True))
+    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    ports = ";\n".join([f"    obs_{i} : in signed({iw - 1} downto 0)" for i in range(n_in)]
+                       + [f"    act_{j} : out signed({ow - 1} downto 0)" for j in range(n_out)])
+    text = f"""-- Generated by armbench.hdl.mlp.emit_mlp_vhdl on {stamp}: do not edit; re-run the generator.
+-- Policy: {spec.algorithm} from {spec.source or '(in memory)'}; {n_in} observations -> {n_out} actions,
+--   output {spec.output} to [{float(np.min(spec.action_low)):g}, {float(np.max(spec.action_high)):g}].
+-- Parameters: reuse = {reuse}, rounding = {qmlp.rounding}, {qmlp.params}
+-- Formats sN.F: N-bit two's complement with F fraction bits (value = integer * 2^-F). Input obs_i: {qmlp.in_fmt};
+--   output act_j: {qmlp.out_fmt}. Overflow saturates; the accumulators never overflow (sized for any input).
+-- Stages:
+{table_lines}
+-- Latency: {latency} clock cycles from the rising edge that samples start = '1' (when idle) to the edge after
+--   which done = '1' (one cycle) and act_j hold the result (until the next done). One sample at a time; start is
+--   ignored while busy and accepted again in the done cycle (throughput: one sample per {latency} cycles).
+-- Resources (estimate): {mults} multipliers ({dsp} MULT18X18 blocks), {rom_bits} bits of weight/table ROM.
+library ieee;
+use ieee.std_logic_1164.all;
+use ieee.numeric_std.all;
+
+entity {entity} is
+  port (
+    clk : in std_logic;
+    rst : in std_logic;
+    start : in std_logic;
+    done : out std_logic;
+{ports}
+  );
+end entity;
+
+architecture rtl of {entity} is
+  type int_2d is array (natural range <>, natural range <>) of integer;
+  type int_1d is array (natural range <>) of integer;
+  type x_in_t is array (0 to {n_in - 1}) of signed({iw - 1} downto 0);
+  signal x_in : x_in_t;
+  signal go : std_logic := '0';
+  signal running : std_logic := '0';
+{chr(10).join(decls)}
+begin
+  -- input registers and the run flag (start is ignored while a sample is in flight, accepted in the done cycle)
+  ctrl : process (clk)
+  begin
+    if rising_edge(clk) then
+      go <= '0';
+      if rst = '1' then
+        running <= '0';
+      elsif (running = '0' or {last}_fin = '1') and start = '1' then  -- idle, or in the done cycle
+{chr(10).join(f"        x_in({i}) <= obs_{i};" for i in range(n_in))}
+        go <= '1';
+        running <= '1';
+      elsif {last}_fin = '1' then
+        running <= '0';
+      end if;
+    end if;
+  end process;
+
+{chr(10).join(procs)}
+  done <= {last}_fin;
+{chr(10).join(f"  act_{j} <= {last}_y({j});" for j in range(n_out))}
+end architecture;
+"""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{entity}.vhd"
+    tmp = path.with_suffix(".vhd.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+    return EmittedMlp(path, entity, reuse, sched, latency, mults, dsp, rom_bits)
+
+
+def bit_exact_vectors(qmlp: QuantisedMlp, n_random: int, observations: np.ndarray | None = None,
+                 seed: int = 0) -> np.ndarray:
+    """Input integers (N, n_obs) for a bit-exactness test: every corner case (all inputs at min, max, 0, −1 LSB,
+    alternating min/max), one-hot extremes, ``n_random`` uniform draws over the whole input format (which
+    saturate the stages) and, when given, the quantised ``observations``."""
+    f = qmlp.in_fmt
+    n = qmlp.spec.n_obs
+    rng = np.random.default_rng(seed)
+    rows = [np.full(n, v) for v in (f.min_int, f.max_int, 0, -1, 1)]
+    rows += [np.where(np.arange(n) % 2 == 0, f.min_int, f.max_int), np.where(np.arange(n) % 2, f.min_int, f.max_int)]
+    for i in range(n):
+        for v in (f.min_int, f.max_int):
+            r = np.zeros(n, dtype=np.int64)
+            r[i] = v
+            rows.append(r)
+    parts = [np.array(rows, dtype=np.int64), rng.integers(f.min_int, f.max_int + 1, (n_random, n), dtype=np.int64)]
+    if observations is not None:
+        parts.append(np.asarray(qmlp.quantise_obs(observations)[0], dtype=np.int64))
+    return np.concatenate(parts)
+
+
+def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir: str | Path,
+                 period_ns: float = 10.0) -> np.ndarray:
+    """Run the generated VHDL in GHDL (cocotb, :mod:`armbench.hdl.sim.tb_mlp`) on input integers (N, n_obs);
+    the output integers (N, n_act) read from the DUT.
+
+    :raises RuntimeError: GHDL missing, a compile error, or a DUT whose done/latency is wrong (with the log).
+    """
+    from armbench.hdl.sim.runner import run_cocotb
+
+    build_dir = Path(build_dir)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    vectors = build_dir / "mlp_vectors.npz"
+    results = build_dir / "mlp_results.npz"
+    np.savez(vectors, inputs=np.asarray(inputs, dtype=np.int64), latency=emitted.latency, period_ns=period_ns,
+             n_act=n_act)
+    if results.exists():
+        results.unlink()
+    res = run_cocotb([emitted.path], emitted.entity, "armbench.hdl.sim.tb_mlp", build_dir / "sim",
+                     extra_env={"ARMBENCH_MLP_VECTORS": str(vectors), "ARMBENCH_MLP_RESULTS": str(results)})
+    if not res.passed:
+        raise RuntimeError(f"GHDL simulation of {emitted.path} failed:\n{res.log[-4000:]}")
+    return np.load(results)["outputs"]
+
+
+__all__ = ["ECP5_45F_MULTIPLIERS", "EmittedMlp", "LayerSchedule", "QLayer", "QuantisedMlp", "emit_mlp_vhdl",
+           "golden_layer", "golden_mlp", "quantise_mlp", "schedule_mlp",
+           "simulate_mlp", "bit_exact_vectors"]
