@@ -103,8 +103,25 @@ def test_missing_normalisation_file_is_an_error(tmp_path):
     (run / "config.yaml").write_text("algo: sac\nnormalize: true\n")
     with pytest.raises(ValueError, match="vecnormalize.pkl is missing"):
         load_policy(run)
+    (run / "config.yaml").write_text("algo: sac\nrobot: puma560\n")  # an armbench run is always normalised
+    with pytest.raises(ValueError, match="vecnormalize.pkl is missing"):
+        load_policy(run)
     with pytest.raises(ValueError, match="no policy model"):
         load_policy(tmp_path / "nowhere")
+
+
+def test_best_model_pairs_with_its_own_statistics(tmp_path):
+    import shutil
+
+    run, model, venv = _save_run(tmp_path, "SAC", net_arch=(8,))
+    shutil.copy(run / "model.zip", run / "best_model.zip")
+    with pytest.raises(ValueError, match="best_vecnormalize.pkl is missing"):
+        (run / "config.yaml").write_text("algo: sac\nrobot: puma560\n")
+        load_policy(run / "best_model.zip")
+    (run / "vecnormalize.pkl").rename(run / "best_vecnormalize.pkl")
+    obs = _observations(200, 9)
+    got = load_policy(run / "best_model.zip").forward(obs)
+    np.testing.assert_allclose(got, model.predict(venv.normalize_obs(obs), deterministic=True)[0], atol=1e-5)
 
 
 # -- fixed point ----------------------------------------------------------------------------------------------

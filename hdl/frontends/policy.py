@@ -6,8 +6,11 @@ Entry points (for ``armbench export-hdl --controller policy:PATH``)::
     MlpSpec.forward(obs) -> actions                                # float64; == model.predict(deterministic=True)
     armbench.hdl.frontends.policy.mlp_dag(spec) -> Dag             # small nets only (scalar graph)
 
-A run folder (issue 5's layout) holds ``model.zip`` (SB3 SAC, TD3 or PPO), optionally ``vecnormalize.pkl`` (SB3
-VecNormalize statistics) and ``config.yaml``. The deterministic action of each algorithm, read from SB3's source:
+A run folder (issue 5's layout, :mod:`armbench.agents.loading`) holds ``model.zip`` (SB3 SAC, TD3 or PPO),
+``vecnormalize.pkl`` (SB3 VecNormalize statistics) and ``config.yaml``; ``best_model.zip`` and checkpoints pair
+with their own statistics files (:func:`_normalisation_file`).
+
+The deterministic action of each algorithm, read from SB3's source:
 
 - SAC: ``latent_pi`` MLP → ``mu`` (Linear) → tanh (the squashed Gaussian's mode) → ``unscale_action``;
 - TD3: ``actor.mu`` = MLP ending in Linear → Tanh → ``unscale_action``;
@@ -16,9 +19,13 @@ VecNormalize statistics) and ``config.yaml``. The deterministic action of each a
 
 ``unscale_action`` maps [−1, 1] to [low, high]: ``low + (a + 1)·(high − low)/2``. The observation is first
 normalised as VecNormalize does, ``clip((obs − mean)/sqrt(var + eps), −clip_obs, clip_obs)``, when the run was
-trained with it: ``vecnormalize.pkl`` next to the model is used when present; when the config says the run was
-normalised (any of the keys ``normalize``, ``norm_obs``, ``vecnormalize``, ``normalize_obs`` true, at the top
-level or under ``train``/``agent``) and the file is missing, :func:`load_policy` raises.
+trained with it: the model's statistics file is used when present; when it is missing and the config says the
+run was normalised (an armbench run, whose config has ``algo`` and ``robot``, always is; otherwise any of the keys
+``normalize``, ``norm_obs``, ``vecnormalize``, ``normalize_obs`` true, at the top level or under
+``train``/``agent``), :func:`load_policy` raises.
+
+An armbench residual agent (issue 5's ``ResidualWrapper``) adds its action to a base controller's torque; this
+front end exports the policy network alone (its action in the action box), not the sum.
 
 Supported: flat Box observations (FlattenExtractor), Box actions, Linear layers with ReLU, Tanh or no activation
 between them; no gSDE. Anything else → ``ValueError`` naming it.
@@ -147,6 +154,26 @@ def _wants_normalisation(config: dict) -> bool:
     return False
 
 
+def _normalisation_file(zip_path: Path) -> tuple[Path, Path]:
+    """(run folder, VecNormalize file) of a model file, with :mod:`armbench.agents.loading`'s pairing:
+    ``model.zip`` ↔ ``vecnormalize.pkl``, ``best_model.zip`` ↔ ``best_vecnormalize.pkl``,
+    ``checkpoints/rl_model_<N>_steps.zip`` ↔ ``checkpoints/rl_model_vecnormalize_<N>_steps.pkl``; any other
+    ``X.zip`` ↔ ``vecnormalize.pkl`` beside it."""
+    import re
+
+    if zip_path.name == "best_model.zip":
+        return zip_path.parent, zip_path.with_name("best_vecnormalize.pkl")
+    m = re.fullmatch(r"rl_model_(\d+)_steps\.zip", zip_path.name)
+    if m and zip_path.parent.name == "checkpoints":
+        return zip_path.parent.parent, zip_path.with_name(f"rl_model_vecnormalize_{m.group(1)}_steps.pkl")
+    return zip_path.parent, zip_path.with_name("vecnormalize.pkl")
+
+
+def _is_armbench_run(config: dict) -> bool:
+    """An armbench training run (issue 5's config.yaml: ``algo`` and ``robot``): always trained normalised."""
+    return isinstance(config.get("algo"), str) and "robot" in config
+
+
 def _mlp_layers(modules, where: str) -> list[Layer]:
     """Linear/activation modules of an SB3 MLP (nn.Sequential contents) → layers."""
     from torch import nn
@@ -180,9 +207,10 @@ def load_policy(path: str | Path) -> MlpSpec:
     from stable_baselines3.common.torch_layers import FlattenExtractor
 
     path = Path(path)
-    folder, zip_path = (path, path / "model.zip") if path.is_dir() else (path.parent, path)
+    zip_path = path / "model.zip" if path.is_dir() else path
     if not zip_path.is_file():
         raise ValueError(f"no policy model at {zip_path} (expected a run folder with model.zip, or a .zip file)")
+    folder, vn_path = _normalisation_file(zip_path)
     config: dict[str, Any] = {}
     if (folder / "config.yaml").is_file():
         config = yaml.safe_load((folder / "config.yaml").read_text(encoding="utf-8")) or {}
@@ -225,7 +253,6 @@ def load_policy(path: str | Path) -> MlpSpec:
     if layers[-1].activation != "identity":
         raise ValueError(f"{where}: the last Linear layer has an activation ({layers[-1].activation})")
     mean = std = clip = None
-    vn_path = folder / "vecnormalize.pkl"
     if vn_path.is_file():
         with vn_path.open("rb") as f:
             vn = pickle.load(f)  # noqa: S301 - the user's own training artefact
@@ -239,7 +266,7 @@ def load_policy(path: str | Path) -> MlpSpec:
             if mean.shape != (layers[0].n_in,):
                 raise ValueError(f"{vn_path}: statistics of shape {mean.shape} do not match the policy's "
                                  f"{layers[0].n_in} inputs")
-    elif _wants_normalisation(config):
+    elif _wants_normalisation(config) or _is_armbench_run(config):
         raise ValueError(f"{folder / 'config.yaml'} says the observations were normalised but {vn_path} is missing")
     space = policy.action_space
     return MlpSpec(layers=layers, obs_mean=mean, obs_std=std, clip_obs=clip, output=output,
