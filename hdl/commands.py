@@ -53,6 +53,9 @@ def _export_hdl(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except RuntimeError as exc:  # a tool failed (GHDL, yosys, nextpnr): its log tail is in the message
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     print()
     print(report["markdown"])
     ok = report.get("bit_exact", {}).get("passed", True) and report.get("closed_loop", {}).get("passed_golden", True)

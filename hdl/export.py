@@ -80,15 +80,8 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         dag = smc_full.build_dag(cfg.robot, joints=cfg.joints)
         return dag, {}, {"controller": "smc-full", "robot": cfg.robot, "joints": cfg.joints}
     if spec.startswith("policy:"):
-        try:
-            from .frontends import policy
-        except ImportError as exc:
-            raise ValueError(f"controller 'policy' is not available in this checkout ({exc})") from exc
-        build = getattr(policy, "build_dag", None)
-        if build is None:
-            raise ValueError("controller 'policy' is not available: armbench.hdl.frontends.policy has no build_dag")
-        dag = build(spec[len("policy:"):])
-        return dag, {}, {"controller": spec, "robot": cfg.robot}
+        raise ValueError("policies go through the layer-structured MLP path: use export(), which calls "
+                         "export_policy() for 'policy:PATH'")
     raise ValueError(f"unknown controller {cfg.controller!r}; accepted: {', '.join(CONTROLLERS)}")
 
 
@@ -233,6 +226,9 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
+    spec = resolve_best(Path(cfg.controller[5:]), cfg.robot) if cfg.controller.startswith("best:") else cfg.controller
+    if spec.startswith("policy:"):
+        return export_policy(cfg, spec[len("policy:"):], progress)
     progress(f"[1/6] front end: {cfg.controller} for {cfg.robot}, {cfg.joints} joints")
     dag, overrides, params = build_controller(cfg)
     progress(f"      graph {dag.name}: {dict(dag.op_counts())}")
@@ -284,6 +280,63 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     return report
 
 
+def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] = print) -> dict[str, Any]:
+    """``policy:PATH``: the SB3 MLP through the layer-structured path of :mod:`armbench.hdl.mlp` (issue 7 part B:
+    quantisation, VHDL with the reuse factor, GHDL bit-exact check), then synthesis here. No closed loop: the
+    policy's observation is the env's, not the plant signals of :class:`~armbench.hdl.sim.plant.PlantLoop`."""
+    from armbench.experiments.reproduce.report import write_text_atomically
+
+    try:
+        from . import mlp
+        from .frontends.policy import load_policy
+    except ImportError as exc:
+        raise ValueError(f"controller 'policy' is not available in this checkout ({exc})") from exc
+    out = Path(cfg.out)
+    progress(f"[1/5] front end: SB3 policy {path}")
+    spec = load_policy(path)
+    progress(f"[2/5] quantisation (ranges from the VecNormalize statistics), rounding {cfg.rounding!r}")
+    qmlp = mlp.quantise_mlp(spec, None, rounding=cfg.rounding, seed=cfg.seed)
+    progress(f"[3/5] VHDL, reuse factor {cfg.reuse}")
+    emitted = mlp.emit_mlp_vhdl(qmlp, reuse=cfg.reuse, out_dir=out)
+    report: dict[str, Any] = {"config": dataclasses.asdict(cfg), "entity": emitted.entity, "vhdl": str(emitted.path),
+                              "latency_cycles": emitted.latency, "multipliers": emitted.multipliers,
+                              "reuse": emitted.reuse}
+    if cfg.simulate:
+        progress(f"[4/5] GHDL: bit-exact on {cfg.vectors} random vectors plus the corner cases")
+        vecs = mlp.bit_exact_vectors(qmlp, cfg.vectors, seed=cfg.seed)
+        expected = mlp.golden_mlp(qmlp, vecs)
+        got = mlp.simulate_mlp(emitted, vecs, spec.n_act, out / "sim")
+        differing = int(np.sum(np.asarray(got) != np.asarray(expected)))
+        report["bit_exact"] = {"passed": differing == 0, "vectors": int(len(vecs)),
+                               "outputs_compared": int(np.asarray(expected).size), "outputs_differing": differing}
+        progress(f"      passed: {differing == 0}")
+    if cfg.synth:
+        from .synth import synthesise
+
+        progress("[5/5] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
+        syn = synthesise([emitted.path], emitted.entity, out / "synth", target_mhz=cfg.clock_mhz)
+        report["synthesis"] = syn.as_dict()
+        if syn.fmax_mhz:
+            report["synthesis"]["latency_ns"] = emitted.latency * 1000.0 / syn.fmax_mhz
+    lines = [f"# HDL export: policy {path}", "",
+             f"Entity `{emitted.entity}` in `{emitted.path}`: reuse factor {emitted.reuse}, {emitted.multipliers} "
+             f"multipliers, latency {emitted.latency} cycles.", ""]
+    if "synthesis" in report:
+        from .report import synthesis_table
+
+        lines += [synthesis_table({emitted.entity: {**report["synthesis"], "latency_cycles": emitted.latency}}), ""]
+    if "bit_exact" in report:
+        be = report["bit_exact"]
+        lines.append(f"- bit-exact vs the golden model: **{'pass' if be['passed'] else 'FAIL'}**, {be['vectors']} "
+                     f"vectors, {be['outputs_differing']} of {be['outputs_compared']} outputs differing.")
+    lines.append("- closed loop: not run for policies (the policy observes the env, not the plant-signal ports).")
+    write_text_atomically(out / "report.json", json.dumps(report, indent=1, default=_json_default))
+    text = "\n".join(lines) + "\n"
+    write_text_atomically(out / "report.md", text)
+    report["markdown"] = text
+    return report
+
+
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, (np.integer,)):
         return int(obj)
@@ -296,5 +349,6 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-__all__ = ["CONTROLLERS", "ExportConfig", "build_controller", "export", "quantisation_report", "quantise",
+__all__ = ["CONTROLLERS", "ExportConfig", "build_controller", "export", "export_policy", "quantisation_report",
+           "quantise",
            "resolve_best", "simulate_bit_exact", "simulate_closed_loop", "test_vectors"]
