@@ -13,7 +13,7 @@ import pytest
 from armbench.experiments.study import build_plan, load_profile, run_study
 from armbench.experiments.study import runner as study_runner
 from armbench.experiments.study.report import read_results_csv, report_from_csv
-from armbench.experiments.study.statistics import holm, mean_ci, paired_test
+from armbench.experiments.study.statistics import holm, mean_ci, paired_test, with_holm
 from scipy import stats
 
 FIXTURE = Path(__file__).parent / "fixtures" / "study_results.csv"
@@ -144,6 +144,11 @@ def test_statistics():
     assert r.p_wilcoxon == pytest.approx(0.0625)  # the exact test's floor with 5 seeds
     with pytest.raises(ValueError, match="at least 2"):
         mean_ci([1.0])
+    # a scenario without random draws: every seed the same episode, nothing to test, outside the Holm family
+    fixed = paired_test([1.0, 1.0, 1.0], [2.0, 2.0, 2.0])
+    assert fixed.deterministic and fixed.diff == -1.0 and not fixed.significant()
+    family = with_holm([fixed, r])
+    assert np.isnan(family[0].p_holm) and family[1].p_holm == pytest.approx(r.p_t)
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -77,9 +77,24 @@ def run_study(
                       agents=agents, reproduce=reproduce)
     out = Path(out)
     summary = run_plan(plan, out, executor=executor, ray_address=ray_address, num_cpus=num_cpus, progress=progress)
+    _log_invocation(out, summary, command)
     rows = load_rows(out, [c.key for c in plan.cells])
-    paths = write_outputs(rows, out, command=command, seconds=summary.seconds, plots=plots) if rows else {}
+    paths = write_outputs(rows, out, command=command, plots=plots) if rows else {}
     return StudyResult(plan, out, summary, rows, paths)
+
+
+def _log_invocation(out: Path, summary: RunSummary, command: str | None) -> None:
+    """Append this invocation (UTC end time, wall time, cells and jobs run) to ``out/invocations.json``."""
+    import datetime
+
+    from armbench.experiments.study.cells import read_json, write_json_atomically
+
+    path = out / "invocations.json"
+    log = read_json(path) if path.is_file() else []
+    log.append({"finished_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+                "seconds": round(summary.seconds, 1), "cells_run": summary.cells_run, "jobs_run": summary.jobs_run,
+                "cells_skipped": summary.cells_skipped, "failures": len(summary.failures), "command": command})
+    write_json_atomically(path, log)
 
 
 __all__ = ["Plan", "Profile", "RunSummary", "StudyResult", "build_plan", "load_profile", "profile_names",

@@ -335,12 +335,15 @@ def _check_agent_seeds(prof: Profile, has_agents: bool) -> None:
     if not has_agents:
         return
     try:
-        from armbench.agents import EVAL_SEEDS
+        from armbench.agents import EVAL_SEEDS, TRAIN_SEED_END
     except ImportError:
         return
     clash = sorted(set(prof.eval_seeds) & {int(s) for s in EVAL_SEEDS})
     if clash:
         raise ValueError(f"study evaluation seeds {clash} are also the agents' EVAL_SEEDS; move EVAL_SEED0")
+    if min(prof.eval_seeds) < int(TRAIN_SEED_END):
+        raise ValueError(f"study evaluation seeds start at {min(prof.eval_seeds)}, inside the agents' training "
+                         f"seeds [0, {TRAIN_SEED_END}); move EVAL_SEED0")
 
 
 def tuning_scenario(robot: str) -> Any:

@@ -333,7 +333,16 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
     seeds = sorted({r["seed"] for r in rows})
     parts = ["# armbench study: classical versus learned control", ""]
     if command:
-        parts += [f"Command: `{command}`" + (f" — wall time {seconds / 60:.1f} min" if seconds else ""), ""]
+        parts += [f"Command: `{command}`", ""]
+    log = read_json(out / "invocations.json") if (out / "invocations.json").is_file() else []
+    worked = [x for x in log if x["cells_run"] or x["jobs_run"]]
+    if worked:
+        parts += [f"Wall time: {sum(x['seconds'] for x in worked) / 60:.1f} min over {len(worked)} invocation(s) that "
+                  "ran cells or jobs (" + "; ".join(f"{x['seconds'] / 60:.1f} min for {x['cells_run']} cells and "
+                                                     f"{x['jobs_run']} jobs, ended {x['finished_utc']}"
+                                                     for x in worked) + ").", ""]
+    elif seconds:
+        parts += [f"Wall time: {seconds / 60:.1f} min.", ""]
     prof = (plan or {}).get("profile", {})
     parts += [
         "## Set-up", "",
@@ -389,14 +398,25 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
               "Δ against B's mean. p(t): paired t-test (the primary test), p(W): Wilcoxon signed-rank (exact; with "
               "n seeds its smallest two-sided p is 2/2ⁿ, 0.0625 for n = 5, so it cannot reject with few seeds); "
               f"p(Holm): the t-test's p after Holm's correction over the scenarios of each pair. Significant: "
-              f"p(Holm) < {ALPHA}.", ""]
+              f"p(Holm) < {ALPHA}. A scenario without random draws gives the same episode on every seed: its "
+              "difference is exact, there is nothing to test (\"deterministic\", outside the Holm family).", ""]
     if comps:
         body = []
         for robot, a, b, s, res in comps:
-            verdict = ("A better" if res.diff < 0 else "A worse") if res.significant() else "no significant difference"
+            if res.deterministic:
+                verdict = ("A lower" if res.diff < 0 else "A higher" if res.diff > 0 else "equal") + \
+                    " (deterministic: no test)"
+            elif res.significant():
+                verdict = "A better" if res.diff < 0 else "A worse"
+            else:
+                verdict = "no significant difference"
+
+            def p(x: float) -> str:
+                return "—" if math.isnan(x) else f"{x:.3g}"
+
             body.append([robot, a, b, s, str(res.n), fmt(res.mean_a * 1e3), fmt(res.mean_b * 1e3),
-                         fmt_ci(res.diff * 1e3, res.diff_ci * 1e3), f"{100 * res.relative:+.1f}%", f"{res.p_t:.3g}",
-                         f"{res.p_wilcoxon:.3g}", f"{res.p_holm:.3g}", verdict])
+                         fmt_ci(res.diff * 1e3, res.diff_ci * 1e3), f"{100 * res.relative:+.1f}%", p(res.p_t),
+                         p(res.p_wilcoxon), p(res.p_holm), verdict])
         parts += [_md_table(["robot", "A", "B", "scenario", "n", "A (mrad)", "B (mrad)", "Δ (mrad)", "rel.", "p(t)",
                              "p(W)", "p(Holm)", "verdict"], body), ""]
     else:
@@ -423,6 +443,10 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
         body = [[t["robot"], f"{t['algo']}+{t['base']}" if t["base"] != "none" else t["algo"], t["scenario"],
                  str(t["timesteps"]), f"`{t['run']}`", f"{t['wall_s']:.0f}"] for t in trains]
         parts += [_md_table(["robot", "agent", "trained on", "timesteps", "run", "wall s"], body), ""]
+    given = [e for e in (plan or {}).get("entries", []) if e.get("run")]
+    if given:
+        parts += ["## Agents given with --agents", ""]
+        parts += [f"- `{e['label']}`: `{e['run']}`" for e in given] + [""]
     parts += _reproductions(out, plan)
     return "\n".join(parts).rstrip() + "\n"
 

@@ -12,6 +12,11 @@
     because it does not assume normal differences, but its smallest two-sided p with n seeds is 2/2ⁿ (0.0625 for
     n = 5), so with few seeds it can never be significant; it is meaningful for the full profile's 20 seeds.
 
+  A scenario with no random draw (nominal, constant, time-varying, payload on the PyBullet plant) gives the same
+  episode for every seed: both samples are constant, the difference is exact and there is nothing to test; such a
+  comparison is flagged ``deterministic`` (its p-values are NaN by definition, shown as "—") and left out of the
+  Holm family.
+
 - :func:`holm`: Holm's step-down correction of a family of p-values (the comparisons of one pair of controllers on
   one robot across the scenarios), controlling the family-wise error rate at α.
 """
@@ -54,7 +59,8 @@ def mean_ci(x: Sequence[float], level: float = LEVEL) -> tuple[float, float]:
 @dataclasses.dataclass(frozen=True)
 class PairedResult:
     """``a`` against ``b`` on the same seeds: ``diff = a − b`` (mean and CI half-width), the paired t-test's p, the
-    Wilcoxon signed-rank p, n, and (after :func:`holm`) the corrected p of the t-test."""
+    Wilcoxon signed-rank p, n, and (after :func:`holm`) the corrected p of the t-test. ``deterministic``: both
+    samples are constant (every seed gave the same episode): no test, the p-values are NaN."""
 
     n: int
     mean_a: float
@@ -64,6 +70,7 @@ class PairedResult:
     p_t: float
     p_wilcoxon: float
     p_holm: float = math.nan
+    deterministic: bool = False
 
     @property
     def relative(self) -> float:
@@ -73,8 +80,8 @@ class PairedResult:
         return self.diff / self.mean_b
 
     def significant(self, alpha: float = ALPHA) -> bool:
-        """The Holm-corrected paired t-test rejects "no difference" at ``alpha``."""
-        return bool(self.p_holm < alpha)
+        """The Holm-corrected paired t-test rejects "no difference" at ``alpha`` (never for a deterministic pair)."""
+        return bool(not self.deterministic and self.p_holm < alpha)
 
 
 def paired_test(a: Sequence[float], b: Sequence[float]) -> PairedResult:
@@ -89,6 +96,9 @@ def paired_test(a: Sequence[float], b: Sequence[float]) -> PairedResult:
         raise ValueError(f"paired samples must have the same length, got {xa.size} and {xb.size}")
     d = xa - xb
     diff, half = mean_ci(d)
+    if np.all(xa == xa[0]) and np.all(xb == xb[0]):
+        return PairedResult(int(d.size), float(xa.mean()), float(xb.mean()), diff, half, math.nan, math.nan,
+                            math.nan, deterministic=True)
     if np.all(d == 0):
         p_t = p_w = 1.0
     elif np.all(d == d[0]):  # constant non-zero difference: zero variance, the t statistic is infinite
@@ -114,11 +124,14 @@ def holm(p: Sequence[float]) -> np.ndarray:
 
 
 def with_holm(results: Sequence[PairedResult]) -> list[PairedResult]:
-    """``results`` with ``p_holm`` set by :func:`holm` over their t-test p-values (one family)."""
-    if not results:
-        return []
-    adj = holm([r.p_t for r in results])
-    return [dataclasses.replace(r, p_holm=float(a)) for r, a in zip(results, adj, strict=True)]
+    """``results`` with ``p_holm`` set by :func:`holm` over their t-test p-values (one family; deterministic
+    comparisons are not tests and stay out of it)."""
+    tested = [i for i, r in enumerate(results) if not r.deterministic]
+    adj = holm([results[i].p_t for i in tested]) if tested else []
+    out = list(results)
+    for i, a in zip(tested, adj, strict=True):
+        out[i] = dataclasses.replace(results[i], p_holm=float(a))
+    return out
 
 
 __all__ = ["ALPHA", "LEVEL", "PairedResult", "holm", "mean_ci", "paired_test", "with_holm"]
