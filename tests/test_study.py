@@ -226,3 +226,11 @@ def test_real_residual_agent_trained_by_the_study(tmp_path):
     plan = build_plan(prof, robots=["prob"], scenarios=["noise40"], seeds=2, agents=[job["run"]])
     assert [e.label for e in plan.entries if e.kind == "residual"] == ["sac+ctc-pd"]
     assert not plan.train_jobs
+
+
+def test_command_line_bad_input(tmp_path, capsys):
+    from armbench.cli import main
+
+    assert main(["study", "--controllers", "lqr", "--out", str(tmp_path / "s")]) == 2
+    assert "unknown controller 'lqr'" in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()  # nothing ran

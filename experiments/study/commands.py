@@ -50,6 +50,14 @@ def run_study_command(args: argparse.Namespace) -> int:
     if args.reproduce:
         argv += ["--reproduce", args.reproduce]
     argv += ["--out", out]
+    from armbench.experiments.study import build_plan
+
+    try:  # bad input: one clear line, before anything runs
+        build_plan(args.profile, robots=args.robots, controllers=args.controllers, scenarios=args.scenarios,
+                   seeds=args.seeds, agents=args.agents, reproduce=args.reproduce)
+    except ValueError as exc:
+        print(f"armbench study: error: {exc}", file=sys.stderr)
+        return 2
     result = run_study(args.profile, out, robots=args.robots, controllers=args.controllers, scenarios=args.scenarios,
                        seeds=args.seeds, agents=args.agents, reproduce=args.reproduce,
                        executor="serial" if args.serial else "ray", ray_address=args.ray_address,
