@@ -19,10 +19,13 @@ are ROMs addressed by the saturated pre-activation (``table_bits`` wide, range �
 are f(address value) rounded to nearest; the output clip of PPO is the saturation bounds.
 
 Hardware (:func:`emit_mlp_vhdl`): layers run one after the other; a layer with P weight products and reuse factor
-R has ``m = ceil(P/R)`` multipliers, each doing one product per clock for ``C = ceil(P/m)`` ≤ R cycles (products in
-input-major order, so multiplier i mostly feeds accumulator i), weights in per-multiplier ROM constants. Latency
-of a layer: C + 2 cycles (+1 with a table); the whole net: ``Σ (C_l + 2 + table_l)`` cycles from the clock edge that
-samples ``start = '1'`` to the one after which ``done = '1'`` (one cycle) and the outputs hold the result.
+R has ``m = ceil(P/R)`` multipliers, rounded up to a divisor or a multiple of its n_out (products in input-major
+order: multiplier i then only ever feeds the accumulators j ≡ i mod m, one adder per accumulator and no product
+multiplexer), each doing one product per clock for ``C = ceil(P/m)`` ≤ R cycles, weights in per-multiplier ROM
+constants. Latency
+of a layer: C + 2 cycles (+ n_out with a table: one ROM read per cycle, so the ROM exists once); the whole net:
+``Σ (C_l + 2 + table_l)`` cycles from the clock edge that samples ``start = '1'`` to the one after which
+``done = '1'`` (one cycle) and the outputs hold the result.
 """
 
 from __future__ import annotations
@@ -89,9 +92,12 @@ class QLayer:
         return bound.bit_length() + 1
 
     def products(self) -> list[tuple[int, int, int]]:
-        """Non-zero weight products ``(j, k, w)`` in input-major order (k outer, j inner)."""
-        W = self.dense_weight()
-        return [(j, k, int(W[j, k])) for k in range(self.n_in) for j in range(self.n_out) if W[j, k] != 0]
+        """Weight products ``(j, k, w)`` in input-major order (k outer, j inner): all of a dense stage (zeros
+        included, so product p feeds output p mod n_out), the diagonal of a diagonal one (product p feeds p)."""
+        if self.diagonal:
+            return [(j, j, int(self.weight[j])) for j in range(self.n_out)]
+        W = self.weight
+        return [(j, k, int(W[j, k])) for k in range(self.n_in) for j in range(self.n_out)]
 
 
 @dataclasses.dataclass
@@ -371,10 +377,10 @@ def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F
     out = []
     for layer in qmlp.layers:
         p = len(layer.products())
-        m = max(1, math.ceil(p / reuse))
+        m = _multipliers(p, layer.n_out, reuse)
         c = max(1, math.ceil(p / m))
         dsp = math.ceil(layer.in_fmt.width / 18) * math.ceil(layer.w_fmt.width / 18)
-        out.append(LayerSchedule(layer.name, p, m, c, c + 2 + (layer.table is not None), dsp))
+        out.append(LayerSchedule(layer.name, p, m, c, c + 2 + (layer.n_out if layer.table is not None else 0), dsp))
     total = sum(s.multipliers * s.dsp_per_multiplier for s in out)
     if total > max_multipliers:
         detail = ", ".join(f"{s.name}: {s.multipliers * s.dsp_per_multiplier}" for s in out)
@@ -386,12 +392,22 @@ def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F
     return out
 
 
+def _multipliers(products: int, n_out: int, reuse: int) -> int:
+    """ceil(products/reuse) rounded up to a divisor or a multiple of ``n_out``: then multiplier i only ever feeds
+    the accumulators j ≡ i (mod m) (or always the same one), so no accumulator needs a multiplexer of products."""
+    m = max(1, math.ceil(products / reuse))
+    while not (n_out % m == 0 or m % n_out == 0):
+        m += 1
+    return m
+
+
 def _min_reuse(qmlp: QuantisedMlp, budget: int) -> int:
     for r in range(1, 1 << 16):
         need = 0
         for layer in qmlp.layers:
             p = len(layer.products())
-            need += max(1, math.ceil(p / r)) * math.ceil(layer.in_fmt.width / 18) * math.ceil(layer.w_fmt.width / 18)
+            need += (_multipliers(p, layer.n_out, r) * math.ceil(layer.in_fmt.width / 18)
+                     * math.ceil(layer.w_fmt.width / 18))
         if need <= budget:
             return r
     return 1 << 16
@@ -399,17 +415,6 @@ def _min_reuse(qmlp: QuantisedMlp, budget: int) -> int:
 
 def _bits(value: int, width: int) -> str:
     return '"' + format(value & ((1 << width) - 1), f"0{width}b") + '"'
-
-
-def _int_rows(rows: list[list[int]], per_line: int = 16, indent: str = "    ") -> str:
-    out = []
-    for r, row in enumerate(rows):
-        chunks = [", ".join(str(v) for v in row[i:i + per_line]) for i in range(0, len(row), per_line)]
-        body = (",\n" + indent + "     ").join(chunks)
-        if len(row) == 1:
-            body = f"0 => {body}"
-        out.append(f"{indent}{r} => ({body})")
-    return ",\n".join(out)
 
 
 def _int_list(values: list[int], per_line: int = 16, indent: str = "    ") -> str:
@@ -420,87 +425,107 @@ def _int_list(values: list[int], per_line: int = 16, indent: str = "    ") -> st
 
 
 def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) -> tuple[str, str]:
-    """(declarations, process) of stage ``li``."""
+    """(declarations, process) of stage ``li``.
+
+    Everything that a cycle counter indexes is a 1-D ROM constant per multiplier (weight, input index, target
+    accumulator) and every accumulator and product a scalar process variable: GHDL 2.0's synthesis crashes on
+    2-D ROMs and on variable arrays written at a computed index (it infers memories).
+    """
     m, c = s.multipliers, s.cycles
+    L = f"l{li}"
     prods = layer.products()
     W = [[0] * c for _ in range(m)]
     K = [[0] * c for _ in range(m)]
     J = [[0] * c for _ in range(m)]
+    active = [[False] * c for _ in range(m)]
     for p, (j, k, w) in enumerate(prods):
         t, i = divmod(p, m)
         W[i][t], K[i][t], J[i][t] = w, k, j
+        active[i][t] = True
+    targets = []  # accumulators each multiplier ever adds into; idle slots (weight 0) keep the first
+    for i in range(m):
+        seen = [J[i][t] for t in range(c) if active[i][t]]
+        first = seen[0] if seen else 0
+        for t in range(c):
+            if not active[i][t]:
+                J[i][t] = first
+        targets.append(sorted(set(seen)) or [first])
     iw, ww, ow = layer.in_fmt.width, layer.w_fmt.width, layer.out_fmt.width
     pw = iw + ww
     aw = max(layer.acc_width, pw + 1)
     shift = layer.acc_frac - layer.out_fmt.frac
-    rw = aw + 1 + max(0, -shift)  # width of the re-aligned value before saturation
-    rw = max(rw, ow + 1)
-    L = f"l{li}"
-    biases = ",\n".join(f"    {j} => {_bits(int(b), aw)}" for j, b in enumerate(layer.bias)) if layer.n_out > 1 \
-        else f"    0 => {_bits(int(layer.bias[0]), aw)}"
-    decl = [f"  -- stage {li} ({layer.name}): {layer.n_in} -> {layer.n_out}, {s.products} products on {m} "
+    rw = max(aw + 1 + max(0, -shift), ow + 1)  # width of the re-aligned value before saturation
+    n_out = layer.n_out
+    x = "x_in" if li == 0 else f"l{li - 1}_y"
+    go = "go" if li == 0 else f"l{li - 1}_fin"
+    decl = [f"  -- stage {li} ({layer.name}): {layer.n_in} -> {n_out}, {s.products} products on {m} "
             f"multipliers x {c} cycles; in {layer.in_fmt}, weights {layer.w_fmt}, acc s{aw}.{layer.acc_frac}, "
             f"out {layer.out_fmt} saturated to [{layer.lo}, {layer.hi}]"
-            + (f", then a {len(layer.table)}-entry {layer.activation} ROM of {layer.table_fmt}"
-               if layer.table is not None else ""),
-            f"  constant {L}_M : natural := {m};",
-            f"  constant {L}_C : natural := {c};",
-            f"  type {L}_w_t is array (0 to {m - 1}, 0 to {c - 1}) of signed({ww - 1} downto 0);",
-            f"  constant {L}_WI : int_2d(0 to {m - 1}, 0 to {c - 1}) := (\n{_int_rows(W)});",
-            f"  function {L}_rom return {L}_w_t is  -- the weights as signed constants (evaluated once)",
-            f"    variable r : {L}_w_t;",
-            "  begin",
-            f"    for i in 0 to {m - 1} loop for t in 0 to {c - 1} loop "
-            f"r(i, t) := to_signed({L}_WI(i, t), {ww}); end loop; end loop;",
-            "    return r;",
-            "  end function;",
-            f"  constant {L}_W : {L}_w_t := {L}_rom;",
-            f"  constant {L}_K : int_2d(0 to {m - 1}, 0 to {c - 1}) := (\n{_int_rows(K)});",
-            f"  constant {L}_J : int_2d(0 to {m - 1}, 0 to {c - 1}) := (\n{_int_rows(J)});",
-            f"  type {L}_acc_t is array (0 to {layer.n_out - 1}) of signed({aw - 1} downto 0);",
-            f"  type {L}_prod_t is array (0 to {m - 1}) of signed({pw - 1} downto 0);",
-            f"  constant {L}_B : {L}_acc_t := (\n{biases});",
-            f"  signal {L}_t : natural range 0 to {c + 3} := 0;",
-            f"  signal {L}_busy : std_logic := '0';",
-            f"  signal {L}_fin : std_logic := '0';",
-            f"  type {L}_y_t is array (0 to {layer.n_out - 1}) of signed({layer.result_fmt.width - 1} downto 0);",
-            f"  signal {L}_y : {L}_y_t;"]
+            + (f", then a {len(layer.table)}-entry {layer.activation} ROM of {layer.table_fmt}, one output per "
+               f"cycle" if layer.table is not None else "")]
+    for i in range(m):
+        decl.append(f"  constant {L}_W{i} : int_1d(0 to {c - 1}) := ({_int_list(W[i], indent='')});")
+        decl.append(f"  constant {L}_K{i} : int_1d(0 to {c - 1}) := ({_int_list(K[i], indent='')});")
+        if len(targets[i]) > 1:
+            decl.append(f"  constant {L}_J{i} : int_1d(0 to {c - 1}) := ({_int_list(J[i], indent='')});")
+    decl += [f"  signal {L}_t : natural range 0 to {c + 2 + n_out} := 0;",
+             f"  signal {L}_busy : std_logic := '0';",
+             f"  signal {L}_fin : std_logic := '0';",
+             f"  type {L}_y_t is array (0 to {n_out - 1}) of signed({layer.result_fmt.width - 1} downto 0);",
+             f"  signal {L}_y : {L}_y_t;"]
     if layer.table is not None:
-        decl += [f"  type {L}_q_t is array (0 to {layer.n_out - 1}) of signed({ow - 1} downto 0);",
+        decl += [f"  type {L}_q_t is array (0 to {n_out - 1}) of signed({ow - 1} downto 0);",
                  f"  signal {L}_q : {L}_q_t;",
                  f"  constant {L}_TAB : int_1d(0 to {len(layer.table) - 1}) := (\n"
                  f"{_int_list([int(v) for v in layer.table])});"]
-    x = "x_in" if li == 0 else f"l{li - 1}_y"
-    go = "go" if li == 0 else f"l{li - 1}_fin"
-    if shift > 0:
-        half = f" + to_signed({1 << (shift - 1)}, {rw})" if rounding == "nearest" else ""
-        realign = f"shift_right(resize({L}_acc(j), {rw}){half}, {shift})"
-    else:
-        realign = f"shift_left(resize({L}_acc(j), {rw}), {-shift})"
-    sat = (f"          r := {realign};\n"
-           f"          if r > {layer.hi} then r := to_signed({layer.hi}, {rw});\n"
-           f"          elsif r < {layer.lo} then r := to_signed({layer.lo}, {rw}); end if;\n")
+
+    def product(i: int, idx: str) -> str:
+        return f"        {L}_prod{i} := to_signed({L}_W{i}({idx}), {ww}) * {x}({L}_K{i}({idx}));"
+
+    acc_lines = []
+    for i, tj in enumerate(targets):
+        if len(tj) == 1:
+            acc_lines.append(f"        {L}_acc{tj[0]} := {L}_acc{tj[0]} + {L}_prod{i};")
+        else:
+            acc_lines += [f"        if {L}_J{i}({L}_t - 1) = {j} then {L}_acc{j} := {L}_acc{j} + {L}_prod{i}; "
+                          f"end if;" for j in tj]
+    half = f" + to_signed({1 << (shift - 1)}, {rw})" if shift > 0 and rounding == "nearest" else ""
+    store = []
+    for j in range(n_out):
+        realign = (f"shift_right(resize({L}_acc{j}, {rw}){half}, {shift})" if shift > 0
+                   else f"shift_left(resize({L}_acc{j}, {rw}), {-shift})")
+        dest = f"{L}_q({j})" if layer.table is not None else f"{L}_y({j})"
+        store += [f"        r := {realign};",
+                  f"        if r > {layer.hi} then r := to_signed({layer.hi}, {rw}); "
+                  f"elsif r < {layer.lo} then r := to_signed({layer.lo}, {rw}); end if;",
+                  f"        {dest} <= resize(r, {ow});"]
     if layer.table is None:
-        store = (f"        for j in 0 to {layer.n_out - 1} loop\n{sat}"
-                 f"          {L}_y(j) <= resize(r, {ow});\n        end loop;\n"
-                 f"        {L}_fin <= '1';\n        {L}_busy <= '0';\n")
+        store += [f"        {L}_fin <= '1';", f"        {L}_busy <= '0';"]
         table_step = ""
     else:
-        store = (f"        for j in 0 to {layer.n_out - 1} loop\n{sat}"
-                 f"          {L}_q(j) <= resize(r, {ow});\n        end loop;\n")
         tw = layer.table_fmt.width
-        table_step = (f"      elsif {L}_busy = '1' and {L}_t = {c + 2} then\n"
-                      f"        for j in 0 to {layer.n_out - 1} loop\n"
-                      f"          {L}_y(j) <= to_signed({L}_TAB(to_integer({L}_q(j)) + {-layer.out_fmt.min_int}), "
-                      f"{tw});\n        end loop;\n"
-                      f"        {L}_fin <= '1';\n        {L}_busy <= '0';\n")
-    proc = f"""  -- stage {li}: edge 0 (go): acc <= bias, product 0; edges 1..C-1: product t and accumulate t-1;
-  -- edge C: accumulate C-1; edge C+1: re-align, saturate{'; edge C+2: ROM' if layer.table is not None else ''}.
-  -- acc and prod are process variables (registers: read before written each cycle); as signals they cost the
-  -- simulator one scalar update per bit per cycle.
+        sel = "\n".join(f"        if {L}_t = {c + 2 + j} then {L}_y({j}) <= v; end if;" for j in range(n_out))
+        table_step = f"""      elsif {L}_busy = '1' then  -- edges C+2 .. C+1+n_out: one ROM read per cycle
+        v := to_signed({L}_TAB(to_integer({L}_q({L}_t - {c + 2})) + {-layer.out_fmt.min_int}), {tw});
+{sel}
+        if {L}_t = {c + 1 + n_out} then
+          {L}_fin <= '1';
+          {L}_busy <= '0';
+        end if;
+        {L}_t <= {L}_t + 1;
+"""
+    variables = "\n".join([f"    variable {L}_acc{j} : signed({aw - 1} downto 0);" for j in range(n_out)]
+                          + [f"    variable {L}_prod{i} : signed({pw - 1} downto 0);" for i in range(m)])
+    if layer.table is not None:
+        variables += f"\n    variable v : signed({layer.table_fmt.width - 1} downto 0);"
+    bias = "\n".join(f"        {L}_acc{j} := {_bits(int(b), aw)};" for j, b in enumerate(layer.bias))
+    nl = "\n"
+    proc = f"""  -- stage {li}: edge 0 (go): acc := bias, product 0; edges 1..C-1: accumulate t-1, product t;
+  -- edge C: accumulate C-1; edge C+1: re-align, saturate{'; then one ROM read per cycle' if layer.table is not None
+                                                          else ''}.
+  -- Accumulators and products are process variables (registers: each is read before it is written).
   {L}_proc : process (clk)
-    variable {L}_acc : {L}_acc_t;
-    variable {L}_prod : {L}_prod_t;
+{variables}
     variable r : signed({rw - 1} downto 0);
   begin
     if rising_edge(clk) then
@@ -509,24 +534,20 @@ def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) ->
         {L}_busy <= '0';
         {L}_t <= 0;
       elsif {go} = '1' then
-        {L}_acc := {L}_B;
-        for i in 0 to {m - 1} loop
-          {L}_prod(i) := {L}_W(i, 0) * {x}({L}_K(i, 0));
-        end loop;
+{bias}
+{nl.join(product(i, "0") for i in range(m))}
         {L}_t <= 1;
         {L}_busy <= '1';
       elsif {L}_busy = '1' and {L}_t <= {c} then
-        for i in 0 to {m - 1} loop  -- accumulate the products of cycle t-1 ("+" sign-extends to {aw} bits)
-          {L}_acc({L}_J(i, {L}_t - 1)) := {L}_acc({L}_J(i, {L}_t - 1)) + {L}_prod(i);
-        end loop;
+        -- accumulate the products of cycle t-1 ("+" sign-extends them to {aw} bits)
+{nl.join(acc_lines)}
         if {L}_t < {c} then
-          for i in 0 to {m - 1} loop
-            {L}_prod(i) := {L}_W(i, {L}_t) * {x}({L}_K(i, {L}_t));
-          end loop;
+{nl.join("  " + product(i, f"{L}_t") for i in range(m))}
         end if;
         {L}_t <= {L}_t + 1;
       elsif {L}_busy = '1' and {L}_t = {c + 1} then
-{store}        {L}_t <= {c + 2};
+{nl.join(store)}
+        {L}_t <= {c + 2};
 {table_step}      end if;
     end if;
   end process;
@@ -596,7 +617,6 @@ entity {entity} is
 end entity;
 
 architecture rtl of {entity} is
-  type int_2d is array (natural range <>, natural range <>) of integer;
   type int_1d is array (natural range <>) of integer;
   type x_in_t is array (0 to {n_in - 1}) of signed({iw - 1} downto 0);
   signal x_in : x_in_t;

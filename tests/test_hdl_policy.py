@@ -163,7 +163,8 @@ def test_reuse_too_small_for_the_device_names_the_layer(tmp_path):
         mlp.emit_mlp_vhdl(q, reuse=64, out_dir=tmp_path)
     em = mlp.emit_mlp_vhdl(q, reuse=256, out_dir=tmp_path)
     assert em.dsp_blocks <= mlp.ECP5_45F_MULTIPLIERS
-    assert em.latency == sum(s.cycles + 2 + (la.table is not None) for s, la in zip(em.schedule, q.layers, strict=True))
+    assert em.latency == sum(s.cycles + 2 + (la.n_out if la.table is not None else 0)
+                             for s, la in zip(em.schedule, q.layers, strict=True))
     assert f"Latency: {em.latency} clock cycles" in em.path.read_text()
 
 
@@ -175,7 +176,7 @@ def test_range_beyond_the_allowed_bits_is_an_error(tmp_path):
 
 
 @pytest.mark.skipif(not ghdl_available(), reason=GHDL_MISSING)
-@pytest.mark.parametrize("algo, net_arch, n_random", [("TD3", (8, 8), 10000), ("PPO", (8,), 2000)])
+@pytest.mark.parametrize("algo, net_arch, n_random", [("TD3", (6, 6), 10000), ("PPO", (8,), 2000)])
 def test_ghdl_mlp_is_bit_exact(tmp_path, algo, net_arch, n_random):
     """The generated VHDL in GHDL equals the golden model on every vector (TD3: ReLU + squash ROM; PPO: tanh
     ROM + output clip), and done comes exactly at the documented latency (checked inside the cocotb test)."""
