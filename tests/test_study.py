@@ -109,7 +109,8 @@ def test_report_from_fixture_csv(tmp_path):
         by.setdefault((r["scenario"], r["controller"]), []).append(r)
     # every table cell is the fixture's mean ± 95% t half-width; the lowest mean of the column is bold
     for sc in ("nominal", "noise40"):
-        means = {c: np.mean([r["rms_overall"] for r in v]) for (s, c), v in by.items() if s == sc}
+        means = {c: np.mean([r["rms_overall"] for r in v]) for (s, c), v in by.items()
+                 if s == sc and not any(r["diverged"] for r in v)}  # a diverged controller is never marked best
         for c, v in ((c, v) for (s, c), v in by.items() if s == sc):
             x = np.array([r["rms_overall"] for r in v]) * 1e3
             half = stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / np.sqrt(len(x))

@@ -5,8 +5,9 @@ report can be rebuilt from a results.csv alone (:func:`report_from_csv`); the ru
 ``plan.json`` add the tuning costs, the agents' runs and the set-up when they exist.
 
 Tables: one per robot × scenario, controllers × metrics, each cell ``mean ± h`` with h the half-width of the 95%
-t interval over the seeds (:func:`~.statistics.mean_ci`); the lowest mean of each column is **bold** (lower is
-better for every metric shown). Angles in mrad in the tables (rad in results.csv).
+t interval over the seeds (:func:`~.statistics.mean_ci`); the lowest mean of each column among the controllers
+that did not diverge in that scenario is **bold** (lower is better for every metric shown). Angles in mrad in
+the tables (rad in results.csv).
 
 Best controller per robot (:func:`best_per_robot`): among the controllers that ran every scenario of the study and
 never diverged, the lowest mean over scenarios of the scenario's mean rms_overall (each scenario weighs the
@@ -225,9 +226,10 @@ def scenario_table(rows: Sequence[Mapping[str, Any]], robot: str, scenario: str)
     ctrls = order_of(rrows, "controller")
     metrics = [m for m in TABLE_METRICS if any(m[0] in r for r in rrows)]
     stats = {(c, m[0]): stat(g[(robot, scenario, c)], m[0]) for c in ctrls for m in metrics}
+    stable = [c for c in ctrls if not any(r["diverged"] for r in g[(robot, scenario, c)])]
     best = {}
-    for m, _, _ in metrics:
-        means = [(stats[(c, m)][0], c) for c in ctrls if stats[(c, m)] is not None]
+    for m, _, _ in metrics:  # a diverged episode is short: its sums (ITAE, effort) are small, so it can't be best
+        means = [(stats[(c, m)][0], c) for c in stable if stats[(c, m)] is not None]
         best[m] = min(means)[1] if means else None
     body = []
     for c in ctrls:
@@ -252,7 +254,8 @@ def summary_table(rows: Sequence[Mapping[str, Any]], robot: str, markdown: bool 
     scen, ctrls = order_of(rrows, "scenario"), order_of(rrows, "controller")
     means = {(c, s): float(np.mean([r["rms_overall"] for r in g[(robot, s, c)]])) * 1e3
              for c in ctrls for s in scen if (robot, s, c) in g}
-    best = {s: min((means[(c, s)], c) for c in ctrls if (c, s) in means)[1] for s in scen}
+    stable = {(c, s) for (c, s) in means if not any(r["diverged"] for r in g[(robot, s, c)])}
+    best = {s: min(((means[k], k[0]) for k in stable if k[1] == s), default=(0.0, None))[1] for s in scen}
     body = []
     for c in ctrls:
         row = [c]
@@ -362,7 +365,8 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
                      "on every scenario: the other scenarios are a generalisation test for them (the classical "
                      "controllers are not trained at all).")
     parts += ["- Table cells: mean ± half-width of the 95% t interval over the seeds; **bold**: lowest mean of the "
-              "column (lower is better everywhere). Metric definitions and units: `armbench.experiments.metrics` "
+              "column among the controllers that never diverged in the scenario (lower is better everywhere). "
+              "Metric definitions and units: `armbench.experiments.metrics` "
               "and docs/study.md. DOB RMS: dob-ismc's observer estimate against the true disturbance "
               "τ_applied − τ, only in scenarios whose disturbances are all joint torques.", ""]
 
