@@ -518,7 +518,7 @@ def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) ->
                           + [f"    variable {L}_prod{i} : signed({pw - 1} downto 0);" for i in range(m)])
     if layer.table is not None:
         variables += f"\n    variable v : signed({layer.table_fmt.width - 1} downto 0);"
-    bias = "\n".join(f"        {L}_acc{j} := {_bits(int(b), aw)};" for j, b in enumerate(layer.bias))
+    bias = "\n".join(f"          {L}_acc{j} := {_bits(int(b), aw)};" for j, b in enumerate(layer.bias))
     nl = "\n"
     proc = f"""  -- stage {li}: edge 0 (go): acc := bias, product 0; edges 1..C-1: accumulate t-1, product t;
   -- edge C: accumulate C-1; edge C+1: re-align, saturate{'; then one ROM read per cycle' if layer.table is not None
@@ -527,24 +527,26 @@ def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) ->
   {L}_proc : process (clk)
 {variables}
     variable r : signed({rw - 1} downto 0);
+    variable ti : natural range 0 to {c};
   begin
     if rising_edge(clk) then
       {L}_fin <= '0';
       if rst = '1' then
         {L}_busy <= '0';
         {L}_t <= 0;
-      elsif {go} = '1' then
+      elsif {go} = '1' or ({L}_busy = '1' and {L}_t <= {c}) then
+        if {go} = '1' then
 {bias}
-{nl.join(product(i, "0") for i in range(m))}
-        {L}_t <= 1;
-        {L}_busy <= '1';
-      elsif {L}_busy = '1' and {L}_t <= {c} then
-        -- accumulate the products of cycle t-1 ("+" sign-extends them to {aw} bits)
-{nl.join(acc_lines)}
-        if {L}_t < {c} then
-{nl.join("  " + product(i, f"{L}_t") for i in range(m))}
+          ti := 0;
+        else  -- accumulate the products of cycle t-1 ("+" sign-extends them to {aw} bits)
+{nl.join("  " + a for a in acc_lines)}
+          ti := {L}_t;
         end if;
-        {L}_t <= {L}_t + 1;
+        if ti < {c} then  -- one multiply per multiplier and cycle
+{nl.join("  " + product(i, "ti") for i in range(m))}
+        end if;
+        {L}_t <= ti + 1;
+        {L}_busy <= '1';
       elsif {L}_busy = '1' and {L}_t = {c + 1} then
 {nl.join(store)}
         {L}_t <= {c + 2};
