@@ -1,10 +1,11 @@
 """Synthesis benchmark of the HDL exports against the issue-7 targets (ECP5 LFE5U-45F, nextpnr-ecp5 Fmax).
 
-    .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full]
+    .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full] [--policy RUN]
 
-Targets: smc-cf (6 joints) ≥ 150 MHz with ≤ 4 cycles latency; smc-full ≥ 100 MHz with ≤ 1 µs latency; the policy's
-latency at its Fmax for the chosen reuse factor. Prints the table beside seed 000's Spartan-3E figures; the
-designs that are not available in this checkout are reported as such.
+Targets: smc-cf (6 joints) ≥ 150 MHz with ≤ 4 cycles latency; smc-full ≥ 100 MHz with ≤ 1 µs latency; the
+policy's latency at its Fmax for the chosen reuse factor. smc-cf and smc-full take the smallest reuse factor whose
+design fits the 72 MULT18X18D of the LFE5U-45F. Prints the table beside seed 000's Spartan-3E figures; designs
+that cannot be synthesised here are reported with the reason.
 """
 
 from __future__ import annotations
@@ -18,15 +19,18 @@ from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
 from armbench.hdl.vhdl import generate_vhdl
 
 
-def run(controller: str, clock_mhz: float, out: str) -> dict:
+def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None) -> dict:
+    """Synthesise ``controller``; ``reuse=None``: the smallest reuse factor whose design fits the 72 MULT18X18D."""
     cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0)
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
-    design = generate_vhdl(qdag, dag.name, clock_mhz=clock_mhz)
-    if design.dsp_estimate > ECP5_45F_MULT18:
-        raise ValueError(f"{design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D, the "
-                         f"LFE5U-45F has {ECP5_45F_MULT18}; needs multiplier sharing (reuse > 1, not implemented); "
-                         f"latency {design.latency} cycles at the scheduled {clock_mhz:g} MHz")
+    for r in ([reuse] if reuse else [1, 2, 3, 4, 6, 8, 12, 16]):
+        design = generate_vhdl(qdag, dag.name, clock_mhz=clock_mhz, reuse=r)
+        if design.dsp_estimate <= ECP5_45F_MULT18:
+            break
+    else:
+        raise ValueError(f"{design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D even at "
+                         f"reuse {r}; the LFE5U-45F has {ECP5_45F_MULT18}")
     path = f"{out}/{controller}/{design.entity}.vhd"
     import pathlib
 
@@ -34,7 +38,7 @@ def run(controller: str, clock_mhz: float, out: str) -> dict:
     pathlib.Path(path).write_text(design.text)
     t0 = time.perf_counter()
     syn = synthesise([path], design.entity, f"{out}/{controller}/synth", target_mhz=clock_mhz)
-    row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0}
+    row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0, "reuse": r}
     if syn.fmax_mhz:
         row["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
     ins = [qdag.input_format(n).width for n in dag.inputs]
@@ -43,11 +47,29 @@ def run(controller: str, clock_mhz: float, out: str) -> dict:
     return row
 
 
+def run_policy(path: str, reuse: int, out: str) -> dict:
+    """The policy through the layer-structured MLP path (armbench.hdl.mlp) at ``reuse``, synthesised at 100 MHz."""
+    from armbench.hdl import mlp
+    from armbench.hdl.frontends.policy import load_policy
+
+    qmlp = mlp.quantise_mlp(load_policy(path), None)
+    emitted = mlp.emit_mlp_vhdl(qmlp, reuse=reuse, out_dir=f"{out}/policy")
+    t0 = time.perf_counter()
+    syn = synthesise([emitted.path], emitted.entity, f"{out}/policy/synth", target_mhz=100.0)
+    row = {**syn.as_dict(), "latency_cycles": emitted.latency, "seconds": time.perf_counter() - t0, "reuse": reuse,
+           "io_bits": f"{qmlp.in_fmt.width} / {qmlp.out_fmt.width}"}
+    if syn.fmax_mhz:
+        row["latency_ns"] = emitted.latency * 1000.0 / syn.fmax_mhz
+    return row
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/bench_hdl")
     ap.add_argument("--clock-mhz", type=float, default=150.0)
     ap.add_argument("--skip-full", action="store_true", help="skip smc-full")
+    ap.add_argument("--policy", default=None, help="an SB3 run folder or model .zip to synthesise as well")
+    ap.add_argument("--policy-reuse", type=int, default=128, help="the policy's reuse factor (default 128)")
     args = ap.parse_args()
     rows, notes = {}, []
     for controller, clock in (("smc-cf", args.clock_mhz), ("smc-full", 100.0)):
@@ -57,11 +79,21 @@ def main() -> None:
             rows[controller] = run(controller, clock, args.out)
         except (ValueError, RuntimeError, ImportError) as exc:
             notes.append(f"{controller}: not synthesised: {str(exc).splitlines()[0]}")
-    notes.append("policy: not benchmarked here (its layer-structured VHDL is built by hdl/mlp*, issue 7 part B)")
+    if args.policy:
+        try:
+            rows["policy"] = run_policy(args.policy, args.policy_reuse, args.out)
+        except (ValueError, RuntimeError, ImportError) as exc:
+            notes.append(f"policy: not synthesised: {str(exc).splitlines()[0]}")
+    else:
+        notes.append("policy: pass --policy RUN_DIR (and --policy-reuse R) to synthesise an SB3 policy")
     print(synthesis_table(rows))
     print()
     targets = {"smc-cf": (150.0, None, 4), "smc-full": (100.0, 1000.0, None)}
     for name, row in rows.items():
+        if name not in targets:
+            print(f"{name}: reuse {row['reuse']}, Fmax {row['fmax_mhz']} MHz, latency {row['latency_cycles']} cycles "
+                  f"= {row.get('latency_ns', float('nan')):.1f} ns at Fmax")
+            continue
         fmin, ns_max, cyc_max = targets[name]
         ok_f = row["fmax_mhz"] is not None and row["fmax_mhz"] >= fmin
         ok_l = (cyc_max is None or row["latency_cycles"] <= cyc_max) and (
@@ -70,7 +102,7 @@ def main() -> None:
         print(f"{name}: Fmax {row['fmax_mhz']:.1f} MHz (target ≥ {fmin:g}: {'met' if ok_f else 'NOT met'}), latency "
               f"{row['latency_cycles']} cycles = {row.get('latency_ns', float('nan')):.1f} ns (target "
               f"{target}: {'met' if ok_l else 'NOT met'}); "
-              f"synthesis + place and route {row['seconds']:.0f} s")
+              f"reuse {row['reuse']}; synthesis + place and route {row['seconds']:.0f} s")
     for n in notes:
         print(n)
 

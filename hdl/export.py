@@ -171,6 +171,7 @@ def simulate_bit_exact(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, 
     from .sim.runner import run_cocotb
     from .sim.tb_vectors import read_result, write_vectors
 
+    build_dir = Path(build_dir).resolve()  # the simulator runs in its own directory
     vectors = test_vectors(qdag, n, seed, log)
     res = qdag.evaluate_int(vectors)
     expected = {design.ports_out[name]: res.values[i] for name, i in qdag.dag.outputs.items()}
@@ -198,6 +199,7 @@ def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path
 
     loop_kwargs = dict(robot=cfg.robot, scenario=cfg.scenario, seconds=cfg.closed_loop_seconds, joints=cfg.joints,
                        seed=cfg.seed)
+    build_dir = Path(build_dir).resolve()
     float_loop, _ = run_loop(FloatStepper(qdag.dag).step, qdag.dag.inputs, **loop_kwargs)
     rms_float = float_loop.rms_error()
     build_dir.mkdir(parents=True, exist_ok=True)

@@ -52,14 +52,14 @@ def tool(name: str) -> str:
     return found
 
 
-def _run(cmd: Sequence[str], log: Path, cwd: Path, timeout: float) -> str:
+def _run(cmd: Sequence[str], log: Path, cwd: Path, timeout: float, stdout_only: bool = False) -> str:
     proc = subprocess.run(list(cmd), cwd=cwd, capture_output=True, text=True, timeout=timeout)
     out = proc.stdout + proc.stderr
     log.write_text(out)
     if proc.returncode != 0:
         tail = "\n".join(out.splitlines()[-25:])
         raise RuntimeError(f"{Path(cmd[0]).name} failed (exit {proc.returncode}); log {log}:\n{tail}")
-    return out
+    return proc.stdout if stdout_only else out
 
 
 def synthesise(vhdl_files: Sequence[str | Path], top: str, out_dir: str | Path, *, target_mhz: float = 150.0,
@@ -76,7 +76,7 @@ def synthesise(vhdl_files: Sequence[str | Path], top: str, out_dir: str | Path, 
     if not ghdl:
         raise RuntimeError("ghdl is not on PATH (sudo apt-get install ghdl)")
     text = _run([ghdl, "--synth", "--std=08", "--out=verilog", *files, "-e", top], out / "ghdl_synth.log", out,
-                timeout)
+                timeout, stdout_only=True)  # GHDL's notes (ROMs found, ...) go to stderr
     verilog.write_text(fix_wide_constants(text))
     netlist = out / f"{top}.json"
     script = f"read_verilog {verilog.name}; synth_ecp5 -top {top} -json {netlist.name}; stat"

@@ -7,9 +7,12 @@ The generated entity computes exactly what the golden model computes (same raw w
   one ``signed`` port per graph input and output, ``valid`` (one-cycle pulse: new outputs);
 - the inputs are registered on ``strobe`` and held, outputs are registered and change only with ``valid``;
 - a pipeline: each node is placed in a stage by a timing model (:func:`schedule`, budget from the target clock);
-  a value used in a later stage is read from its pipeline register. The outputs are valid ``LATENCY`` =
-  (last stage + 1) clock cycles after the strobe edge; the ``delay`` registers (the previous sample) are updated
-  on that same edge, so strobes must be at least ``LATENCY + 1`` cycles apart (the control period is 1 ms);
+  stage k is computed in the k-th cycle after the strobe edge, and a value read later is taken from its register,
+  loaded as the sample passes stage k. The outputs are valid ``LATENCY`` = (last stage + 1) clock cycles after
+  the strobe edge; the ``delay`` registers (the previous sample) are updated on that same edge, so strobes must be
+  at least ``LATENCY + 1`` cycles apart (the control period is 1 ms);
+- a reuse factor R > 1 shares ⌈products / R⌉ multiplier units: each unit computes one product per stage, its
+  operands selected by the stage the sample is in (the schedule puts at most that many products in a stage);
 - no vendor primitives; multipliers are ``*`` of ``signed`` (synthesis maps them to DSP blocks).
 
 The header says what generated the file and with which parameters, and carries no date (reproducible output).
@@ -59,6 +62,7 @@ class TimingModel:
     table: float = 1.6
     saturate: float = 3.4       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
     mux: float = 0.4            # a wide 2:1 or 3:1 select
+    operand_mux: float = 2.0    # the operand select in front of a shared multiplier (reuse > 1)
     overhead: float = 1.5       # clock-to-out, setup, the register's input mux
 
     def adder(self, width: int) -> float:
@@ -96,14 +100,17 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
     return t
 
 
-def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None) -> dict[int, int]:
-    """Pipeline stage of every node: ASAP, a register inserted where the estimated path exceeds the budget."""
+def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None,
+             max_muls: int | None = None) -> dict[int, int]:
+    """Pipeline stage of every node: ASAP, a register inserted where the estimated path exceeds the budget, and
+    at most ``max_muls`` multiplications per stage (the shared multiplier units, when a reuse factor is set)."""
     tm = tm or TimingModel()
     budget = tm.budget(clock_mhz)
     if budget <= 0:
         raise ValueError(f"clock {clock_mhz} MHz leaves no time per stage (overhead {tm.overhead} ns)")
     stage: dict[int, int] = {}
     arrival: dict[int, float] = {}
+    muls: dict[int, int] = {}
     for i, node in enumerate(qdag.dag.nodes):
         d = op_delay(qdag, i, tm)
         live = [j for j in node.args if qdag.dag.nodes[j].op not in STABLE_OPS]
@@ -111,6 +118,10 @@ def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | Non
         t = max((arrival[j] for j in live if stage[j] == s), default=0.0) + d
         if t > budget and any(arrival[j] > 0 for j in live if stage[j] == s):
             s, t = s + 1, d
+        if node.op == "mul" and max_muls is not None:
+            while muls.get(s, 0) >= max_muls:
+                s, t = s + 1, d
+            muls[s] = muls.get(s, 0) + 1
         stage[i], arrival[i] = s, t
     return stage
 
@@ -164,17 +175,36 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
                   parameters: Mapping[str, object] | None = None, tm: TimingModel | None = None) -> VhdlDesign:
     """The VHDL-2008 entity of ``qdag`` (see the module docstring).
 
-    :param reuse: multiplier reuse factor; only 1 (fully parallel) is implemented by this emitter.
+    :param reuse: multiplier reuse factor R: 1 = one multiplier per product; R > 1 = ⌈products / R⌉ shared units,
+        each doing one product per pipeline stage (operands selected by the stage), so the pipeline gets longer.
     :param parameters: extra generation parameters written into the header (e.g. the controller's gains).
-    :raises ValueError: reuse ≠ 1, names that collide in VHDL (case-insensitive).
+    :raises ValueError: a bad reuse factor, names that collide in VHDL (case-insensitive).
     """
-    if reuse != 1:
-        raise ValueError(f"reuse factor {reuse!r}: this generic emitter is fully parallel (reuse = 1) only; "
-                         "time-multiplexed multipliers are not implemented")
+    if not (isinstance(reuse, int) and reuse >= 1):
+        raise ValueError(f"reuse factor must be an int ≥ 1, got {reuse!r}")
     dag = qdag.dag
     entity = vhdl_name(entity or dag.name)
-    stages = schedule(qdag, clock_mhz, tm)
     n_mul, n_dsp = dsp_count(qdag)
+    n_units = -(-n_mul // reuse) if reuse > 1 and n_mul else None
+    tm = tm or TimingModel()
+    if n_units is not None:  # the operand select in front of a shared multiplier
+        tm = dataclasses.replace(tm, mul18=tm.mul18 + tm.operand_mux, mul_wide=tm.mul_wide + tm.operand_mux)
+    stages = schedule(qdag, clock_mhz, tm, max_muls=n_units)
+    units: dict[int, int] = {}  # mul node → shared unit
+    unit_muls: dict[int, list[int]] = {}
+    if n_units is not None:
+        per_stage: dict[int, int] = {}
+        for i, node in enumerate(dag.nodes):
+            if node.op == "mul":
+                u = per_stage.get(stages[i], 0)
+                per_stage[stages[i]] = u + 1
+                units[i] = u
+                unit_muls.setdefault(u, []).append(i)
+        n_dsp = 0
+        for members in unit_muls.values():
+            wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
+            wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
+            n_dsp += -(-(wa - 1) // 17) * -(-(wb - 1) // 17) if max(wa, wb) > 18 else 1
     ports_in = {name: vhdl_name(name) for name in dag.inputs}
     ports_out = {name: vhdl_name(name) for name in dag.outputs}
     lowered = [p.lower() for p in (*ports_in.values(), *ports_out.values())]
@@ -191,15 +221,23 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for i, node in enumerate(dag.nodes):
         for j in node.args:
             consumers[j].append(i)
-    registered = {j for j, cs in consumers.items()
-                  if dag.nodes[j].op not in STABLE_OPS and any(stages[c] > stages[j] for c in cs)}
     ends = [i for i, n in enumerate(dag.nodes) if n.op == "output"] + [n.args[0] for n in dag.nodes if n.op == "delay"]
     last = max((stages[i] for i in ends), default=0)
+    # a value is valid during its stage's cycle; a later reader (a later stage, or the outputs and delay registers
+    # at the last stage) reads its register, loaded when the sample passes that stage
+    registered = {j for j, cs in consumers.items()
+                  if dag.nodes[j].op not in STABLE_OPS and any(stages[c] > stages[j] for c in cs)}
+    registered |= {j for j in ends if dag.nodes[j].op not in STABLE_OPS and stages[j] < last}
     latency = last + 1
     rnd = "true" if qdag.rounding == "nearest" else "false"
 
     def ref(j: int, user: int) -> str:
         if dag.nodes[j].op in STABLE_OPS or stages[j] == stages[user]:
+            return sig[j]
+        return sig[j] + "_r"
+
+    def end_ref(j: int) -> str:
+        if dag.nodes[j].op in STABLE_OPS or stages[j] == last:
             return sig[j]
         return sig[j] + "_r"
 
@@ -220,7 +258,11 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     w(f"-- the edge where valid rises. Strobes must be >= {latency + 1} cycles apart. rst: synchronous, active high.")
     w(f"-- Fixed point: two's complement, sN.F = N bits with F fraction bits; rounding {qdag.rounding!r}"
       f"{' (add 2^(s-1), shift right)' if qdag.rounding == 'nearest' else ' (floor)'}; every narrowing saturates.")
-    w(f"-- Multipliers: {n_mul} (reuse factor {reuse}; about {n_dsp} MULT18X18D).")
+    if n_units is None:
+        w(f"-- Multipliers: {n_mul}, fully parallel (reuse factor 1; about {n_dsp} MULT18X18D).")
+    else:
+        w(f"-- Multipliers: {n_mul} on {len(unit_muls)} shared units (reuse factor {reuse}: at most {n_units} products"
+          f" per stage; about {n_dsp} MULT18X18D).")
     for k, v in params.items():
         w(f"-- {k}: {v}")
     w("-- Ports:")
@@ -317,8 +359,23 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             w(f"  signal {sig[i]}_r : {fmt_of(i)};")
     for name, p in ports_out.items():
         w(f"  signal out_{p} : {fmt_of(dag.outputs[name])};")
+    for u, members in unit_muls.items():
+        wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
+        wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
+        w(f"  signal mu{u}_a : signed({wa - 1} downto 0);  -- shared multiplier {u}: {len(members)} products")
+        w(f"  signal mu{u}_b : signed({wb - 1} downto 0);")
+        w(f"  signal mu{u}_p : signed({wa + wb - 1} downto 0);")
     w("  signal valid_r : std_logic;")
     w("begin")
+    for u, members in unit_muls.items():
+        wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
+        wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
+        for k, width in ((0, wa), (1, wb)):
+            choices = [(stages[i], ref(dag.nodes[i].args[k], i)) for i in members]
+            expr = " else ".join([f"resize({x}, {width}) when vpipe({st}) = '1'" for st, x in choices[:-1]]
+                                 + [f"resize({choices[-1][1]}, {width})"])
+            w(f"  mu{u}_{'ab'[k]} <= {expr};")
+        w(f"  mu{u}_p <= mu{u}_a * mu{u}_b;")
     w("  -- combinational datapath (stage by stage)")
     for i, node in enumerate(dag.nodes):
         op = node.op
@@ -333,6 +390,8 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             terms = [f"shift_left(resize({a[k]}, {raw.width}), {raw.frac - fa[k].frac})" for k in range(2)]
             sign = "+" if op == "add" else "-"
             expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
+        elif op == "mul" and i in units:
+            expr = f"rescale(resize(mu{units[i]}_p, {raw.width}), {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "mul":
             expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "neg":
@@ -374,14 +433,16 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     if registered:
         w("        -- pipeline registers")
     for i in sorted(registered):
-        w(f"        {sig[i]}_r <= {sig[i]};")
+        w(f"        if vpipe({stages[i]}) = '1' then")
+        w(f"          {sig[i]}_r <= {sig[i]};")
+        w("        end if;")
     w("        valid_r <= vpipe(LATENCY - 1);")
     w("        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays")
     for name, p in ports_out.items():
-        w(f"          out_{p} <= {sig[dag.outputs[name]]};")
+        w(f"          out_{p} <= {end_ref(dag.outputs[name])};")
     for i, node in enumerate(dag.nodes):
         if node.op == "delay":
-            w(f"          {sig[i]} <= {sig[node.args[0]]};")
+            w(f"          {sig[i]} <= {end_ref(node.args[0])};")
     w("        end if;")
     w("      end if;")
     w("    end if;")
