@@ -2,9 +2,9 @@
 #
 # "quick": fits about 10 minutes of training on 2 CPU cores (measured on the project machine, PUMA on PyBullet
 #   with the ctc-pd base: the env + base step at ~1000 agent steps/s (10 ms control period, 10 physics steps each);
-#   an SAC update with [64, 64] nets and batch 256 on one torch thread takes ~5.8 ms). So SAC/TD3 run ~150 agent
-#   steps/s with one update per step on a free core: 40 000 steps ≈ 4.5 min + periodic evaluation (~0.5 min), one
-#   core per training.
+#   an SAC update with [64, 64] nets and batch 256 on one torch thread takes ~5.8 ms). So SAC/TD3 run ~250 agent
+#   steps/s with one update every 2 steps on a free core: 40 000 steps ≈ 3 min + periodic evaluation (~0.5 min),
+#   one core per training.
 # "full": the same algorithms with 10× the budget and wider nets, for the study's final runs.
 #
 # Every key except the ones listed under "armbench keys" is passed unchanged to the SB3 algorithm's constructor
@@ -35,7 +35,7 @@ quick:
     batch_size: 256
     tau: 0.01                 # target-network Polyak rate, faster than SB3's 0.005 for the short run
     gamma: 0.97               # horizon ~33 steps = 0.33 s: the error responds to a torque within ~0.1 s
-    train_freq: 1             # one update per agent step
+    train_freq: 2             # one update every 2 agent steps: halves the CPU per step (the update dominates)
     gradient_steps: 1
     ent_coef: auto_0.01       # entropy coefficient learnt, started low: the residual starts close to the base
     policy_kwargs:
@@ -55,7 +55,7 @@ quick:
     batch_size: 256
     tau: 0.01
     gamma: 0.97
-    train_freq: 1
+    train_freq: 2
     gradient_steps: 1
     policy_delay: 2           # TD3's delayed actor update (SB3 default)
     policy_kwargs:

@@ -18,7 +18,10 @@ dob-ismc), then the episode phase t / T. After a reset τ_base and S are 0 (the 
 
 Reward: the env's reward with its weights, with the effort and rate terms taken on the residual action a (the env
 sees a zero action, so its own effort and rate terms are 0):
-r = − (w_error ‖e‖² + w_effort ‖a‖² + w_rate ‖Δa‖²) (− 100 on divergence).
+r = − (w_error ‖e‖² + w_effort ‖a‖² + w_rate ‖Δa‖²), and on divergence the env's − 100 plus the cost of the
+remaining steps of the episode at an error of :data:`DIVERGED_ERROR` (π/2 rad) on every active joint. Without that
+term ending the episode early by divergence costs less than tracking badly for its rest (P-Rob: ~480 per step
+under ctc-pd with the payload), and a first pure-SAC run on the P-Rob scored best by diverging early.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ from gymnasium import spaces
 
 #: bases whose controller exposes its sliding variable as ``controller.s`` (rad/s)
 SLIDING_BASES = ("smc", "smc-cf", "fuzzy-hybrid", "dob-ismc")
+#: the error (rad, every active joint) a diverged episode is charged for each of its remaining steps
+DIVERGED_ERROR = np.pi / 2
 #: default residual bound, fraction of each torque limit: residual bases / pure RL
 DEFAULT_ALPHA = {"residual": 0.2, "none": 1.0}
 
@@ -159,6 +164,10 @@ class ResidualWrapper(gym.Wrapper):
         w = self._inner.reward_weights
         da = a - self._prev_action
         reward = float(reward) - w["effort"] * float(a @ a) - w["rate"] * float(da @ da)
+        if terminated and info.get("diverged", False):
+            inner = self._inner
+            remaining = inner.episode_steps - int(round(inner.time / inner.control_dt))
+            reward -= max(remaining, 0) * w["error"] * self._active.size * DIVERGED_ERROR**2
         self._prev_action = a
         info = dict(info)
         info["residual_torque"] = self._residual.copy()
@@ -195,4 +204,4 @@ def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha:
     return ResidualWrapper(env, base=base, alpha=alpha, gains=gains)
 
 
-__all__ = ["DEFAULT_ALPHA", "SLIDING_BASES", "ResidualWrapper", "default_alpha", "make_residual_env"]
+__all__ = ["DEFAULT_ALPHA", "DIVERGED_ERROR", "SLIDING_BASES", "ResidualWrapper", "default_alpha", "make_residual_env"]

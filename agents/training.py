@@ -250,7 +250,7 @@ def _prune_checkpoints(run: Path, keep: int) -> None:
 
 
 def _callbacks(run: Path, cfg: TrainConfig, model_env: Any, extra: Sequence[Any]):
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, EveryNTimesteps
     from stable_baselines3.common.vec_env import VecNormalize
 
     hp = cfg.hyperparameters
@@ -273,11 +273,17 @@ def _callbacks(run: Path, cfg: TrainConfig, model_env: Any, extra: Sequence[Any]
             _save_pickle_atomically(self.model.get_vec_normalize_env(), run / "best_vecnormalize.pkl")
             return True
 
+    class EveryMultiple(EveryNTimesteps):
+        """Trigger at every multiple of n_steps of the run's total timesteps (so a resumed run keeps the grid)."""
+
+        def _init_callback(self) -> None:
+            super()._init_callback()
+            self.last_time_trigger = (self.model.num_timesteps // self.n_steps) * self.n_steps
+
     eval_env = VecNormalize(_vec_env(cfg, 1, seeds=EVAL_SEEDS), training=False, norm_obs=True, norm_reward=False,
                             clip_obs=10.0)
     # the save of best_model.zip happens before callback_on_new_best, so both stay in step
-    evaluation = EvalCallback(eval_env, n_eval_episodes=len(EVAL_SEEDS),
-                              eval_freq=max(int(hp["eval_freq"]) // cfg.n_envs, 1), deterministic=True,
+    evaluation = EvalCallback(eval_env, n_eval_episodes=len(EVAL_SEEDS), eval_freq=1, deterministic=True,
                               best_model_save_path=str(run), log_path=str(run / "eval"),
                               callback_on_new_best=SaveBestVecNormalize(), verbose=0)
     log = run / "eval" / "evaluations.npz"
@@ -288,7 +294,8 @@ def _callbacks(run: Path, cfg: TrainConfig, model_env: Any, extra: Sequence[Any]
         evaluation.evaluations_length = data["ep_lengths"].tolist()
         if len(data["results"]):
             evaluation.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
-    return CallbackList([Checkpoint(int(hp["checkpoint_freq"])), evaluation, *extra]), eval_env
+    periodic = EveryMultiple(int(hp["eval_freq"]), evaluation)
+    return CallbackList([Checkpoint(int(hp["checkpoint_freq"])), periodic, *extra]), eval_env
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,

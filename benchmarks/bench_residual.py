@@ -29,12 +29,16 @@ BASE = "ctc-pd"
 AGENTS = {"residual-sac": BASE, "pure-sac": "none"}
 
 
-def run_agent(robot: str, name: str, out: str, timesteps: int | None, episodes: int, seed_start: int) -> dict:
+def run_agent(robot: str, name: str, out: str, timesteps: int | None, episodes: int, seed_start: int,
+              from_checkpoint: bool = False) -> dict:
     """Train agent ``name`` of ``robot`` (resumable), evaluate it (final and best model) on the evaluation seeds,
-    and ctc-pd alone for the residual agent; returns and writes ``<out>/<robot>/<name>/results.json``."""
+    and ctc-pd alone for the residual agent; returns and writes ``<out>/<robot>/<name>/results.json``.
+
+    ``from_checkpoint``: no training; evaluate the run's latest checkpoint (an unfinished run) instead of model.zip.
+    """
     from armbench.agents import TrainConfig, load_agent, train
     from armbench.agents.evaluation import evaluate, plot_episode
-    from armbench.agents.training import read_run_config
+    from armbench.agents.training import latest_checkpoint
     from armbench.experiments.reproduce.report import write_text_atomically
 
     cfg = TrainConfig(robot=robot, base=AGENTS[name], algo="sac", scenario=SCENARIO, timesteps=timesteps, seed=0,
@@ -42,15 +46,27 @@ def run_agent(robot: str, name: str, out: str, timesteps: int | None, episodes: 
     run = Path(out) / robot / name
     wall_file = run / "wall_seconds.json"
     t0 = time.time()
-    train(cfg, run, resume=True, progress=False)
-    wall = json.loads(wall_file.read_text())["seconds"] if wall_file.is_file() else 0.0
-    wall += time.time() - t0  # a resumed or skipped run adds its own time
-    write_text_atomically(wall_file, json.dumps({"seconds": wall}))
-    entry: dict = {"robot": robot, "name": name, "train_wall_s": wall,
-                   "timesteps": read_run_config(run)["status"]["num_timesteps"],
-                   "seeds": list(range(seed_start, seed_start + episodes))}
+    if not from_checkpoint:
+        train(cfg, run, resume=True, progress=False)
+        wall = json.loads(wall_file.read_text())["seconds"] if wall_file.is_file() else 0.0
+        wall += time.time() - t0  # a resumed or skipped run adds its own time
+        write_text_atomically(wall_file, json.dumps({"seconds": wall}))
+        final = run / "model.zip"
+    else:
+        ckpt = latest_checkpoint(run)
+        if ckpt is None:
+            raise ValueError(f"{run}: no checkpoint to evaluate")
+        final = ckpt[1]
+        # config.yaml is written when training starts: wall ≈ the checkpoint's time − that
+        wall = final.stat().st_mtime - (run / "config.yaml").stat().st_mtime
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    steps = int(load_from_zip_file(final, load_data=True)[0]["num_timesteps"])
+    entry: dict = {"robot": robot, "name": name, "train_wall_s": wall, "timesteps": steps,
+                   "checkpoint": from_checkpoint, "seeds": list(range(seed_start, seed_start + episodes))}
     for which in ("model.zip", "best_model.zip"):
-        ev = evaluate(load_agent(run / which), episodes=episodes, seed_start=seed_start)
+        path = final if which == "model.zip" else run / which
+        ev = evaluate(load_agent(path), episodes=episodes, seed_start=seed_start)
         entry[which] = [float(v) for v in ev.values("agent")]
         entry[which + ":diverged"] = sum(r.diverged for r in ev.records["agent"])
         if "base" in ev.records:
@@ -86,14 +102,16 @@ def table(entries: list[dict], bases: dict[str, list[float]]) -> str:
              "training: steps, wall |", "|---|---|---|---|---|"]
     for robot, base in bases.items():
         m, h = mean_ci95(base)
-        lines.append(f"| {robot} | ctc-pd alone | {m:.4f} ± {h:.4f} | — | — |")
+        lines.append(f"| {robot} | ctc-pd alone | {m:.4f} ± {h:.2g} | — | — |")
         for entry in (e for e in entries if e["robot"] == robot):
             for which in ("model.zip", "best_model.zip"):
                 m, h = mean_ci95(entry[which])
                 r, rh = paired_reduction(entry[which], base)
                 div = entry[which + ":diverged"]
                 label = f"{entry['name']} ({'final' if which == 'model.zip' else 'best on EVAL_SEEDS'})"
-                lines.append(f"| {robot} | {label} | {m:.4f} ± {h:.4f} | {100 * r:+.1f}% ± {100 * rh:.1f}%"
+                if which == "model.zip" and entry.get("checkpoint"):
+                    label = f"{entry['name']} (checkpoint)"
+                lines.append(f"| {robot} | {label} | {m:.4f} ± {h:.2g} | {100 * r:+.1f}% ± {100 * rh:.2g}%"
                              f"{f' ({div} diverged)' if div else ''} | {entry['timesteps']}, "
                              f"{entry['train_wall_s'] / 60:.1f} min |")
     return "\n".join(lines)
@@ -108,9 +126,12 @@ def main() -> None:
     p.add_argument("--agents", nargs="+", default=list(AGENTS), choices=list(AGENTS))
     p.add_argument("--jobs", type=int, default=4, help="trainings in parallel (default 4: one per robot × agent)")
     p.add_argument("--out", default="runs/bench_residual", help="run folders (default runs/bench_residual)")
+    p.add_argument("--from-checkpoints", action="store_true",
+                   help="no training: evaluate each run's latest checkpoint (unfinished runs)")
     args = p.parse_args()
     t0 = time.time()
-    jobs = [(r, a, args.out, args.timesteps, args.episodes, args.seed_start) for r in args.robots for a in args.agents]
+    jobs = [(r, a, args.out, args.timesteps, args.episodes, args.seed_start, args.from_checkpoints)
+            for r in args.robots for a in args.agents]
     if args.jobs > 1 and len(jobs) > 1:
         with mp.get_context("spawn").Pool(min(args.jobs, len(jobs))) as pool:
             entries = pool.starmap(run_agent, jobs)

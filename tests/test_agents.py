@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import yaml
 from armbench.agents import EVAL_SEEDS, TRAIN_SEED_END, ResidualWrapper, TrainConfig, load_agent, train
+from armbench.agents.residual import DIVERGED_ERROR
 from armbench.agents.training import EpisodeSeeds, TrainingInterrupted, latest_checkpoint, read_run_config
 from stable_baselines3.common.callbacks import BaseCallback
 
@@ -93,7 +94,7 @@ def test_save_load_gives_identical_deterministic_actions(runs, algo):
 
 def test_interrupted_run_resumes_to_the_same_total(tmp_path, capsys):
     cfg = TrainConfig(robot="puma560", base="ctc-pd", algo="sac", timesteps=1200, seed=1,
-                      overrides={**FAST["sac"], "checkpoint_freq": 400})
+                      overrides={**FAST["sac"], "checkpoint_freq": 400, "eval_freq": 600})
     run = tmp_path / "run"
     with pytest.raises(TrainingInterrupted, match="resume"):
         train(cfg, run, progress=False, callbacks=[StopAt(700)])
@@ -109,6 +110,9 @@ def test_interrupted_run_resumes_to_the_same_total(tmp_path, capsys):
     # the buffer was restored, not restarted (the interrupt hit before its step's transition was stored: 1 less)
     assert cap.final.replay_buffer.size() == 1199
     assert read_run_config(run)["status"] == {"finished": True, "num_timesteps": 1200}
+    log = np.load(run / "eval" / "evaluations.npz")  # the evaluation before the interrupt is kept
+    assert log["timesteps"].tolist() == [600, 1200] and log["results"].shape == (2, len(EVAL_SEEDS))
+    assert (run / "best_model.zip").is_file() and (run / "best_vecnormalize.pkl").is_file()
     mtime = (run / "model.zip").stat().st_mtime_ns
     train(cfg, run, resume=True, progress=False)  # a finished run: nothing happens
     assert "already finished" in capsys.readouterr().out
@@ -131,7 +135,7 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
     for _ in range(60):
         action = rng.uniform(-1.5, 1.5, 6)  # beyond [-1, 1] too: clipped
         commanded.clear()
-        _, _, terminated, truncated, info = env.step(action)
+        _, reward, terminated, truncated, info = env.step(action)
         base_tau, total = info["base_torque_steps"], info["total_torque_steps"]
         assert base_tau.shape == total.shape == ((10, 6) if not terminated else total.shape)
         assert np.all(np.abs(np.clip(action, -1, 1) * bound - info["residual_torque"]) < 1e-12)
@@ -144,6 +148,8 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
             assert np.all(base_tau == 0)
         if terminated:  # pure RL at random full torques may diverge; the bound held up to there
             assert base == "none" and info["diverged"]
+            remaining = env.unwrapped.episode_steps - round(info["time"] / 0.01)
+            assert remaining > 0 and reward < -100 - remaining * 100 * 6 * DIVERGED_ERROR**2  # no gain in diverging
             break
     env.close()
 
