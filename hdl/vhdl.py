@@ -53,13 +53,14 @@ class TimingModel:
 
     # calibrated on single registered operations through yosys 0.70 / nextpnr-ecp5 (LFE5U-45F, speed 6):
     # a 27-bit subtract 287 MHz; the same with saturation to 18 bits 144.5 MHz; an 18×18 product 143.8 MHz;
-    # a clamp, an add and its rounding in series ≈ 10 ns (smc-cf critical path)
+    # a clamp, an add and its rounding in series ≈ 10 ns (smc-cf critical path); smc-full at reuse 6 with the
+    # earlier table = 1.6, mul_wide = 7.5: ROM (block RAM) → operand select → 2-DSP product → adders = 27 ns
     route: float = 1.0          # per operation (a routing hop)
     carry_per_bit: float = 0.02  # a carry chain, per bit
     carry_base: float = 0.45
     mul18: float = 4.45         # one MULT18X18D (operands ≤ 18 bits), combinational (yosys packs no registers)
-    mul_wide: float = 7.5       # a multiplier split over several DSPs plus the adder of the partial products
-    table: float = 1.6
+    mul_wide: float = 9.0       # a multiplier split over several DSPs plus the adders of the partial products
+    table: float = 6.0          # a sin/cos/tanh ROM: yosys maps large ones to block RAM (5.6 ns clock-to-out)
     saturate: float = 3.4       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
     mux: float = 0.4            # a wide 2:1 or 3:1 select
     operand_mux: float = 2.0    # the operand select in front of a shared multiplier (reuse > 1)
