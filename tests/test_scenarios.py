@@ -70,7 +70,7 @@ def test_reference_torque_rms_is_the_inverse_dynamics_of_the_reference():
 
 def test_same_seed_same_episode_and_the_draws_differ_between_seeds():
     def run(seed):
-        env = make_scenario_env("puma560", "realistic", backend="analytic", control_dt=0.01)
+        env = make_scenario_env("puma560", "realistic", backend="pybullet", control_dt=0.01)
         attach_as_torque_hook(make_controller("ctc-pd", load_model("puma560")), env)
         rec = record_episode(env, None, seed=seed)
         env.close()
