@@ -79,7 +79,8 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
                    max_width: int = 48, exact_products: bool = False) -> dict[int, FixedFormat]:
     """A fixed-point format for every node (see the module docstring for the rules).
 
-    :param exact_products: multiplier outputs keep the full product (width wa + wb ≤ 2·width, frac fa + fb): no rounding
+    :param exact_products: multiplier outputs that feed no multiplier keep the full product (width wa + wb ≤ 2·width,
+        frac fa + fb): no rounding
         or saturation right after a DSP block (shorter pipeline stages), the narrowing happens at the next op.
     :raises ValueError: a missing range, an unknown override key, a format wider than ``max_width``.
     """
@@ -103,6 +104,7 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
         if node.op == "clamp" and node.args[0] in ranges:
             lo, hi = ranges[node.args[0]]
             ranges[node.args[0]] = (min(lo, node.param[0]), max(hi, node.param[1]))
+    feeds_mul = {j for n in dag.nodes if n.op == "mul" for j in n.args}
     formats: dict[int, FixedFormat] = {}
     for i, node in enumerate(dag.nodes):
         label = node_label(dag, i)
@@ -110,7 +112,7 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
             f = const_format(node.param, const_width)
         elif node.op == "delay":
             f = formats[node.args[0]]
-        elif (node.op == "mul" and exact_products and i not in by_id
+        elif (node.op == "mul" and exact_products and i not in by_id and i not in feeds_mul
               and sum(formats[j].width for j in node.args) <= 2 * width):
             fa, fb = (formats[j] for j in node.args)
             f = FixedFormat(fa.width + fb.width, fa.frac + fb.frac)
