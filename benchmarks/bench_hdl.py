@@ -16,16 +16,20 @@ import time
 from armbench.hdl.export import ExportConfig, build_controller, quantise
 from armbench.hdl.report import synthesis_table
 from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
-from armbench.hdl.vhdl import generate_vhdl
+from armbench.hdl.vhdl import constant_products, generate_vhdl
 
 
-def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None) -> dict:
-    """Synthesise ``controller``; ``reuse=None``: the smallest reuse factor whose design fits the 72 MULT18X18D."""
+def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, dsp: str = "auto",
+        seed: int = 1, schedule_mhz: float | None = None) -> dict:
+    """Synthesise ``controller``; ``reuse=None``: the smallest reuse factor whose design fits the 72 MULT18X18D.
+
+    ``dsp``: "auto" builds the products in LUTs (``synth_ecp5 -nodsp``) when they all have a constant operand and
+    are not shared (reuse 1), "on" always uses MULT18X18D, "off" never."""
     cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0)
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
     for r in ([reuse] if reuse else [1, 2, 3, 4, 6, 8, 12, 16]):
-        design = generate_vhdl(qdag, dag.name, clock_mhz=clock_mhz, reuse=r)
+        design = generate_vhdl(qdag, dag.name, clock_mhz=schedule_mhz or clock_mhz, reuse=r)
         if design.dsp_estimate <= ECP5_45F_MULT18:
             break
     else:
@@ -37,8 +41,11 @@ def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None) -
     pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
     pathlib.Path(path).write_text(design.text)
     t0 = time.perf_counter()
-    syn = synthesise([path], design.entity, f"{out}/{controller}/synth", target_mhz=clock_mhz)
-    row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0, "reuse": r}
+    nodsp = dsp == "off" or (dsp == "auto" and r == 1 and constant_products(qdag))
+    syn = synthesise([path], design.entity, f"{out}/{controller}/synth", target_mhz=clock_mhz, nodsp=nodsp,
+                     seed=seed)
+    row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0, "reuse": r,
+           "nodsp": nodsp, "seed": seed}
     if syn.fmax_mhz:
         row["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
     ins = [qdag.input_format(n).width for n in dag.inputs]
@@ -68,6 +75,12 @@ def main() -> None:
     ap.add_argument("--out", default="build/bench_hdl")
     ap.add_argument("--clock-mhz", type=float, default=150.0)
     ap.add_argument("--skip-full", action="store_true", help="skip smc-full")
+    ap.add_argument("--dsp", choices=("auto", "on", "off"), default="auto",
+                    help="MULT18X18D for the products: auto = LUTs when all are by constants at reuse 1 (default)")
+    ap.add_argument("--seeds", default="1", help="nextpnr seeds, comma-separated: smc-cf is placed once per seed "
+                    "and the table shows the median; every seed's Fmax is printed")
+    ap.add_argument("--smc-cf-clock-mhz", type=float, default=None,
+                    help="schedule smc-cf for this clock instead of --clock-mhz (trades latency for Fmax)")
     ap.add_argument("--policy", default=None, help="an SB3 run folder or model .zip to synthesise as well")
     ap.add_argument("--policy-reuse", type=int, default=128, help="the policy's reuse factor (default 128)")
     args = ap.parse_args()
@@ -76,7 +89,18 @@ def main() -> None:
         if controller == "smc-full" and args.skip_full:
             continue
         try:
-            rows[controller] = run(controller, clock, args.out)
+            if controller == "smc-full":
+                rows[controller] = run(controller, clock, args.out, dsp=args.dsp)
+                continue
+            seeds = [int(x) for x in args.seeds.split(",")]
+            runs = [run(controller, clock, f"{args.out}/seed{sd}" if len(seeds) > 1 else args.out, dsp=args.dsp,
+                        seed=sd, schedule_mhz=args.smc_cf_clock_mhz) for sd in seeds]
+            runs.sort(key=lambda row: row["fmax_mhz"] or 0.0)
+            rows[controller] = runs[(len(runs) - 1) // 2]  # the median (the lower one of an even count)
+            if len(runs) > 1:
+                notes.append(f"{controller}: Fmax over nextpnr seeds " + ", ".join(
+                    f"{row['seed']}: {row['fmax_mhz']:.1f}" for row in sorted(runs, key=lambda x: x["seed"]))
+                    + f" MHz; the table shows seed {rows[controller]['seed']} (median)")
         except (ValueError, RuntimeError, ImportError) as exc:
             notes.append(f"{controller}: not synthesised: {str(exc).splitlines()[0]}")
     if args.policy:
@@ -102,7 +126,8 @@ def main() -> None:
         print(f"{name}: Fmax {row['fmax_mhz']:.1f} MHz (target ≥ {fmin:g}: {'met' if ok_f else 'NOT met'}), latency "
               f"{row['latency_cycles']} cycles = {row.get('latency_ns', float('nan')):.1f} ns (target "
               f"{target}: {'met' if ok_l else 'NOT met'}); "
-              f"reuse {row['reuse']}; synthesis + place and route {row['seconds']:.0f} s")
+              f"reuse {row['reuse']}; products in {'LUTs' if row.get('nodsp') else 'MULT18X18D'}; nextpnr seed "
+              f"{row.get('seed', 1)}; synthesis + place and route {row['seconds']:.0f} s")
     for n in notes:
         print(n)
 

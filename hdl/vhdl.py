@@ -172,6 +172,13 @@ def dsp_count(qdag: QuantisedDag) -> tuple[int, int]:
     return n, dsp
 
 
+def constant_products(qdag: QuantisedDag) -> bool:
+    """True when the graph has products and every one has a constant operand (smc-cf's folded gains): synthesis
+    can then build them from adders in LUTs (``synthesise(..., nodsp=True)``), the arithmetic unchanged."""
+    muls = [n for n in qdag.dag.nodes if n.op == "mul"]
+    return bool(muls) and all(any(qdag.dag.nodes[j].op == "const" for j in n.args) for n in muls)
+
+
 def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: float = 150.0, reuse: int = 1,
                   parameters: Mapping[str, object] | None = None, tm: TimingModel | None = None) -> VhdlDesign:
     """The VHDL-2008 entity of ``qdag`` (see the module docstring).
@@ -457,5 +464,5 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     return VhdlDesign(entity, text, latency, stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
 
 
-__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "dsp_count", "generate_vhdl", "op_delay",
-           "schedule", "vhdl_name"]
+__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "constant_products", "dsp_count",
+           "generate_vhdl", "op_delay", "schedule", "vhdl_name"]
