@@ -1,6 +1,7 @@
 """Synthesis benchmark of the HDL exports against the issue-7 targets (ECP5 LFE5U-45F, nextpnr-ecp5 Fmax).
 
     .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full] [--policy RUN]
+        [--dsp auto|on|off] [--seeds 1,2,3] [--smc-cf-clock-mhz MHZ]
 
 Targets: smc-cf (6 joints) ≥ 150 MHz with ≤ 4 cycles latency; smc-full ≥ 100 MHz with ≤ 1 µs latency; the
 policy's latency at its Fmax for the chosen reuse factor. smc-cf and smc-full take the smallest reuse factor whose
