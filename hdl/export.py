@@ -244,9 +244,8 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     design = generate_vhdl(qdag, dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=params)
     if cfg.synth and design.dsp_estimate > ECP5_45F_MULT18:
         raise ValueError(f"{dag.name}: {design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D "
-                         f"but the LFE5U-45F has {ECP5_45F_MULT18}, at reuse factor {cfg.reuse} (multiplier sharing, "
-                         "reuse > 1, is not implemented by this back end); use fewer joints, or --no-synth to "
-                         "generate and simulate only")
+                         f"but the LFE5U-45F has {ECP5_45F_MULT18}, at reuse factor {cfg.reuse}; raise --reuse (shared "
+                         "multipliers), use fewer joints, or --no-synth to generate and simulate only")
     vhdl_path = out / f"{design.entity}.vhd"
     write_text_atomically(vhdl_path, design.text)
     progress(f"      {vhdl_path}: latency {design.latency} cycles, {design.multipliers} multipliers")
@@ -269,7 +268,11 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
         from .synth import synthesise
 
         progress("[6/6] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz)
+        from .vhdl import constant_products
+
+        # products all by constants (smc-cf's folded gains), unshared: adders in LUTs close faster than MULT18X18D
+        nodsp = cfg.reuse == 1 and constant_products(qdag)
+        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz, nodsp=nodsp)
         report["synthesis"] = syn.as_dict()
         if syn.fmax_mhz:
             report["synthesis"]["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz

@@ -24,7 +24,7 @@ quick:
   backend: pybullet
   control_dt: 0.01
   tuned:
-    controllers: [ctc-pd, smc-cf]
+    controllers: [smc-cf]   # one tuning job per robot: each costs ~4-7 CPU-min (3 s torch rollouts, fwd + bwd)
     method: gd
     iterations: 3
     tune_seeds: 2
