@@ -149,9 +149,9 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists instead of arrays) for YAML."""
-        from armbench.experiments.reproduce.report import _plain
+        from armbench.experiments.reproduce.report import to_plain
 
-        return _plain(dataclasses.asdict(self))
+        return to_plain(dataclasses.asdict(self))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:

@@ -152,23 +152,11 @@ def package_versions() -> dict[str, str]:
 
 
 # -- run folder -------------------------------------------------------------------------------------------------
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    return obj
-
-
 def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> None:
     """Write ``config.yaml`` (atomically): config, resolved hyperparameters, base gains, seeds, versions, status."""
     import yaml
     from armbench.agents.residual import default_alpha
-    from armbench.experiments.reproduce.report import write_text_atomically
+    from armbench.experiments.reproduce.report import to_plain, write_text_atomically
 
     gains: dict[str, Any] = {}
     if cfg.base != "none":
@@ -186,7 +174,7 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
         "status": status,
     }
     write_text_atomically(run / "config.yaml", "# armbench train run (armbench.agents)\n" +
-                          yaml.safe_dump(_plain(data), sort_keys=False))
+                          yaml.safe_dump(to_plain(data), sort_keys=False))
 
 
 def read_run_config(run: Path) -> dict[str, Any]:

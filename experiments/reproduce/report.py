@@ -169,19 +169,19 @@ class Report:
         """The comparisons and the set-up as plain data."""
         return {"seed": self.seed, "title": self.title, "paper_file": self.paper_file, "budget": self.budget,
                 "setup": self.setup, "differences": self.differences, "not_run": self.not_run,
-                "comparisons": [_plain(dataclasses.asdict(c)) for c in self.comparisons]}
+                "comparisons": [to_plain(dataclasses.asdict(c)) for c in self.comparisons]}
 
 
-def _plain(obj: Any) -> Any:
+def to_plain(obj: Any) -> Any:
     """numpy scalars/arrays and tuples to plain JSON values; non-finite floats to strings."""
     import numpy as np
 
     if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
+        return {str(k): to_plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [to_plain(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
+        return to_plain(obj.tolist())
     if isinstance(obj, (np.floating, float)):
         f = float(obj)
         return f if math.isfinite(f) else str(f)
