@@ -97,7 +97,13 @@ class ResidualWrapper(gym.Wrapper):
         self._tau_base = np.zeros(n)
         self._log_base: list[np.ndarray] = []
         self._log_total: list[np.ndarray] = []
-        self._t_last: float | None = None
+        # the base as the env's own per-physics-step hook (reset when time goes back, clipped at the limits, locked
+        # joints zeroed); this wrapper's hook then adds the held residual on top
+        self._base_hook = None
+        if self.controller is not None:
+            from armbench.baselines import attach_as_torque_hook
+
+            self._base_hook = attach_as_torque_hook(self.controller, env)
         inner.torque_hook = self._hook
 
     # -- construction ---------------------------------------------------------------------------------------------
@@ -124,16 +130,7 @@ class ResidualWrapper(gym.Wrapper):
     # -- the torque hook (every physics step) ---------------------------------------------------------------------
     def _hook(self, t: float, q: np.ndarray, qd: np.ndarray, ref) -> np.ndarray:
         limit = self._limit
-        if self.controller is not None:
-            if self._t_last is not None and t < self._t_last:
-                self.controller.reset()
-            tau_base = np.clip(np.asarray(self.controller.compute(t, q, qd, ref), dtype=np.float64), -limit, limit)
-            locked = list(self._inner.locked)
-            if locked:
-                tau_base[locked] = 0.0
-        else:
-            tau_base = np.zeros_like(limit)
-        self._t_last = t
+        tau_base = self._base_hook(t, q, qd, ref) if self._base_hook is not None else np.zeros_like(limit)
         total = np.clip(tau_base + self._residual, -limit, limit)
         self._tau_base = tau_base
         self._log_base.append(tau_base)
@@ -144,7 +141,6 @@ class ResidualWrapper(gym.Wrapper):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if self.controller is not None:
             self.controller.reset()
-        self._t_last = None
         self._residual = np.zeros_like(self._limit)
         self._prev_action = np.zeros(self._active.size)
         self._tau_base = np.zeros_like(self._limit)
