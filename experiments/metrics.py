@@ -37,6 +37,7 @@ __all__ = [
     "dob_rms_error",
     "effort",
     "itae",
+    "last_exit_time",
     "max_abs_error",
     "overshoot",
     "rise_time",
@@ -139,12 +140,13 @@ def _first_reach(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
     return _interp_time(t[k - 1], t[k], y[k - 1], y[k], level)
 
 
-def _last_exit(t: np.ndarray, dev: np.ndarray, band: float) -> float:
-    """Time (from t[0]) after which |dev| stays ≤ band.
+def last_exit_time(t, dev, band: float) -> float:
+    """Time (from t[0], s) after which |dev| stays ≤ band.
 
     0 if it is always inside; the run length t[-1] − t[0] if the last sample is outside; otherwise the band
-    crossing interpolated between the last sample outside and the next one.
+    crossing interpolated between the last sample outside and the next one (the rule of :func:`settling_time`).
     """
+    t, dev = np.asarray(t, dtype=np.float64), np.asarray(dev, dtype=np.float64)
     outside = np.flatnonzero(np.abs(dev) > band)
     if outside.size == 0:
         return 0.0
@@ -277,7 +279,7 @@ def settling_time(t, q, q_ref, *, band: float = 0.02, min_move: float = MIN_MOVE
     out = np.zeros(q.shape[1])
     for j in np.flatnonzero(moving):
         dev = np.sign(size[j]) * (q[:, j] - final[j])
-        out[j] = _last_exit(t, dev, band * abs(size[j]))
+        out[j] = last_exit_time(t, dev, band * abs(size[j]))
     return out
 
 
@@ -368,7 +370,7 @@ def dob_convergence_time(t, d_hat, d, *, tol: float = 0.02, atol: float = 1e-6) 
     if not np.isfinite(atol) or atol < 0:
         raise ValueError(f"atol must be a finite number ≥ 0 (N·m); got {atol}")
     bands = np.maximum(tol * np.abs(d[-1]), atol)
-    return np.array([_last_exit(t, d_hat[:, j] - d[:, j], bands[j]) for j in range(d.shape[1])])
+    return np.array([last_exit_time(t, d_hat[:, j] - d[:, j], bands[j]) for j in range(d.shape[1])])
 
 
 # --------------------------------------------------------------------------------------------- summary

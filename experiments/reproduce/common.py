@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from armbench.envs.scenarios import ENV_IDS
 from armbench.experiments.episodes import EpisodeRecord, record_episode
+from armbench.experiments.metrics import last_exit_time
 
 #: the two plants every reproduction runs on: the seeds' own closed-form model, and the URDF arm in PyBullet
 BACKENDS = ("analytic", "pybullet")
@@ -150,22 +151,6 @@ def noise_spec(amplitude: np.ndarray, joints: Sequence[int]) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------------------- small metrics
-def last_exit_time(t: np.ndarray, x: np.ndarray, band: float) -> float:
-    """Time (from t[0], s) after which |x| stays ≤ ``band``: 0 if always inside; the run length if the last sample
-    is outside; else the band crossing interpolated between the last sample outside and the next one (the rule
-    of :func:`armbench.experiments.metrics.settling_time`, on an error signal)."""
-    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
-    outside = np.flatnonzero(np.abs(x) > band)
-    if outside.size == 0:
-        return 0.0
-    k = int(outside[-1])
-    if k == t.size - 1:
-        return float(t[-1] - t[0])
-    level = band if x[k] > band else -band
-    frac = (level - x[k]) / (x[k + 1] - x[k])
-    return float(t[k] + frac * (t[k + 1] - t[k]) - t[0])
-
-
 def mean_std(values: Sequence[float]) -> tuple[float, float]:
     """Mean and sample standard deviation (0 for one value)."""
     arr = np.asarray(values, dtype=float)
