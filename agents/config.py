@@ -149,7 +149,7 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists instead of arrays) for YAML."""
-        from armbench.experiments.reproduce.report import to_plain
+        from armbench.files import to_plain
 
         return to_plain(dataclasses.asdict(self))
 

@@ -156,7 +156,8 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
     """Write ``config.yaml`` (atomically): config, resolved hyperparameters, base gains, seeds, versions, status."""
     import yaml
     from armbench.agents.residual import default_alpha
-    from armbench.experiments.reproduce.report import to_plain, write_text_atomically
+
+    from armbench.files import to_plain, write_text_atomically
 
     gains: dict[str, Any] = {}
     if cfg.base != "none":

@@ -32,9 +32,9 @@ def _models(args: argparse.Namespace) -> int:
     if args.out:
         from pathlib import Path
 
-        from armbench.envs.dynamics.generate import write_atomically
+        from armbench.files import write_text_atomically
 
-        write_atomically(Path(args.out), text)
+        write_text_atomically(Path(args.out), text)
         print(f"wrote {args.out}")
     else:
         print(text)

@@ -51,8 +51,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -65,6 +63,8 @@ from armbench.baselines.tuning.optimisers import pso, spsa
 from armbench.baselines.tuning.rollout import EnvEvaluation, TorchRollout, env_costs, make_env
 from armbench.baselines.tuning.scenarios import HELD_OUT_SEEDS, TUNE_SEEDS, Scenario, check_seeds, get_scenario
 from armbench.baselines.tuning.torch_laws import TORCH_LAWS, make_torch_law
+
+from armbench.files import save_figure_atomically, to_plain
 
 METHODS = ("gd", "pso", "spsa")
 
@@ -495,7 +495,7 @@ def result_document(result: TuneResult) -> dict[str, Any]:
     return {
         "robot": r.robot,
         "controller": r.controller,
-        "gains": {**{k: _plain(v) for k, v in r.fixed.items()}, **r.tuned_gains},
+        "gains": {**{k: to_plain(v) for k, v in r.fixed.items()}, **r.tuned_gains},
         "tuned": list(r.space.names),
         "seed_gains": r.seed_gains,
         "method": r.method,
@@ -521,7 +521,8 @@ def write_outputs(result: TuneResult, out: str | Path) -> dict[str, Path]:
     """Write ``gains.yaml`` (the tuned gains, loadable as ``make_controller(name, model, **doc["gains"])``, with
     the costs before/after and the seeds) and ``convergence.png`` into ``out`` (created), each atomically."""
     import yaml
-    from armbench.envs.dynamics.generate import write_atomically
+
+    from armbench.files import write_text_atomically
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -530,24 +531,10 @@ def write_outputs(result: TuneResult, out: str | Path) -> dict[str, Path]:
               f"# cost = mean over seeds of J (armbench.baselines.tuning.cost), exact controller on the "
               f"{result.eval_plant} plant\n")
     yaml_path = out / "gains.yaml"
-    write_atomically(yaml_path, header + yaml.safe_dump(_plain(doc), sort_keys=False, allow_unicode=True))
+    write_text_atomically(yaml_path, header + yaml.safe_dump(to_plain(doc), sort_keys=False, allow_unicode=True))
     png_path = out / "convergence.png"
     _plot(result, png_path)
     return {"yaml": yaml_path, "png": png_path}
-
-
-def _plain(obj: Any) -> Any:
-    if isinstance(obj, Mapping):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        return float(obj)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    return obj
 
 
 def _plot(result: TuneResult, path: Path) -> None:
@@ -593,16 +580,10 @@ def _plot(result: TuneResult, path: Path) -> None:
     else:
         ax2.set_axis_off()
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp.png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
+        save_figure_atomically(fig, path)
     finally:
         plt.close(fig)
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def _x_labels(space: GainSpace) -> list[str]:

@@ -8,11 +8,11 @@ Each seed model module provides ``build_spec()``; its generated twin is ``_gener
 from __future__ import annotations
 
 import importlib
-import os
-import tempfile
 from pathlib import Path
 
 from armbench.envs.dynamics.symbolic import derive, generate_module
+
+from armbench.files import write_text_atomically
 
 #: robot name -> module (inside armbench.envs.dynamics) that defines build_spec()
 SPEC_MODULES = {"puma560": "puma560_seed", "prob": "prob_seed"}
@@ -27,18 +27,10 @@ def source_for(robot: str) -> str:
     return generate_module(derive(mod.build_spec()), generator=f"armbench.envs.dynamics.generate ({robot})")
 
 
-def write_atomically(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.chmod(tmp, 0o644)  # mkstemp creates 0600
-    os.replace(tmp, path)
-
-
 def main(robots: list[str] | None = None) -> None:
     for robot in robots or list(SPEC_MODULES):
         path = generated_path(robot)
-        write_atomically(path, source_for(robot))
+        write_text_atomically(path, source_for(robot))
         print(f"wrote {path}")
 
 

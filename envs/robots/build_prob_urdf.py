@@ -60,13 +60,13 @@ none), the torque limits and the source of every number.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from armbench.envs.dynamics import prob_seed
 from armbench.envs.dynamics.base import ParameterSet
+
+from armbench.files import write_text_atomically
 
 #: the small moments that the seed leaves out, as a fraction of the link's seed moment
 YAW_FRACTION = 0.01
@@ -245,18 +245,10 @@ def build_yaml() -> str:
     )
 
 
-def _write_atomically(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        fh.write(text)
-    os.chmod(tmp, 0o644)  # mkstemp makes the file private
-    os.replace(tmp, path)
-
-
 def main() -> None:
     """Write prob.urdf and prob.yaml next to this file."""
-    _write_atomically(URDF_PATH, build_urdf())
-    _write_atomically(YAML_PATH, build_yaml())
+    write_text_atomically(URDF_PATH, build_urdf())
+    write_text_atomically(YAML_PATH, build_yaml())
     print(f"wrote {URDF_PATH}\nwrote {YAML_PATH}")
 
 

@@ -36,7 +36,6 @@ import argparse
 import dataclasses
 import math
 import os
-import tempfile
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -45,6 +44,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import least_squares
+
+from armbench.files import write_text_atomically
 
 if TYPE_CHECKING:
     from armbench.envs.dynamics.base import JointLimits
@@ -868,19 +869,6 @@ def links_from_urdf(path: str | os.PathLike = URDF_PATH) -> list[LinkInertia]:
     return out
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def build_yaml(
     fit: FitResult,
     figures: dict[str, dict[str, float]],
@@ -1052,8 +1040,8 @@ def main(argv: Sequence[str] | None = None) -> FitResult:
         print(f"  {name:<40} {lhs:>11.5g} {rhs:>11.5g} {(rhs - lhs) / lhs:+8.2%}")
 
     if not args.no_write:
-        _atomic_write(URDF_PATH, build_urdf(fit.links, limits))
-        _atomic_write(YAML_PATH, build_yaml(fit, figures, constants, identities, limits))
+        write_text_atomically(URDF_PATH, build_urdf(fit.links, limits))
+        write_text_atomically(YAML_PATH, build_yaml(fit, figures, constants, identities, limits))
         print(f"\nwrote {URDF_PATH} and {YAML_PATH}")
     return fit
 

@@ -17,11 +17,11 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from armbench.files import save_figure_atomically, to_plain, write_text_atomically  # noqa: F401 (re-exported)
 
 #: what a missing number looks like in a table
 MISSING = "—"
@@ -170,52 +170,6 @@ class Report:
         return {"seed": self.seed, "title": self.title, "paper_file": self.paper_file, "budget": self.budget,
                 "setup": self.setup, "differences": self.differences, "not_run": self.not_run,
                 "comparisons": [to_plain(dataclasses.asdict(c)) for c in self.comparisons]}
-
-
-def to_plain(obj: Any) -> Any:
-    """numpy scalars/arrays and tuples to plain JSON values; non-finite floats to strings."""
-    import numpy as np
-
-    if isinstance(obj, dict):
-        return {str(k): to_plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [to_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return to_plain(obj.tolist())
-    if isinstance(obj, (np.floating, float)):
-        f = float(obj)
-        return f if math.isfinite(f) else str(f)
-    if isinstance(obj, (np.integer,)):
-        return int(obj)
-    if isinstance(obj, (np.bool_,)):
-        return bool(obj)
-    return obj
-
-
-# ------------------------------------------------------------------------------------------- atomic writes
-def write_text_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    _write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
-
-
-def save_figure_atomically(fig: Any, path: Path, dpi: int = 110) -> None:
-    """Save a matplotlib figure as PNG to ``path`` atomically."""
-    _write_atomically(path, lambda tmp: fig.savefig(tmp, format="png", dpi=dpi))
-
-
-def _write_atomically(path: Path, write: Callable[[Path], None]) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    tmp = Path(name)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
 
 
 def pyplot() -> Any:
