@@ -1,7 +1,8 @@
 """Synthesis benchmark of the HDL exports against the issue-7 targets (ECP5 LFE5U-45F, nextpnr-ecp5 Fmax).
 
-    .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full] [--policy RUN]
-        [--dsp auto|on|off] [--seeds 1,2,3] [--smc-cf-clock-mhz MHZ]
+    .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full] [--skip-cf]
+        [--policy RUN]
+        [--dsp auto|on|off] [--seeds 1,2,3] [--smc-cf-clock-mhz MHZ] [--gain-digits D]
 
 Targets: smc-cf (6 joints) ≥ 150 MHz with ≤ 4 cycles latency; smc-full ≥ 100 MHz with ≤ 1 µs latency; the
 policy's latency at its Fmax for the chosen reuse factor. smc-cf and smc-full take the smallest reuse factor whose
@@ -21,12 +22,13 @@ from armbench.hdl.vhdl import constant_products, generate_vhdl
 
 
 def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, dsp: str = "auto",
-        seed: int = 1, schedule_mhz: float | None = None) -> dict:
+        seed: int = 1, schedule_mhz: float | None = None, gain_digits: int | None = 4) -> dict:
     """Synthesise ``controller``; ``reuse=None``: the smallest reuse factor whose design fits the 72 MULT18X18D.
 
     ``dsp``: "auto" builds the products in LUTs (``synth_ecp5 -nodsp``) when they all have a constant operand and
     are not shared (reuse 1), "on" always uses MULT18X18D, "off" never."""
-    cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0)
+    cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0,
+                       gain_digits=gain_digits)
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
     for r in ([reuse] if reuse else [1, 2, 3, 4, 6, 8, 12, 16]):
@@ -71,23 +73,33 @@ def run_policy(path: str, reuse: int, out: str) -> dict:
     return row
 
 
+def products(name: str, row: dict, gain_digits: int) -> str:
+    if name == "smc-cf" and gain_digits:
+        return f"as shift-add trees (gains to {gain_digits} signed digits)"
+    return "in LUTs" if row.get("nodsp") else "on MULT18X18D"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="build/bench_hdl")
     ap.add_argument("--clock-mhz", type=float, default=150.0)
     ap.add_argument("--skip-full", action="store_true", help="skip smc-full")
+    ap.add_argument("--skip-cf", action="store_true", help="skip smc-cf")
     ap.add_argument("--dsp", choices=("auto", "on", "off"), default="auto",
                     help="MULT18X18D for the products: auto = LUTs when all are by constants at reuse 1 (default)")
     ap.add_argument("--seeds", default="1", help="nextpnr seeds, comma-separated: smc-cf is placed once per seed "
                     "and the table shows the median; every seed's Fmax is printed")
     ap.add_argument("--smc-cf-clock-mhz", type=float, default=None,
                     help="schedule smc-cf for this clock instead of --clock-mhz (trades latency for Fmax)")
+    ap.add_argument("--gain-digits", type=int, default=4,
+                    help="smc-cf: gains to D signed powers of two, shift-add (default 4); 0 = exact gains on "
+                         "multipliers")
     ap.add_argument("--policy", default=None, help="an SB3 run folder or model .zip to synthesise as well")
     ap.add_argument("--policy-reuse", type=int, default=128, help="the policy's reuse factor (default 128)")
     args = ap.parse_args()
     rows, notes = {}, []
     for controller, clock in (("smc-cf", args.clock_mhz), ("smc-full", 100.0)):
-        if controller == "smc-full" and args.skip_full:
+        if (controller == "smc-full" and args.skip_full) or (controller == "smc-cf" and args.skip_cf):
             continue
         try:
             if controller == "smc-full":
@@ -95,7 +107,8 @@ def main() -> None:
                 continue
             seeds = [int(x) for x in args.seeds.split(",")]
             runs = [run(controller, clock, f"{args.out}/seed{sd}" if len(seeds) > 1 else args.out, dsp=args.dsp,
-                        seed=sd, schedule_mhz=args.smc_cf_clock_mhz) for sd in seeds]
+                        seed=sd, schedule_mhz=args.smc_cf_clock_mhz, gain_digits=args.gain_digits or None)
+                    for sd in seeds]
             runs.sort(key=lambda row: row["fmax_mhz"] or 0.0)
             rows[controller] = runs[(len(runs) - 1) // 2]  # the median (the lower one of an even count)
             if len(runs) > 1:
@@ -127,7 +140,7 @@ def main() -> None:
         print(f"{name}: Fmax {row['fmax_mhz']:.1f} MHz (target ≥ {fmin:g}: {'met' if ok_f else 'NOT met'}), latency "
               f"{row['latency_cycles']} cycles = {row.get('latency_ns', float('nan')):.1f} ns (target "
               f"{target}: {'met' if ok_l else 'NOT met'}); "
-              f"reuse {row['reuse']}; products in {'LUTs' if row.get('nodsp') else 'MULT18X18D'}; nextpnr seed "
+              f"reuse {row['reuse']}; products {products(name, row, args.gain_digits)}; nextpnr seed "
               f"{row.get('seed', 1)}; synthesis + place and route {row['seconds']:.0f} s")
     for n in notes:
         print(n)

@@ -16,7 +16,8 @@ def register(sub: Any) -> None:
                                    "OUT/report.json and OUT/report.md.")
     p.add_argument("--robot", default="puma560", choices=["puma560", "prob"])
     p.add_argument("--controller", default="smc-cf",
-                   help="smc-cf | smc-full | policy:PATH | best:STUDY_DIR (default smc-cf)")
+                   help="smc-cf (seed 000's model-free FPGA law) | smc-full (with τ_eq) | pd | ctc-pd | policy:PATH | "
+                        "best:STUDY_DIR (default smc-cf)")
     p.add_argument("--out", default="build/hdl", help="output directory (default build/hdl)")
     p.add_argument("--joints", type=int, default=6, help="controlled joints 1..N (default 6)")
     p.add_argument("--scenario", default="nominal", help="scenario of the range-analysis and closed-loop runs")
@@ -26,7 +27,12 @@ def register(sub: Any) -> None:
     p.add_argument("--width", type=int, default=18, help="bits of internal signals (default 18)")
     p.add_argument("--output-width", type=int, default=18, help="bits of every output port (default 18)")
     p.add_argument("--max-width", type=int, default=48, help="widest signal allowed (default 48)")
-    p.add_argument("--rounding", default="nearest", choices=["nearest", "truncate"])
+    p.add_argument("--rounding", default=None, choices=["nearest", "truncate"],
+                   help="rounding of every narrowing (default: truncate for smc-cf's shift-add form, where dropping "
+                        "bits is a wire; nearest = round half up otherwise)")
+    p.add_argument("--gain-digits", type=int, default=4,
+                   help="smc-cf: folded gains rounded to at most this many signed powers of two and built from "
+                        "shifts and adds (default 4); 0 = exact 18-bit gains on multipliers")
     p.add_argument("--vectors", type=int, default=10_000, help="random vectors of the bit-exact check")
     p.add_argument("--seconds", type=float, default=2.0, help="closed-loop co-simulation length, s")
     p.add_argument("--seed", type=int, default=0)
@@ -43,6 +49,7 @@ def _export_hdl(args: argparse.Namespace) -> int:
                        scenario=args.scenario, reuse=args.reuse, clock_mhz=args.clock_mhz,
                        input_width=args.input_width, width=args.width, output_width=args.output_width,
                        max_width=args.max_width, rounding=args.rounding, vectors=args.vectors,
+                       gain_digits=args.gain_digits or None,
                        closed_loop_seconds=args.seconds, seed=args.seed, simulate=not args.no_sim,
                        synth=not args.no_synth)
     if (cfg.simulate or cfg.synth) and not ghdl_available():

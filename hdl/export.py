@@ -29,7 +29,8 @@ from .ranges import assign_formats, log_closed_loop, node_label, node_ranges
 from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
-CONTROLLERS = ("smc-cf", "smc-full", "policy:PATH", "best:STUDY_DIR")
+CONTROLLERS = ("smc-cf", "smc-full", "pd", "ctc-pd", "policy:PATH", "best:STUDY_DIR")
+SHIFT_ADD_GRAPHS = ("smc_cf_", "pd_")  # graph names of the front ends with a shift-add form (gain_digits)
 
 
 @dataclasses.dataclass
@@ -46,7 +47,12 @@ class ExportConfig:
     output_width: int = 18
     margin_bits: int = 1
     max_width: int = 48
-    rounding: str = "nearest"
+    #: None = the controller's default: "truncate" for smc-cf's shift-add form (dropping bits is then a wire),
+    #: "nearest" (round half up) otherwise
+    rounding: str | None = None
+    #: smc-cf only: folded gains rounded to at most this many signed powers of two, products as shift-add trees
+    #: (no multipliers); None = exact 18-bit gains on multipliers
+    gain_digits: int | None = 4
     exact_products: bool = True
     clock_mhz: float = 150.0
     reuse: int = 1
@@ -60,24 +66,46 @@ class ExportConfig:
 
 
 def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, Any]]:
-    """(float graph, format overrides the front end asks for, parameters for the header) of ``cfg.controller``."""
-    spec = cfg.controller
+    """(float graph, format overrides the front end asks for, parameters for the header) of ``cfg.controller``.
+
+    ``best:STUDY_DIR`` builds the study's best controller of ``cfg.robot`` with the gains the study used."""
+    spec, gains = cfg.controller, None
     if spec.startswith("best:"):
-        spec = resolve_best(Path(spec[5:]), cfg.robot)
+        spec, gains = resolve_best(Path(spec[5:]), cfg.robot)
     if spec == "smc-cf":
         from .frontends import smc_cf
 
-        dag = smc_cf.build_dag(cfg.robot, joints=cfg.joints)
-        gains = smc_cf.smc_cf_gains(cfg.robot, joints=cfg.joints)
+        dag = smc_cf.build_dag(cfg.robot, gains, joints=cfg.joints, gain_digits=cfg.gain_digits)
+        g = smc_cf.smc_cf_gains(cfg.robot, gains, joints=cfg.joints)
         params = {"controller": "smc-cf (seed 000 model-free part)", "robot": cfg.robot, "joints": cfg.joints,
-                  **{k: np.round(v, 6).tolist() for k, v in gains.items()}, "Ts": smc_cf.SAMPLE_TIME}
-        return dag, smc_cf.format_overrides(cfg.joints, cfg.input_width), params
+                  **{k: np.round(v, 6).tolist() for k, v in g.items()}, "Ts": smc_cf.SAMPLE_TIME}
+        if cfg.gain_digits is not None:
+            folded = smc_cf.folded_gains(cfg.robot, gains, joints=cfg.joints, gain_digits=cfg.gain_digits)
+            worst = max(abs(v) for row in folded for k, v in row.items() if k.endswith("_rel_error"))
+            params["gain_digits"] = (f"{cfg.gain_digits} signed powers of two per folded gain (shift-add, no "
+                                     f"multipliers); largest relative gain error {worst:.2e}")
+        return dag, smc_cf.format_overrides(dag, cfg.output_width), params
+    if spec == "pd":
+        from .frontends import pd
+
+        dag = pd.build_dag(cfg.robot, gains, joints=cfg.joints, gain_digits=cfg.gain_digits)
+        g = pd.pd_gains(cfg.robot, gains, joints=cfg.joints)
+        params = {"controller": "pd (independent-joint)", "robot": cfg.robot, "joints": cfg.joints,
+                  **{k: np.round(v, 6).tolist() for k, v in g.items()}}
+        if cfg.gain_digits is not None:
+            params["gain_digits"] = f"{cfg.gain_digits} signed powers of two per gain (shift-add, no multipliers)"
+        return dag, pd.format_overrides(dag, cfg.output_width), params
+    if spec == "ctc-pd":
+        from .frontends import smc_full
+
+        dag = smc_full.build_ctc_dag(cfg.robot, gains, joints=cfg.joints)
+        return dag, {}, {"controller": "ctc-pd", "robot": cfg.robot, "joints": cfg.joints}
     if spec == "smc-full":
         try:
             from .frontends import smc_full
         except ImportError as exc:
             raise ValueError(f"controller 'smc-full' is not available in this checkout ({exc})") from exc
-        dag = smc_full.build_dag(cfg.robot, joints=cfg.joints)
+        dag = smc_full.build_dag(cfg.robot, gains, joints=cfg.joints)
         return dag, {}, {"controller": "smc-full", "robot": cfg.robot, "joints": cfg.joints}
     if spec.startswith("policy:"):
         raise ValueError("policies go through the layer-structured MLP path: use export(), which calls "
@@ -85,8 +113,30 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
     raise ValueError(f"unknown controller {cfg.controller!r}; accepted: {', '.join(CONTROLLERS)}")
 
 
-def resolve_best(study_dir: Path, robot: str) -> str:
-    """The controller spec of ``robot``'s best controller in ``study_dir/best.json`` (smc-cf or a policy run)."""
+def _shift_add(cfg: ExportConfig, dag: Dag | None) -> bool:
+    return dag is not None and cfg.gain_digits is not None and dag.name.startswith(SHIFT_ADD_GRAPHS)
+
+
+def rounding_of(cfg: ExportConfig, dag: Dag | None = None) -> str:
+    """The rounding of ``cfg``'s design of ``dag``: ``cfg.rounding``, or the default when None ("truncate" for the
+    shift-add forms of smc-cf and pd, where dropping bits is a wire; "nearest" for everything else)."""
+    if cfg.rounding is not None:
+        return cfg.rounding
+    return "truncate" if _shift_add(cfg, dag) else "nearest"
+
+
+def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
+    """The float controller the closed loop is judged against: the same controller with its exact gains when the
+    design rounds them to signed digits (so the comparison includes that approximation), otherwise ``dag``."""
+    if _shift_add(cfg, dag):
+        return build_controller(dataclasses.replace(cfg, gain_digits=None))[0]
+    return dag
+
+
+def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | None]:
+    """(HDL controller spec, gains) of ``robot``'s best controller in ``study_dir/best.json``, with the study's gains:
+    the study's "smc-cf" (:mod:`armbench.baselines.smc`, with τ_eq) is the HDL's "smc-full", "pd" and "ctc-pd" are
+    themselves; a residual/rl agent is ``policy:RUN``."""
     path = study_dir / "best.json"
     if not path.exists():
         raise ValueError(f"best:{study_dir}: no best.json there (written by the study)")
@@ -95,12 +145,14 @@ def resolve_best(study_dir: Path, robot: str) -> str:
         raise ValueError(f"best:{study_dir}: best.json has no entry for robot {robot!r} (has {list(best)})")
     entry = best[robot]
     name, kind, run = entry.get("controller"), entry.get("kind"), entry.get("run")
-    if name == "smc-cf":
-        return "smc-cf"
+    hdl_names = {"smc-cf": "smc-full", "pd": "pd", "ctc-pd": "ctc-pd"}
+    if name in hdl_names and kind not in ("residual", "rl"):
+        return hdl_names[name], dict(entry.get("gains") or {}) or None
     if kind in ("residual", "rl") and run:
-        return f"policy:{run}"
+        return f"policy:{run}", None
     raise ValueError(f"best:{study_dir}: the best controller of {robot} is {name!r} (kind {kind!r}), which the HDL "
-                     "generator cannot map; mapped: smc-cf, and residual/rl policies with a run directory")
+                     "generator cannot map; mapped: smc-cf (as smc-full), pd, ctc-pd, and residual/rl policies with a "
+                     "run directory")
 
 
 def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = None
@@ -112,7 +164,7 @@ def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = 
                              output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=cfg.max_width,
                              exact_products=cfg.exact_products,
                              overrides={**dict(overrides or {}), **dict(cfg.overrides)})
-    return QuantisedDag(dag, formats, rounding=cfg.rounding), log, ranges
+    return QuantisedDag(dag, formats, rounding=rounding_of(cfg, dag)), log, ranges
 
 
 def quantisation_report(qdag: QuantisedDag, log: Mapping[str, np.ndarray],
@@ -191,8 +243,10 @@ def simulate_bit_exact(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, 
 
 
 def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, build_dir: Path,
-                         cfg: ExportConfig) -> dict[str, Any]:
-    """GHDL controller vs float controller on the analytic plant: per-joint RMS tracking errors of both."""
+                         cfg: ExportConfig, reference: Dag | None = None) -> dict[str, Any]:
+    """GHDL controller vs float controller on the analytic plant: per-joint RMS tracking errors of both.
+
+    :param reference: the float controller (default: the quantised design's own float graph)."""
     from .sim.plant import run_loop
     from .sim.runner import run_cocotb
     from .sim.tb_closed_loop import write_config
@@ -200,7 +254,8 @@ def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path
     loop_kwargs = dict(robot=cfg.robot, scenario=cfg.scenario, seconds=cfg.closed_loop_seconds, joints=cfg.joints,
                        seed=cfg.seed)
     build_dir = Path(build_dir).resolve()
-    float_loop, _ = run_loop(FloatStepper(qdag.dag).step, qdag.dag.inputs, **loop_kwargs)
+    reference = reference or qdag.dag
+    float_loop, _ = run_loop(FloatStepper(reference).step, qdag.dag.inputs, **loop_kwargs)
     rms_float = float_loop.rms_error()
     build_dir.mkdir(parents=True, exist_ok=True)
     conf = write_config(build_dir / "closed_loop.pkl", qdag, design.latency, loop_kwargs)
@@ -209,6 +264,8 @@ def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path
                      extra_env={"ARMBENCH_TB_CLOSED_LOOP": str(conf), "ARMBENCH_TB_RESULT": str(result)},
                      testcase="closed_loop")
     out: dict[str, Any] = {"passed_golden": sim.passed, "seconds": cfg.closed_loop_seconds,
+                           "reference": f"float graph {reference.name}"
+                           + (" with the exact gains" if reference is not qdag.dag else ""),
                            "rms_float": rms_float.tolist(), "log_tail": sim.log[-3000:] if not sim.passed else ""}
     if result.exists():
         data = json.loads(result.read_text())
@@ -228,7 +285,9 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
 
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
-    spec = resolve_best(Path(cfg.controller[5:]), cfg.robot) if cfg.controller.startswith("best:") else cfg.controller
+    spec = cfg.controller
+    if spec.startswith("best:"):
+        spec = resolve_best(Path(spec[5:]), cfg.robot)[0]
     if spec.startswith("policy:"):
         return export_policy(cfg, spec[len("policy:"):], progress)
     progress(f"[1/6] front end: {cfg.controller} for {cfg.robot}, {cfg.joints} joints")
@@ -240,7 +299,7 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     qrep = quantisation_report(qdag, log, ranges)
     progress(f"[4/6] VHDL for {cfg.clock_mhz:g} MHz")
     params = {**params, "scenario": cfg.scenario, "input_width": cfg.input_width, "width": cfg.width,
-              "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": cfg.rounding}
+              "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": qdag.rounding}
     design = generate_vhdl(qdag, dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=params)
     if cfg.synth and design.dsp_estimate > ECP5_45F_MULT18:
         raise ValueError(f"{dag.name}: {design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D "
@@ -251,13 +310,14 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     progress(f"      {vhdl_path}: latency {design.latency} cycles, {design.multipliers} multipliers")
     report: dict[str, Any] = {"config": {k: v for k, v in dataclasses.asdict(cfg).items()},
                               "entity": design.entity, "vhdl": str(vhdl_path), "latency_cycles": design.latency,
-                              "multipliers": design.multipliers, "quantisation": qrep}
+                              "multipliers": design.multipliers, "rounding": qdag.rounding, "quantisation": qrep}
     if cfg.simulate:
         progress(f"[5/6] GHDL: bit-exact on {cfg.vectors} vectors")
         report["bit_exact"] = simulate_bit_exact(qdag, design, vhdl_path, out / "sim", cfg.vectors, cfg.seed, log)
         progress(f"      passed: {report['bit_exact']['passed']}")
         progress(f"[5/6] GHDL: closed loop for {cfg.closed_loop_seconds:g} s against the float controller")
-        report["closed_loop"] = simulate_closed_loop(qdag, design, vhdl_path, out / "sim", cfg)
+        report["closed_loop"] = simulate_closed_loop(qdag, design, vhdl_path, out / "sim", cfg,
+                                                     reference_dag(cfg, dag))
         cl = report["closed_loop"]
         if "rms_hdl_all" in cl:
             progress(f"      RMS error HDL {cl['rms_hdl_all']:.3e} rad, float {cl['rms_float_all']:.3e} rad "
@@ -299,8 +359,8 @@ def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] 
     out = Path(cfg.out)
     progress(f"[1/5] front end: SB3 policy {path}")
     spec = load_policy(path)
-    progress(f"[2/5] quantisation (ranges from the VecNormalize statistics), rounding {cfg.rounding!r}")
-    qmlp = mlp.quantise_mlp(spec, None, rounding=cfg.rounding, seed=cfg.seed)
+    progress(f"[2/5] quantisation (ranges from the VecNormalize statistics), rounding {rounding_of(cfg)!r}")
+    qmlp = mlp.quantise_mlp(spec, None, rounding=rounding_of(cfg), seed=cfg.seed)
     progress(f"[3/5] VHDL, reuse factor {cfg.reuse}")
     emitted = mlp.emit_mlp_vhdl(qmlp, reuse=cfg.reuse, out_dir=out)
     report: dict[str, Any] = {"config": dataclasses.asdict(cfg), "entity": emitted.entity, "vhdl": str(emitted.path),

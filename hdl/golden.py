@@ -145,8 +145,13 @@ class QuantisedDag:
             # a right shift (rounding or truncating) moves a value by less than one LSB of the target
             src = self.raw[i].frac if node.op in ("add", "sub", "mul") else (
                 self.formats[node.args[0]].frac if node.args else f.frac)
-            slack = f.lsb if src > f.frac else 0.0
-            sat[i] = raw[0] - slack < f.min_value or raw[1] + slack > f.max_value
+            if src > f.frac and f.width <= 52:  # the bounds rounded like the values (monotonic), exact in float64
+                half = 0.5 if self.rounding == "nearest" else 0.0
+                q = [math.floor(math.ldexp(v, f.frac) + half) * f.lsb for v in raw]
+                sat[i] = q[0] < f.min_value or q[1] > f.max_value
+            else:
+                slack = f.lsb if src > f.frac else 0.0
+                sat[i] = raw[0] - slack < f.min_value or raw[1] + slack > f.max_value
             bounds[i] = (max(raw[0], f.min_value), min(raw[1], f.max_value))
         return bounds, sat
 

@@ -137,8 +137,8 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
             override = by_id.get(i)
             if isinstance(override, FixedFormat):
                 f = override
-            elif override == "exact":
-                f = _exact_format(dag, i, formats)
+            elif isinstance(override, str) and override.split(":")[0] == "exact":
+                f = _exact_format(dag, i, formats, _max_frac(override, label))
             elif frac is not None and override is None:
                 f = format_for_range(lo, hi, frac, margin)
             else:
@@ -154,7 +154,28 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
     return formats
 
 
-def _exact_format(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> FixedFormat:
+def _max_frac(override: str, label: str) -> int | None:
+    """F of an ``"exact:F"`` override (None for plain ``"exact"``)."""
+    if override == "exact":
+        return None
+    _, _, value = override.partition(":")
+    try:
+        return int(value)
+    except ValueError:
+        raise ValueError(f"override {override!r} of {label!r}: expected 'exact' or 'exact:F' with F an int "
+                         "(at most F fraction bits)") from None
+
+
+def _exact_format(dag: Dag, i: int, formats: Mapping[int, FixedFormat], max_frac: int | None = None) -> FixedFormat:
+    """The format that holds node ``i``'s value for any operands in theirs; with ``max_frac``, the fraction bits
+    beyond F dropped (rounded by the design's rounding: with "truncate", dropping bits is a wire)."""
+    f = _exact_full(dag, i, formats)
+    if max_frac is not None and f.frac > max_frac:
+        f = FixedFormat(f.width - (f.frac - max_frac), max_frac)
+    return f
+
+
+def _exact_full(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> FixedFormat:
     node = dag.nodes[i]
     a = [formats[j] for j in node.args]
     if node.op in ("add", "sub"):
@@ -165,6 +186,10 @@ def _exact_format(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> Fixed
     if node.op in ("cast", "output", "relu"):
         return a[0]
     if node.op == "mul":
+        for k, c in enumerate(node.args):  # by a power of two 2^p (integer 1 in its format): a shift, no growth
+            if dag.nodes[c].op == "const" and formats[c].quantise(dag.nodes[c].param)[0] == 1:
+                x = a[1 - k]
+                return FixedFormat(x.width, x.frac + formats[c].frac)
         return FixedFormat(a[0].width + a[1].width, a[0].frac + a[1].frac)
     raise ValueError(f"override 'exact' is not defined for {node_label(dag, i)!r} (op {node.op})")
 

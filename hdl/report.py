@@ -64,11 +64,13 @@ def markdown_report(report: Mapping[str, Any]) -> str:
                 f"- bit-exact vs the golden model: **{'pass' if be['passed'] else 'FAIL'}**, {be['vectors']} vectors "
                 f"(extremes, full-range random, typical), {be['outputs_compared']} outputs compared, "
                 f"{be['outputs_differing']} differing; the golden model saturated {be['golden_overflows']} times on "
-                "these vectors (overflow cases exercised)."]
+                + ("these vectors (overflow cases exercised)." if be["golden_overflows"] else
+                   "these vectors: the formats prove that no internal signal can overflow.")]
     cl = report.get("closed_loop")
     if cl and "rms_hdl_all" in cl:
         out += [f"- closed loop, {cl['seconds']:g} s on the analytic plant ({cl['samples']} control periods): RMS "
                 f"tracking error HDL {cl['rms_hdl_all']:.4e} rad vs float {cl['rms_float_all']:.4e} rad "
+                f"({cl.get('reference', 'the float graph')}) "
                 f"(difference {100 * cl['relative_difference']:.2f} %, criterion ≤ 5 %: "
                 f"**{'met' if cl['within_5_percent'] else 'NOT met'}**); HDL = golden at every period: "
                 f"{cl['golden_mismatches'] == 0}.",
@@ -76,8 +78,9 @@ def markdown_report(report: Mapping[str, Any]) -> str:
                 + ", ".join(f"{v:.3e}" for v in cl["rms_float"])]
     out += ["", "## Quantisation", "",
             f"Ranges from {q['samples']} samples of the float controller in scenario `{cfg['scenario']}`; "
-            f"rounding `{cfg['rounding']}`, saturation on every narrowing; {q['overflows_total']} saturations on "
-            "the logged run.", "", "| output | format | SQNR (dB) | max abs error |", "|---|---|---|---|"]
+            f"rounding `{report.get('rounding', cfg['rounding'])}`, saturation wherever the formats do not prove that "
+            f"a value fits; {q['overflows_total']} saturations on the logged run.", "",
+            "| output | format | SQNR (dB) | max abs error |", "|---|---|---|---|"]
     for name, o in q["outputs"].items():
         out.append(f"| {name} | {o['format']} | {_f(o['sqnr_db'])} | {o['max_abs_error']:.3g} |")
     out += ["", "| signal | op | format | logged range | overflows |", "|---|---|---|---|---|"]

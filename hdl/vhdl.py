@@ -29,8 +29,10 @@ from .golden import TABLE_OPS, QuantisedDag
 from .ranges import node_label
 
 GENERATOR = "armbench.hdl.vhdl"
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 STABLE_OPS = ("input", "const", "delay")  # held for the whole sample period: read directly, never re-registered
+TABLE_READ_STAGES = 2  # a table value is read two stages after its own: the block RAM's register, then a fabric one
+SHARED_MUL_STAGES = 2  # a shared multiplier's result: operands registered, then the product registered
 RESERVED = {
     "abs", "access", "after", "alias", "all", "and", "architecture", "array", "assert", "attribute", "begin",
     "block", "body", "buffer", "bus", "case", "component", "configuration", "constant", "disconnect", "downto",
@@ -41,7 +43,7 @@ RESERVED = {
     "rol", "ror", "select", "severity", "signal", "shared", "sla", "sll", "sra", "srl", "subtype", "then", "to",
     "transport", "type", "unaffected", "units", "until", "use", "variable", "wait", "when", "while", "with", "xnor",
     "xor", "context", "force", "parameter", "release", "default", "protected", "sequence", "property", "clk", "rst",
-    "strobe", "valid", "std_logic", "signed", "unsigned", "integer", "rescale", "clampv", "relu",
+    "strobe", "valid", "std_logic", "signed", "unsigned", "integer", "rescale", "clampv", "selectv", "relu",
 }
 
 
@@ -51,26 +53,46 @@ class TimingModel:
 
     ``budget`` is the clock period minus ``overhead`` (clock-to-out, setup, clock skew)."""
 
-    # calibrated on single registered operations through yosys 0.70 / nextpnr-ecp5 (LFE5U-45F, speed 6):
-    # a 27-bit subtract 287 MHz; the same with saturation to 18 bits 144.5 MHz; an 18×18 product 143.8 MHz;
-    # a clamp, an add and its rounding in series ≈ 10 ns (smc-cf critical path); smc-full at reuse 6 with the
-    # earlier table = 1.6, mul_wide = 7.5: ROM (block RAM) → operand select → 2-DSP product → adders = 27 ns
-    route: float = 1.0          # per operation (a routing hop)
-    carry_per_bit: float = 0.02  # a carry chain, per bit
-    carry_base: float = 0.45
-    mul18: float = 4.45         # one MULT18X18D (operands ≤ 18 bits), combinational (yosys packs no registers)
+    # calibrated on yosys 0.70 / nextpnr-ecp5 (LFE5U-45F, speed 6) critical paths: a carry chain costs ≈ 1.3 ns of
+    # routing into it, 0.45 ns entry + 0.07 ns per 2 bits + 0.4 ns exit; a signed compare needs a LUT after the
+    # chain and a clamp's select another, each with ≈ 1 ns of routing (a 38-bit clamp alone: 8.0 ns, 122 MHz;
+    # two 37-bit adds in series: 8.4 ns, 119 MHz); clock-to-out 0.52 ns. Earlier points: a registered 18×18
+    # product 143.8 MHz; a 27-bit subtract saturated to 18 bits 144.5 MHz; smc-full at reuse 6: ROM (block RAM) →
+    # operand select → 2-DSP product → adders = 27 ns
+    route: float = 1.3          # per operation (a routing hop)
+    carry_per_bit: float = 0.033  # a carry chain, per bit
+    carry_base: float = 0.9     # its entry and exit
+    mul18: float = 4.65         # one MULT18X18D (operands ≤ 18 bits), combinational (yosys packs no registers)
     mul_wide: float = 9.0       # a multiplier split over several DSPs plus the adders of the partial products
     table: float = 6.0          # a sin/cos/tanh ROM: yosys maps large ones to block RAM (5.6 ns clock-to-out)
-    saturate: float = 3.4       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
-    mux: float = 0.4            # a wide 2:1 or 3:1 select
+    saturate: float = 2.8       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
+    mux: float = 2.6            # a clamp's compare LUT and select LUT, with their routing
     operand_mux: float = 2.0    # the operand select in front of a shared multiplier (reuse > 1)
-    overhead: float = 1.5       # clock-to-out, setup, the register's input mux
+    overhead: float = 1.0       # clock-to-out, setup, the register's input
 
     def adder(self, width: int) -> float:
         return self.carry_base + self.carry_per_bit * width
 
     def budget(self, clock_mhz: float) -> float:
         return 1000.0 / clock_mhz - self.overhead
+
+
+def power_of_two_product(qdag: QuantisedDag, i: int) -> tuple[int, int] | None:
+    """(operand node, k) when node ``i`` multiplies by a constant whose integer is 2^k (k ≥ 0): a shift, a wire in
+    hardware (the shift-add trees of smc-cf's fast form); None otherwise."""
+    node = qdag.dag.nodes[i]
+    if node.op != "mul":
+        return None
+    for c, x in ((node.args[1], node.args[0]), (node.args[0], node.args[1])):
+        v = qdag.const_ints.get(c)
+        if qdag.dag.nodes[c].op == "const" and v is not None and v > 0 and v & (v - 1) == 0:
+            return x, v.bit_length() - 1
+    return None
+
+
+def is_multiplier(qdag: QuantisedDag, i: int) -> bool:
+    """True for a product that needs a multiplier (not a product by a power of two)."""
+    return qdag.dag.nodes[i].op == "mul" and power_of_two_product(qdag, i) is None
 
 
 def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
@@ -83,8 +105,10 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
     t = tm.route
     if node.op in ("add", "sub", "neg"):
         t += tm.adder(raw.width)
+    elif node.op == "mul" and power_of_two_product(qdag, i) is not None:
+        t = 0.0  # a shift: wires
     elif node.op == "mul":
-        t += tm.mul18 if max(x.width for x in a) <= 18 else tm.mul_wide
+        t += tm.mul18 if _narrow_product(qdag, i) else tm.mul_wide
     elif node.op == "clamp":
         t += tm.adder(raw.width) + tm.mux
     elif node.op == "relu":
@@ -92,7 +116,8 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
     elif node.op in TABLE_OPS:
         return t + tm.table
     shift = (a[0].frac if node.op in ("neg", "clamp", "relu", "cast", "output") else raw.frac) - f.frac
-    if node.op in ("cast", "output") and shift == 0 and not qdag.saturates[i]:
+    wire = node.op in ("cast", "output") or (node.op == "mul" and t == 0.0)
+    if wire and shift == 0 and not qdag.saturates[i]:
         return 0.0  # a wire
     if shift > 0 and qdag.rounding == "nearest":
         t += tm.adder(raw.width - shift + 1)
@@ -105,26 +130,63 @@ def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | Non
              max_muls: int | None = None) -> dict[int, int]:
     """Pipeline stage of every node: ASAP, a register inserted where the estimated path exceeds the budget, and
     at most ``max_muls`` multiplications per stage (the shared multiplier units, when a reuse factor is set)."""
+    return schedule_split(qdag, clock_mhz, tm, max_muls)[0]
+
+
+def _narrow_product(qdag: QuantisedDag, i: int) -> bool:
+    return max(qdag.formats[j].width for j in qdag.dag.nodes[i].args) <= 18
+
+
+def schedule_split(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None,
+                   max_muls: int | None = None) -> tuple[dict[int, int], dict[int, int], dict[int, int]]:
+    """:func:`schedule`, the clamps split over two stages (clamp node → the stage of its compare), and, with
+    ``max_muls`` (shared multipliers), each product's issue stage (mul node → the stage its operands are selected
+    in; the product node's own stage is ``SHARED_MUL_STAGES`` later).
+
+    A clamp that does not fit after its argument is split when its compare does (the compare's result is
+    registered and the select happens in the next stage), or when the whole clamp would not fit a stage even
+    alone; the clamp node's own stage is then the select's."""
     tm = tm or TimingModel()
     budget = tm.budget(clock_mhz)
     if budget <= 0:
         raise ValueError(f"clock {clock_mhz} MHz leaves no time per stage (overhead {tm.overhead} ns)")
     stage: dict[int, int] = {}
     arrival: dict[int, float] = {}
+    compare: dict[int, int] = {}
+    issue: dict[int, int] = {}
     muls: dict[int, int] = {}
+    ready: dict[int, int] = {}  # the stage from which a node can be read (a table: two stages after its own)
     for i, node in enumerate(qdag.dag.nodes):
         d = op_delay(qdag, i, tm)
         live = [j for j in node.args if qdag.dag.nodes[j].op not in STABLE_OPS]
-        s = max((stage[j] for j in live), default=0)
-        t = max((arrival[j] for j in live if stage[j] == s), default=0.0) + d
-        if t > budget and any(arrival[j] > 0 for j in live if stage[j] == s):
-            s, t = s + 1, d
-        if node.op == "mul" and max_muls is not None:
-            while muls.get(s, 0) >= max_muls:
+        s = max((ready[j] for j in live), default=0)
+        t0 = max((arrival[j] for j in live if ready[j] == s and stage[j] == s), default=0.0)
+        t = t0 + d
+        if node.op == "clamp" and t > budget:
+            d_cmp = tm.route + tm.adder(qdag.raw[i].width) + tm.mux / 2  # compare chain and its flag LUT
+            if t0 + d_cmp <= budget:
+                compare[i], s, t = s, s + 1, d - d_cmp
+            elif d > budget:
+                compare[i], s, t = s + 1, s + 2, d - d_cmp
+            else:
                 s, t = s + 1, d
+        elif max_muls is not None and is_multiplier(qdag, i):
+            # a shared, pipelined multiplier: operands selected and registered in the issue stage, the product
+            # registered in the next, the result re-aligned in the one after (SHARED_MUL_STAGES later)
+            if t0 + tm.route + tm.operand_mux > budget and any(arrival[j] > 0 for j in live if stage[j] == s):
+                s += 1
+            while muls.get(s, 0) >= max_muls:
+                s += 1
             muls[s] = muls.get(s, 0) + 1
+            issue[i] = s
+            s, t = s + SHARED_MUL_STAGES, d - tm.route - (tm.mul18 if _narrow_product(qdag, i) else tm.mul_wide)
+        elif t > budget and any(arrival[j] > 0 for j in live if stage[j] == s):
+            s, t = s + 1, d
         stage[i], arrival[i] = s, t
-    return stage
+        # a table's register is the block RAM's own (slow clock-to-out): it is copied once more into a fabric
+        # register before anything reads it
+        ready[i] = s + TABLE_READ_STAGES if node.op in TABLE_OPS else s
+    return stage, compare, issue
 
 
 def vhdl_name(name: str) -> str:
@@ -164,8 +226,8 @@ class VhdlDesign:
 def dsp_count(qdag: QuantisedDag) -> tuple[int, int]:
     """(number of multipliers, estimated MULT18X18D blocks: ⌈(wa−1)/17⌉·⌈(wb−1)/17⌉ per multiplier)."""
     n, dsp = 0, 0
-    for node in qdag.dag.nodes:
-        if node.op == "mul":
+    for i, node in enumerate(qdag.dag.nodes):
+        if is_multiplier(qdag, i):
             n += 1
             wa, wb = (qdag.formats[j].width for j in node.args)
             dsp += -(-(wa - 1) // 17) * -(-(wb - 1) // 17) if max(wa, wb) > 18 else 1
@@ -175,7 +237,7 @@ def dsp_count(qdag: QuantisedDag) -> tuple[int, int]:
 def constant_products(qdag: QuantisedDag) -> bool:
     """True when the graph has products and every one has a constant operand (smc-cf's folded gains): synthesis
     can then build them from adders in LUTs (``synthesise(..., nodsp=True)``), the arithmetic unchanged."""
-    muls = [n for n in qdag.dag.nodes if n.op == "mul"]
+    muls = [n for i, n in enumerate(qdag.dag.nodes) if is_multiplier(qdag, i)]
     return bool(muls) and all(any(qdag.dag.nodes[j].op == "const" for j in n.args) for n in muls)
 
 
@@ -195,17 +257,15 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     n_mul, n_dsp = dsp_count(qdag)
     n_units = -(-n_mul // reuse) if reuse > 1 and n_mul else None
     tm = tm or TimingModel()
-    if n_units is not None:  # the operand select in front of a shared multiplier
-        tm = dataclasses.replace(tm, mul18=tm.mul18 + tm.operand_mux, mul_wide=tm.mul_wide + tm.operand_mux)
-    stages = schedule(qdag, clock_mhz, tm, max_muls=n_units)
+    stages, compare, issue = schedule_split(qdag, clock_mhz, tm, max_muls=n_units)
     units: dict[int, int] = {}  # mul node → shared unit
     unit_muls: dict[int, list[int]] = {}
     if n_units is not None:
         per_stage: dict[int, int] = {}
-        for i, node in enumerate(dag.nodes):
-            if node.op == "mul":
-                u = per_stage.get(stages[i], 0)
-                per_stage[stages[i]] = u + 1
+        for i in range(len(dag.nodes)):
+            if is_multiplier(qdag, i):
+                u = per_stage.get(issue[i], 0)
+                per_stage[issue[i]] = u + 1
                 units[i] = u
                 unit_muls.setdefault(u, []).append(i)
         n_dsp = 0
@@ -236,18 +296,25 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     registered = {j for j, cs in consumers.items()
                   if dag.nodes[j].op not in STABLE_OPS and any(stages[c] > stages[j] for c in cs)}
     registered |= {j for j in ends if dag.nodes[j].op not in STABLE_OPS and stages[j] < last}
+    # tables read from stage + 2 on: their (block RAM) register, then a copy in a fabric register
+    twice = {j for j in registered if dag.nodes[j].op in TABLE_OPS}
     latency = last + 1
     rnd = "true" if qdag.rounding == "nearest" else "false"
 
     def ref(j: int, user: int) -> str:
-        if dag.nodes[j].op in STABLE_OPS or stages[j] == stages[user]:
+        return ref_at(j, stages[user])
+
+    def ref_at(j: int, stage: int) -> str:
+        """Node j read in pipeline stage ``stage``: its signal in its own stage, its register later (a table's
+        fabric copy from two stages on)."""
+        if dag.nodes[j].op in STABLE_OPS or stages[j] == stage:
             return sig[j]
+        if j in twice and stage >= stages[j] + TABLE_READ_STAGES:
+            return sig[j] + "_rr"
         return sig[j] + "_r"
 
     def end_ref(j: int) -> str:
-        if dag.nodes[j].op in STABLE_OPS or stages[j] == last:
-            return sig[j]
-        return sig[j] + "_r"
+        return ref_at(j, last)
 
     def fmt_of(i: int) -> str:
         f = qdag.formats[i]
@@ -270,7 +337,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
         w(f"-- Multipliers: {n_mul}, fully parallel (reuse factor 1; about {n_dsp} MULT18X18D).")
     else:
         w(f"-- Multipliers: {n_mul} on {len(unit_muls)} shared units (reuse factor {reuse}: at most {n_units} products"
-          f" per stage; about {n_dsp} MULT18X18D).")
+          f" per stage; about {n_dsp} MULT18X18D), each pipelined: operands and product registered.")
     for k, v in params.items():
         w(f"-- {k}: {v}")
     w("-- Ports:")
@@ -323,6 +390,18 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     w("    return r;")
     w("  end function;")
     w("")
+    if compare:
+        w("  -- the select of a clamp whose compare was registered in the stage before (lt: x < lo, gt: x > hi)")
+        w("  function selectv(lt, gt : std_logic; x, lo, hi : signed) return signed is")
+        w("  begin")
+        w("    if lt = '1' then")
+        w("      return lo;")
+        w("    elsif gt = '1' then")
+        w("      return hi;")
+        w("    end if;")
+        w("    return x;")
+        w("  end function;")
+        w("")
     w("  function clampv(x, lo, hi : signed) return signed is")
     w("  begin")
     w("    if x < lo then")
@@ -365,25 +444,29 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
         w(f"  signal {sig[i]} : {fmt_of(i)};{comment if node.op not in ('input',) else ''}")
         if i in registered:
             w(f"  signal {sig[i]}_r : {fmt_of(i)};")
+        if i in twice:
+            w(f"  signal {sig[i]}_rr : {fmt_of(i)};  -- the fabric copy of the table's register")
+        if i in compare:
+            w(f"  signal {sig[i]}_lt, {sig[i]}_gt, {sig[i]}_lt_r, {sig[i]}_gt_r : std_logic;  -- split clamp")
     for name, p in ports_out.items():
         w(f"  signal out_{p} : {fmt_of(dag.outputs[name])};")
     for u, members in unit_muls.items():
         wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
         wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
-        w(f"  signal mu{u}_a : signed({wa - 1} downto 0);  -- shared multiplier {u}: {len(members)} products")
-        w(f"  signal mu{u}_b : signed({wb - 1} downto 0);")
-        w(f"  signal mu{u}_p : signed({wa + wb - 1} downto 0);")
+        w(f"  signal mu{u}_a, mu{u}_a_r : signed({wa - 1} downto 0);  -- shared multiplier {u}: {len(members)} "
+          "products")
+        w(f"  signal mu{u}_b, mu{u}_b_r : signed({wb - 1} downto 0);")
+        w(f"  signal mu{u}_p_r : signed({wa + wb - 1} downto 0);")
     w("  signal valid_r : std_logic;")
     w("begin")
     for u, members in unit_muls.items():
         wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
         wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
         for k, width in ((0, wa), (1, wb)):
-            choices = [(stages[i], ref(dag.nodes[i].args[k], i)) for i in members]
+            choices = [(issue[i], ref_at(dag.nodes[i].args[k], issue[i])) for i in members]
             expr = " else ".join([f"resize({x}, {width}) when vpipe({st}) = '1'" for st, x in choices[:-1]]
                                  + [f"resize({choices[-1][1]}, {width})"])
-            w(f"  mu{u}_{'ab'[k]} <= {expr};")
-        w(f"  mu{u}_p <= mu{u}_a * mu{u}_b;")
+            w(f"  mu{u}_{'ab'[k]} <= {expr};  -- operands by issue stage")
     w("  -- combinational datapath (stage by stage)")
     for i, node in enumerate(dag.nodes):
         op = node.op
@@ -398,12 +481,22 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             terms = [f"shift_left(resize({a[k]}, {raw.width}), {raw.frac - fa[k].frac})" for k in range(2)]
             sign = "+" if op == "add" else "-"
             expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
+        elif op == "mul" and power_of_two_product(qdag, i) is not None:
+            x, k = power_of_two_product(qdag, i)
+            expr = (f"rescale(shift_left(resize({ref(x, i)}, {raw.width}), {k}), {raw.frac - f.frac}, {f.width}, "
+                    f"{rnd}{nosat})")
         elif op == "mul" and i in units:
-            expr = f"rescale(resize(mu{units[i]}_p, {raw.width}), {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
+            expr = f"rescale(resize(mu{units[i]}_p_r, {raw.width}), {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "mul":
             expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "neg":
             expr = f"rescale(-resize({a[0]}, {raw.width}), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
+        elif op == "clamp" and i in compare:
+            x = ref_at(node.args[0], compare[i])
+            w(f"  {sig[i]}_lt <= '1' when {x} < {sig[i]}_lo else '0';  -- compare in stage {compare[i]}")
+            w(f"  {sig[i]}_gt <= '1' when {x} > {sig[i]}_hi else '0';")
+            expr = (f"rescale(selectv({sig[i]}_lt_r, {sig[i]}_gt_r, {a[0]}, {sig[i]}_lo, {sig[i]}_hi), "
+                    f"{fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})")
         elif op == "clamp":
             expr = f"rescale(clampv({a[0]}, {sig[i]}_lo, {sig[i]}_hi), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "relu":
@@ -430,6 +523,15 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for i, node in enumerate(dag.nodes):
         if node.op in ("input", "delay") or i in registered:
             w(f"        {sig[i] + ('_r' if i in registered else '')} <= (others => '0');")
+        if i in twice:
+            w(f"        {sig[i]}_rr <= (others => '0');")
+        if i in compare:
+            w(f"        {sig[i]}_lt_r <= '0';")
+            w(f"        {sig[i]}_gt_r <= '0';")
+    for u in unit_muls:
+        w(f"        mu{u}_a_r <= (others => '0');")
+        w(f"        mu{u}_b_r <= (others => '0');")
+        w(f"        mu{u}_p_r <= (others => '0');")
     for p in ports_out.values():
         w(f"        out_{p} <= (others => '0');")
     w("      else")
@@ -443,6 +545,19 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for i in sorted(registered):
         w(f"        if vpipe({stages[i]}) = '1' then")
         w(f"          {sig[i]}_r <= {sig[i]};")
+        w("        end if;")
+    for u in unit_muls:  # the shared multipliers' pipeline (one product per unit per stage, in flight)
+        w(f"        mu{u}_a_r <= mu{u}_a;")
+        w(f"        mu{u}_b_r <= mu{u}_b;")
+        w(f"        mu{u}_p_r <= mu{u}_a_r * mu{u}_b_r;")
+    for i in sorted(twice):
+        w(f"        if vpipe({stages[i] + 1}) = '1' then")
+        w(f"          {sig[i]}_rr <= {sig[i]}_r;")
+        w("        end if;")
+    for i in sorted(compare):
+        w(f"        if vpipe({compare[i]}) = '1' then  -- the compare of a split clamp")
+        w(f"          {sig[i]}_lt_r <= {sig[i]}_lt;")
+        w(f"          {sig[i]}_gt_r <= {sig[i]}_gt;")
         w("        end if;")
     w("        valid_r <= vpipe(LATENCY - 1);")
     w("        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays")
@@ -465,4 +580,5 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
 
 
 __all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "constant_products", "dsp_count",
-           "generate_vhdl", "op_delay", "schedule", "vhdl_name"]
+           "generate_vhdl", "is_multiplier", "op_delay", "power_of_two_product", "schedule", "schedule_split",
+           "vhdl_name"]

@@ -7,6 +7,7 @@ import pytest
 from armbench.baselines import make_controller
 from armbench.envs.dynamics import load_model
 from armbench.hdl.frontends import smc_full
+from armbench.hdl.sim.runner import ghdl_available
 
 N_STATES = 1000
 
@@ -100,3 +101,47 @@ def test_op_summary_counts_every_multiply_once():
 def test_bad_input_names_the_cause(kwargs, match):
     with pytest.raises(ValueError, match=match):
         smc_full.build_dag(**kwargs)
+
+
+@pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PATH (sudo apt-get install ghdl)")
+def test_smc_full_in_ghdl_bit_exact_and_closed_loop(tmp_path):
+    """smc-full through the whole export at reuse 2 (shared multipliers, sin/cos tables read two stages later):
+    bit-exact on 500 vectors, and 0.5 s of closed loop within 5 % of the float law."""
+    from armbench.hdl.export import ExportConfig, export
+
+    cfg = ExportConfig(controller="smc-full", reuse=2, clock_mhz=100.0, vectors=500, closed_loop_seconds=0.5,
+                       synth=False, out=str(tmp_path))
+    report = export(cfg, progress=lambda msg: None)
+    assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0, report["bit_exact"]
+    assert report["bit_exact"]["golden_overflows"] > 0
+    cl = report["closed_loop"]
+    assert cl["passed_golden"] and cl["golden_mismatches"] == 0 and cl["within_5_percent"], cl
+    assert "_rr <=" in (tmp_path / f"{report['entity']}.vhd").read_text()  # the tables' fabric copies
+
+
+def test_pd_dag_equals_the_controller():
+    """The pd front end (both forms) against the Python PD controller on random states of the P-Rob."""
+    from armbench.hdl.frontends import pd
+
+    rng = np.random.default_rng(4)
+    model = load_model("prob")
+    ctrl = make_controller("pd", model)
+    lim = model.limits.torque
+    x = {f"{name}{i + 1}": rng.normal(scale=0.3, size=200) for name in ("q_d", "qd_d", "q", "qd") for i in range(6)}
+    want = []
+    for k in range(200):
+        ref = (_joint(x, "q_d", k), _joint(x, "qd_d", k), np.zeros(6))
+        want.append(np.clip(ctrl.compute(0.0, _joint(x, "q", k), _joint(x, "qd", k), ref), -lim, lim))
+    want = np.array(want)
+    np.testing.assert_allclose(_dag_torques(pd.build_dag("prob"), x), want, rtol=1e-12, atol=1e-9)
+    # gains to 4 signed digits: within 3^-4 relative of each term (the greedy rounding bound)
+    fast = _dag_torques(pd.build_dag("prob", gain_digits=4), x)
+    g = pd.pd_gains("prob")
+    e = np.stack([x[f"q_d{i + 1}"] - x[f"q{i + 1}"] for i in range(6)], -1)
+    e_dot = np.stack([x[f"qd_d{i + 1}"] - x[f"qd{i + 1}"] for i in range(6)], -1)
+    scale = g["kp"] * np.abs(e) + g["kv"] * np.abs(e_dot)
+    assert np.all(np.abs(fast - want) <= 3.0**-4 * scale + 1e-9)
+    with pytest.raises(ValueError, match="gravity_compensation"):
+        pd.build_dag("prob", gains={"gravity_compensation": True})
+    with pytest.raises(ValueError, match="accumulator"):
+        pd.build_dag("prob", gains={"ki": 1.0})

@@ -11,11 +11,21 @@ Built with the constants folded so that the pipeline has one multiply level (Δe
     τ = clamp( Kb·λ · e + (Kb/Ts) · Δe  +  clamp( (Ka·λ/φ) · e + (Ka/(φ·Ts)) · Δe, −Ka, Ka ),  ±τ_max )
 
 which equals the law exactly in real arithmetic (Ka·sat(S/φ) = clamp(Ka·S/φ, −Ka, Ka) for Ka ≥ 0).
+
+``gain_digits=D`` builds the fast form instead: each folded gain is rounded to at most D signed powers of two
+(:func:`signed_digits`; the realised gains and their relative errors are in :func:`folded_gains`), and each
+product by a gain becomes shifts and adds, so that the two sums are balanced adder trees of shifted e and Δe with
+no multiplier. Every node up to the clamps is exact (:func:`format_overrides`): the law's own clamps are the only
+narrowing, so nothing rounds or saturates before them. The float graph uses the rounded gains, so it is the law
+with those gains exactly.
 Inputs ``q_d{i}``, ``q{i}`` (rad), outputs ``tau{i}`` (N·m), i = 1..n (the naming of the other front ends).
 """
 
 from __future__ import annotations
 
+import heapq
+import math
+import re
 from collections.abc import Mapping
 from typing import Any
 
@@ -56,33 +66,152 @@ def smc_cf_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None,
     return out
 
 
-def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
-              ts: float = SAMPLE_TIME) -> Dag:
-    """The smc-cf law of ``robot`` for joints 1..``joints`` as a :class:`Dag` (see the module docstring)."""
+def signed_digits(value: float, digits: int) -> list[tuple[int, int]]:
+    """``value`` ≈ Σ sign·2^exponent with at most ``digits`` terms, as [(sign ±1, exponent)], largest first.
+
+    Greedy: each term is the signed power of two nearest to what is left (the canonical-signed-digit form
+    truncated to its leading digits, with rounding); stops early when the value is represented exactly
+    (to 2^-40 relative)."""
+    if not (isinstance(digits, int) and digits >= 1):
+        raise ValueError(f"gain digits must be an int ≥ 1, got {digits!r}")
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"a gain rounded to signed digits must be finite and > 0, got {value!r}")
+    terms: list[tuple[int, int]] = []
+    rest = float(value)
+    for _ in range(digits):
+        if abs(rest) <= abs(value) * 2.0**-40:  # exact up to float rounding of the folded gain
+            break
+        lo = math.floor(math.log2(abs(rest)))
+        exp = lo if abs(abs(rest) - 2.0**lo) <= abs(2.0 ** (lo + 1) - abs(rest)) else lo + 1
+        sign = 1 if rest > 0 else -1
+        terms.append((sign, exp))
+        rest -= sign * 2.0**exp
+    return terms
+
+
+def folded_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
+                 ts: float = SAMPLE_TIME, gain_digits: int | None = None) -> list[dict[str, float]]:
+    """Per joint, the four folded gains (Kb·λ, Kb/Ts, Ka·λ/φ, Ka/(φ·Ts)) as built, with their relative error
+    against the exact ones when ``gain_digits`` rounds them to signed digits (0 otherwise)."""
     if not (ts > 0 and np.isfinite(ts)):
         raise ValueError(f"ts must be a positive sample time in s, got {ts!r}")
     g = smc_cf_gains(robot, gains, joints)
-    dag = Dag(f"smc_cf_{robot}_{joints}j")
+    out = []
+    for i in range(joints):
+        lam, ka, kb, phi = (float(g[k][i]) for k in ("lam", "ka", "kb", "phi"))
+        row: dict[str, float] = {}
+        for name, exact in (("kb_lam", kb * lam), ("kb_ts", kb / ts), ("ka_lam_phi", ka * lam / phi),
+                            ("ka_phi_ts", ka / (phi * ts))):
+            built = exact
+            if gain_digits is not None and exact > 0:
+                built = sum(s * 2.0**k for s, k in signed_digits(exact, gain_digits))
+            row[name] = built
+            row[name + "_rel_error"] = (built - exact) / exact if exact else 0.0
+        out.append(row)
+    return out
+
+
+def shift_add(dag: Dag, products: list[tuple[float, int, int]], digits: int, label: str) -> int:
+    """Σ gain·x over ``products`` [(gain, node, level)] as a balanced tree of shifted copies of the nodes.
+
+    Each gain becomes ≤ ``digits`` signed powers of two (a product by a power of two is a wire in hardware). The
+    tree is built like a Huffman code on arrival levels (``level``: adders in series before the node), so a late
+    operand (Δe) passes through as few adders as possible; a negative term is subtracted where it meets a positive
+    one, and a sum of gains > 0 always has a positive root."""
+    items: list[tuple[int, int, int, int]] = []  # (level, order, sign, node)
+    for gain, node, level in products:
+        if gain == 0.0:
+            continue
+        for sign, exp in signed_digits(gain, digits):
+            term = dag.mul(node, dag.const(2.0**exp))
+            items.append((level, len(items), sign, dag.set_label(term, f"{label}_t{len(items)}")))
+    if not items:
+        return dag.const(0.0)
+    heapq.heapify(items)
+    count = len(items)
+    while len(items) > 1:
+        la, _, sa, a = heapq.heappop(items)
+        lb, _, sb, b = heapq.heappop(items)
+        if sa == sb:
+            node, sign = dag.add(a, b), sa
+        else:
+            node, sign = (dag.sub(a, b), 1) if sa > 0 else (dag.sub(b, a), 1)
+        name = label if not items else f"{label}_a{count}"  # the last pair is the root
+        heapq.heappush(items, (max(la, lb) + 1, count, sign, dag.set_label(node, name)))
+        count += 1
+    level, _, sign, root = items[0]
+    if sign < 0:  # pragma: no cover - only with a negative gain sum, which smc_cf_gains rules out
+        raise AssertionError("negative shift-add root")
+    return root
+
+
+def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
+              ts: float = SAMPLE_TIME, gain_digits: int | None = None) -> Dag:
+    """The smc-cf law of ``robot`` for joints 1..``joints`` as a :class:`Dag` (see the module docstring).
+
+    :param gain_digits: None = exact folded gains and products (one multiply level); D = gains rounded to ≤ D
+        signed powers of two and the products as shift-add trees (the fast form, no multipliers).
+    """
+    g = smc_cf_gains(robot, gains, joints)
+    folded = folded_gains(robot, gains, joints, ts, gain_digits)
+    dag = Dag(f"smc_cf_{robot}_{joints}j" + (f"_d{gain_digits}" if gain_digits is not None else ""))
     for i in range(joints):
         j = i + 1
-        lam, ka, kb, phi, lim = (float(g[k][i]) for k in ("lam", "ka", "kb", "phi", "limit"))
+        ka, lim = float(g["ka"][i]), float(g["limit"][i])
+        c = folded[i]
         q_d, q = dag.input(f"q_d{j}"), dag.input(f"q{j}")
         e = dag.set_label(dag.sub(q_d, q), f"e{j}")
         de = dag.set_label(dag.sub(e, dag.set_label(dag.delay(e), f"e{j}_prev")), f"de{j}")
-        en = dag.set_label(dag.cast(e), f"e{j}_n")  # e narrowed for the multipliers; Δe keeps e's full precision
-        lin = dag.set_label(dag.add(dag.mul(dag.const(kb * lam), en), dag.mul(dag.const(kb / ts), de)), f"kb_s{j}")
-        sw_arg = dag.set_label(dag.add(dag.mul(dag.const(ka * lam / phi), en), dag.mul(dag.const(ka / (phi * ts)), de)),
-                               f"ka_s_phi{j}")
+        if gain_digits is None:
+            en = dag.set_label(dag.cast(e), f"e{j}_n")  # e narrowed for the multipliers; Δe keeps full precision
+            lin = dag.set_label(dag.add(dag.mul(dag.const(c["kb_lam"]), en), dag.mul(dag.const(c["kb_ts"]), de)),
+                                f"kb_s{j}")
+            sw_arg = dag.set_label(dag.add(dag.mul(dag.const(c["ka_lam_phi"]), en),
+                                           dag.mul(dag.const(c["ka_phi_ts"]), de)), f"ka_s_phi{j}")
+        else:
+            lin = shift_add(dag, [(c["kb_lam"], e, 1), (c["kb_ts"], de, 2)], gain_digits, f"kb_s{j}")
+            sw_arg = shift_add(dag, [(c["ka_lam_phi"], e, 1), (c["ka_phi_ts"], de, 2)], gain_digits,
+                                f"ka_s_phi{j}")
         sw = dag.set_label(dag.clamp(sw_arg, -ka, ka), f"ka_sat{j}")
         tau = dag.set_label(dag.add(lin, sw), f"tau_sum{j}")
         dag.output(f"tau{j}", dag.set_label(dag.clamp(tau, -lim, lim), f"tau_clamp{j}"))
     return dag
 
 
-def format_overrides(joints: int, input_width: int) -> dict[str, int | str]:
+def format_overrides(dag: Dag, output_width: int = 18, guard_bits: int = 3) -> dict[str, int | str]:
     """Formats the law needs beyond the defaults: e = q_d − q exact (no rounding, no saturation), so that Δe
-    (multiplied by Kb/Ts and Ka/(φ·Ts), up to 4·10⁵) keeps the inputs' resolution."""
-    return {f"e{j + 1}": "exact" for j in range(joints)}
+    (multiplied by Kb/Ts and Ka/(φ·Ts), up to 4·10⁵) keeps the inputs' resolution.
+
+    In the fast form (``gain_digits``), Δe is exact too, and the shift-add trees and the sum τ get
+    :func:`shift_add_overrides`."""
+    if not any(re.fullmatch(r"kb_s\d+_t\d+", label) for label in dag.labels.values()):
+        return {label: "exact" for label in dag.labels.values() if re.fullmatch(r"e\d+", label)}
+    return shift_add_overrides(dag, r"d?e\d+", r"(?:tau_sum|kb_s|ka_s_phi)(\d+)(?:_[ta]\d+)?", output_width,
+                               guard_bits)
+
+
+def shift_add_overrides(dag: Dag, exact: str, tree: str, output_width: int = 18, guard_bits: int = 3
+                        ) -> dict[str, str]:
+    """Overrides of a shift-add graph: labels matching ``exact`` are exact; labels matching ``tree`` (its group 1:
+    the joint number j) hold their value for any inputs ("exact") with at most ``guard_bits`` more fraction bits
+    than joint j's output (``output_width`` bits for the bounds of the clamp labelled ``tau_clamp{j}``).
+
+    The shifted terms then drop their lower bits (a wire when the design truncates), so the adders stay narrow and
+    the error stays below (terms)·2^−(F_out + guard); nothing saturates, the law's clamps are the only limits."""
+    from armbench.hdl.ranges import width_format
+
+    limits = {label[len("tau_clamp"):]: dag.nodes[i].param[1] for i, label in dag.labels.items()
+              if re.fullmatch(r"tau_clamp\d+", label)}
+    out: dict[str, str] = {}
+    for label in dag.labels.values():
+        if re.fullmatch(exact, label):
+            out[label] = "exact"
+            continue
+        m = re.fullmatch(tree, label)
+        if m:
+            frac = width_format(-limits[m.group(1)], limits[m.group(1)], output_width, 0).frac + guard_bits
+            out[label] = f"exact:{frac}"
+    return out
 
 
 def reference_law(q_d: np.ndarray, q: np.ndarray, robot: str = "puma560", gains: Mapping[str, Any] | None = None,
@@ -97,4 +226,5 @@ def reference_law(q_d: np.ndarray, q: np.ndarray, robot: str = "puma560", gains:
     return np.clip(tau, -g["limit"], g["limit"])
 
 
-__all__ = ["SAMPLE_TIME", "build_dag", "format_overrides", "reference_law", "smc_cf_gains"]
+__all__ = ["SAMPLE_TIME", "build_dag", "folded_gains", "format_overrides", "reference_law", "shift_add",
+           "shift_add_overrides", "signed_digits", "smc_cf_gains"]

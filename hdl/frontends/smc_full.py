@@ -253,8 +253,12 @@ def _model_torque(dag: Dag, robot: str, trig: str, q_nodes: list[int], qd_nodes:
         pos += n
     g_nodes = nodes[pos: pos + n]
     products = {}
+    narrow: dict[int, int] = {}  # q̇_j narrowed (cast) for the multipliers: one MULT18X18D per product, not four
     for _, (j, k), _ in terms:
-        products[(j, k)] = dag.mul(qd_nodes[j], qd_nodes[k])
+        for m in (j, k):
+            if m not in narrow:
+                narrow[m] = dag.base.set_label(dag.base.cast(qd_nodes[m]), f"qd{m + 1}_n")
+        products[(j, k)] = dag.mul(narrow[j], narrow[k])
     tau = []
     for i in range(n):
         parts = [dag.mul(m_nodes[(i, j)], acc_nodes[j]) for j in range(n) if (i, j) in m_nodes]
