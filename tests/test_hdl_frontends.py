@@ -145,3 +145,24 @@ def test_pd_dag_equals_the_controller():
         pd.build_dag("prob", gains={"gravity_compensation": True})
     with pytest.raises(ValueError, match="accumulator"):
         pd.build_dag("prob", gains={"ki": 1.0})
+
+
+@pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PATH (sudo apt-get install ghdl)")
+def test_best_pd_of_a_study_exports_with_its_gains(tmp_path):
+    """best:STUDY_DIR with a pd winner on the P-Rob: the study's gains reach the graph, bit-exact in GHDL, and the
+    closed loop on the analytic P-Rob within 5 % of the float PD law with the exact gains."""
+    import json
+
+    from armbench.hdl.export import ExportConfig, build_controller, export
+
+    kp, kv = [100.0, 200.0, 90.0, 10.0, 20.0, 5.0], [10.0, 20.0, 9.0, 1.0, 2.0, 0.5]
+    (tmp_path / "best.json").write_text(json.dumps({"prob": {"controller": "pd", "kind": "baseline", "run": None,
+                                                             "gains": {"kp": kp, "kv": kv}}}))
+    cfg = ExportConfig(robot="prob", controller=f"best:{tmp_path}", vectors=300, closed_loop_seconds=0.3,
+                       synth=False, out=str(tmp_path / "hdl"))
+    dag, _, params = build_controller(cfg)
+    assert dag.name == "pd_prob_6j_d4" and params["kp"] == kp and params["kv"] == kv
+    report = export(cfg, progress=lambda msg: None)
+    assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0, report["bit_exact"]
+    cl = report["closed_loop"]
+    assert cl["passed_golden"] and cl["within_5_percent"] and "exact gains" in cl["reference"], cl
