@@ -87,8 +87,8 @@ def main() -> None:
     ap.add_argument("--skip-cf", action="store_true", help="skip smc-cf")
     ap.add_argument("--dsp", choices=("auto", "on", "off"), default="auto",
                     help="MULT18X18D for the products: auto = LUTs when all are by constants at reuse 1 (default)")
-    ap.add_argument("--seeds", default="1", help="nextpnr seeds, comma-separated: smc-cf is placed once per seed "
-                    "and the table shows the median; every seed's Fmax is printed")
+    ap.add_argument("--seeds", default="1", help="nextpnr seeds, comma-separated: each design is placed once per "
+                    "seed and the table shows the median; every seed's Fmax is printed")
     ap.add_argument("--smc-cf-clock-mhz", type=float, default=None,
                     help="schedule smc-cf for this clock instead of --clock-mhz (trades latency for Fmax)")
     ap.add_argument("--gain-digits", type=int, default=4,
@@ -102,13 +102,11 @@ def main() -> None:
         if (controller == "smc-full" and args.skip_full) or (controller == "smc-cf" and args.skip_cf):
             continue
         try:
-            if controller == "smc-full":
-                rows[controller] = run(controller, clock, args.out, dsp=args.dsp)
-                continue
             seeds = [int(x) for x in args.seeds.split(",")]
+            extra = ({"schedule_mhz": args.smc_cf_clock_mhz, "gain_digits": args.gain_digits or None}
+                     if controller == "smc-cf" else {})
             runs = [run(controller, clock, f"{args.out}/seed{sd}" if len(seeds) > 1 else args.out, dsp=args.dsp,
-                        seed=sd, schedule_mhz=args.smc_cf_clock_mhz, gain_digits=args.gain_digits or None)
-                    for sd in seeds]
+                        seed=sd, **extra) for sd in seeds]
             runs.sort(key=lambda row: row["fmax_mhz"] or 0.0)
             rows[controller] = runs[(len(runs) - 1) // 2]  # the median (the lower one of an even count)
             if len(runs) > 1:

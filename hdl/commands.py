@@ -45,6 +45,10 @@ def _export_hdl(args: argparse.Namespace) -> int:
     from .export import ExportConfig, export
     from .sim.runner import GHDL_MISSING, ghdl_available
 
+    if args.gain_digits < 0:
+        print(f"error: --gain-digits must be ≥ 0 (0 = exact gains on multipliers), got {args.gain_digits}",
+              file=sys.stderr)
+        return 2
     cfg = ExportConfig(robot=args.robot, controller=args.controller, out=args.out, joints=args.joints,
                        scenario=args.scenario, reuse=args.reuse, clock_mhz=args.clock_mhz,
                        input_width=args.input_width, width=args.width, output_width=args.output_width,
