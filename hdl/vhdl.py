@@ -32,7 +32,10 @@ GENERATOR = "armbench.hdl.vhdl"
 GENERATOR_VERSION = "2"
 STABLE_OPS = ("input", "const", "delay")  # held for the whole sample period: read directly, never re-registered
 TABLE_READ_STAGES = 2  # a table value is read two stages after its own: the block RAM's register, then a fabric one
-SHARED_MUL_STAGES = 2  # a shared multiplier's result: operands registered, then the product registered
+# a shared multiplier's result is ready this many stages after its issue: the operands are registered twice and the
+# product twice, so that the registers next to a MULT18X18D are fed by registers (the routing into and out of the
+# DSP column, 2–3.6 ns each way, then has a whole cycle)
+SHARED_MUL_STAGES = 4
 RESERVED = {
     "abs", "access", "after", "alias", "all", "and", "architecture", "array", "assert", "attribute", "begin",
     "block", "body", "buffer", "bus", "case", "component", "configuration", "constant", "disconnect", "downto",
@@ -56,9 +59,9 @@ class TimingModel:
     # calibrated on yosys 0.70 / nextpnr-ecp5 (LFE5U-45F, speed 6) critical paths: a carry chain costs ≈ 1.3 ns of
     # routing into it, 0.45 ns entry + 0.07 ns per 2 bits + 0.4 ns exit; a signed compare needs a LUT after the
     # chain and a clamp's select another, each with ≈ 1 ns of routing (a 38-bit clamp alone: 8.0 ns, 122 MHz;
-    # two 37-bit adds in series: 8.4 ns, 119 MHz); clock-to-out 0.52 ns. Earlier points: a registered 18×18
-    # product 143.8 MHz; a 27-bit subtract saturated to 18 bits 144.5 MHz; smc-full at reuse 6: ROM (block RAM) →
-    # operand select → 2-DSP product → adders = 27 ns
+    # two 37-bit adds in series: 8.4 ns, 119 MHz); clock-to-out 0.52 ns; a shared multiplier's result re-aligned
+    # (rounding chain, saturation) and then selected as another one's operand (LUT, PFUMX, L6MUX): 10.5 ns.
+    # Earlier points: a registered 18×18 product 143.8 MHz; a 27-bit subtract saturated to 18 bits 144.5 MHz
     route: float = 1.3          # per operation (a routing hop)
     carry_per_bit: float = 0.033  # a carry chain, per bit
     carry_base: float = 0.9     # its entry and exit
@@ -67,7 +70,7 @@ class TimingModel:
     table: float = 6.0          # a sin/cos/tanh ROM: yosys maps large ones to block RAM (5.6 ns clock-to-out)
     saturate: float = 2.8       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
     mux: float = 2.6            # a clamp's compare LUT and select LUT, with their routing
-    operand_mux: float = 2.0    # the operand select in front of a shared multiplier (reuse > 1)
+    operand_mux: float = 3.6    # the operand select of a shared multiplier (reuse > 1): LUT, PFUMX, L6MUX levels
     overhead: float = 1.0       # clock-to-out, setup, the register's input
 
     def adder(self, width: int) -> float:
@@ -171,8 +174,8 @@ def schedule_split(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel
             else:
                 s, t = s + 1, d
         elif max_muls is not None and is_multiplier(qdag, i):
-            # a shared, pipelined multiplier: operands selected and registered in the issue stage, the product
-            # registered in the next, the result re-aligned in the one after (SHARED_MUL_STAGES later)
+            # a shared, pipelined multiplier: operands selected and registered in the issue stage, the result
+            # re-aligned SHARED_MUL_STAGES later
             if t0 + tm.route + tm.operand_mux > budget and any(arrival[j] > 0 for j in live if stage[j] == s):
                 s += 1
             while muls.get(s, 0) >= max_muls:
@@ -337,7 +340,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
         w(f"-- Multipliers: {n_mul}, fully parallel (reuse factor 1; about {n_dsp} MULT18X18D).")
     else:
         w(f"-- Multipliers: {n_mul} on {len(unit_muls)} shared units (reuse factor {reuse}: at most {n_units} products"
-          f" per stage; about {n_dsp} MULT18X18D), each pipelined: operands and product registered.")
+          f" per stage; about {n_dsp} MULT18X18D), each pipelined: operands and product registered twice.")
     for k, v in params.items():
         w(f"-- {k}: {v}")
     w("-- Ports:")
@@ -453,10 +456,10 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for u, members in unit_muls.items():
         wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
         wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
-        w(f"  signal mu{u}_a, mu{u}_a_r : signed({wa - 1} downto 0);  -- shared multiplier {u}: {len(members)} "
-          "products")
-        w(f"  signal mu{u}_b, mu{u}_b_r : signed({wb - 1} downto 0);")
-        w(f"  signal mu{u}_p_r : signed({wa + wb - 1} downto 0);")
+        w(f"  signal mu{u}_a, mu{u}_a_r, mu{u}_a_rr : signed({wa - 1} downto 0);  -- shared multiplier {u}: "
+          f"{len(members)} products")
+        w(f"  signal mu{u}_b, mu{u}_b_r, mu{u}_b_rr : signed({wb - 1} downto 0);")
+        w(f"  signal mu{u}_p_r, mu{u}_p_rr : signed({wa + wb - 1} downto 0);")
     w("  signal valid_r : std_logic;")
     w("begin")
     for u, members in unit_muls.items():
@@ -486,7 +489,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             expr = (f"rescale(shift_left(resize({ref(x, i)}, {raw.width}), {k}), {raw.frac - f.frac}, {f.width}, "
                     f"{rnd}{nosat})")
         elif op == "mul" and i in units:
-            expr = f"rescale(resize(mu{units[i]}_p_r, {raw.width}), {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
+            expr = f"rescale(resize(mu{units[i]}_p_rr, {raw.width}), {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "mul":
             expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
         elif op == "neg":
@@ -529,9 +532,8 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             w(f"        {sig[i]}_lt_r <= '0';")
             w(f"        {sig[i]}_gt_r <= '0';")
     for u in unit_muls:
-        w(f"        mu{u}_a_r <= (others => '0');")
-        w(f"        mu{u}_b_r <= (others => '0');")
-        w(f"        mu{u}_p_r <= (others => '0');")
+        for reg in ("a_r", "b_r", "a_rr", "b_rr", "p_r", "p_rr"):
+            w(f"        mu{u}_{reg} <= (others => '0');")
     for p in ports_out.values():
         w(f"        out_{p} <= (others => '0');")
     w("      else")
@@ -549,7 +551,10 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for u in unit_muls:  # the shared multipliers' pipeline (one product per unit per stage, in flight)
         w(f"        mu{u}_a_r <= mu{u}_a;")
         w(f"        mu{u}_b_r <= mu{u}_b;")
-        w(f"        mu{u}_p_r <= mu{u}_a_r * mu{u}_b_r;")
+        w(f"        mu{u}_a_rr <= mu{u}_a_r;")
+        w(f"        mu{u}_b_rr <= mu{u}_b_r;")
+        w(f"        mu{u}_p_r <= mu{u}_a_rr * mu{u}_b_rr;")
+        w(f"        mu{u}_p_rr <= mu{u}_p_r;")
     for i in sorted(twice):
         w(f"        if vpipe({stages[i] + 1}) = '1' then")
         w(f"          {sig[i]}_rr <= {sig[i]}_r;")
