@@ -687,7 +687,7 @@ def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir:
     """
     from armbench.hdl.sim.runner import run_cocotb
 
-    build_dir = Path(build_dir)
+    build_dir = Path(build_dir).resolve()  # the simulator runs in its own directory
     build_dir.mkdir(parents=True, exist_ok=True)
     vectors = build_dir / "mlp_vectors.npz"
     results = build_dir / "mlp_results.npz"

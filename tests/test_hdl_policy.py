@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -176,17 +178,21 @@ def test_range_beyond_the_allowed_bits_is_an_error(tmp_path):
 
 
 @pytest.mark.skipif(not ghdl_available(), reason=GHDL_MISSING)
-@pytest.mark.parametrize("algo, net_arch, n_random", [("TD3", (6, 6), 10000), ("PPO", (8,), 2000)])
-def test_ghdl_mlp_is_bit_exact(tmp_path, algo, net_arch, n_random):
+@pytest.mark.parametrize("algo, net_arch, n_random, relative", [("TD3", (6, 6), 10000, False),
+                                                                 ("PPO", (8,), 2000, True)])
+def test_ghdl_mlp_is_bit_exact(tmp_path, monkeypatch, algo, net_arch, n_random, relative):
     """The generated VHDL in GHDL equals the golden model on every vector (TD3: ReLU + squash ROM; PPO: tanh
-    ROM + output clip), and done comes exactly at the documented latency (checked inside the cocotb test)."""
+    ROM + output clip), and done comes exactly at the documented latency (checked inside the cocotb test).
+    The PPO case simulates in a relative directory (the simulator runs in its own)."""
     run, _, _ = _save_run(tmp_path, algo, net_arch=net_arch, n_obs=4, n_act=2)
     spec = load_policy(run)
     obs = _observations(1000, 8, n_obs=4)
     q = mlp.quantise_mlp(spec, obs)
     em = mlp.emit_mlp_vhdl(q, reuse=8, out_dir=tmp_path / "hdl")
     vectors = mlp.bit_exact_vectors(q, n_random, obs[:200], seed=2)
-    got = mlp.simulate_mlp(em, vectors, spec.n_act, tmp_path / "sim")
+    if relative:
+        monkeypatch.chdir(tmp_path)
+    got = mlp.simulate_mlp(em, vectors, spec.n_act, Path("sim") if relative else tmp_path / "sim")
     want = mlp.golden_mlp(q, vectors)
     bad = np.nonzero(np.any(got != want, axis=1))[0]
     assert bad.size == 0, f"{bad.size} of {len(vectors)} vectors differ, first {vectors[bad[:3]]}: " \
