@@ -1,7 +1,7 @@
 """Figures of the "smc-full"/"ctc-pd" front ends (operation counts) and of the policy MLP in hardware.
 
     .venv/bin/python benchmarks/bench_hdl_policy.py [--policy RUN_DIR] [--net 64,64] [--reuse R] [--synth]
-        [--out build/bench_hdl_policy]
+        [--router router2] [--timeout-min 180] [--out build/bench_hdl_policy]
 
 Prints the op counts (multiplies split into signal×signal and signal×constant, adds, sin/cos) of the smc-full and
 ctc-pd graphs for both trig forms; then quantises a policy (``--policy``: a trained SB3 run; default: an untrained
@@ -63,6 +63,9 @@ def main() -> None:
                                                               "that fits the device)")
     ap.add_argument("--synth", action="store_true", help="synthesise and place-and-route the MLP (slow)")
     ap.add_argument("--clock-mhz", type=float, default=100.0, help="nextpnr target clock (default 100)")
+    ap.add_argument("--router", default="router2", choices=["router1", "router2"],
+                    help="nextpnr router (default router2: router1 had not finished a 64×64 actor after 2 h)")
+    ap.add_argument("--timeout-min", type=float, default=180.0, help="place-and-route time limit, min (default 180)")
     ap.add_argument("--out", default="build/bench_hdl_policy")
     args = ap.parse_args()
     from armbench.hdl import mlp
@@ -100,7 +103,12 @@ def main() -> None:
         from armbench.hdl.synth import synthesise
 
         t1 = time.perf_counter()
-        syn = synthesise([em.path], em.entity, out / "synth", target_mhz=args.clock_mhz, timeout=7200.0)
+        try:
+            syn = synthesise([em.path], em.entity, out / "synth", target_mhz=args.clock_mhz,
+                             timeout=args.timeout_min * 60.0, router=args.router)
+        except RuntimeError as exc:
+            print(f"synthesis ({time.perf_counter() - t1:.0f} s): not finished: {exc}")
+            return
         lat = f"{em.latency / syn.fmax_mhz:.3f} µs" if syn.fmax_mhz else "n/a"
         print(f"synthesis ({time.perf_counter() - t1:.0f} s): LUT4 {syn.luts}, FF {syn.flip_flops}, "
               f"MULT18X18D {syn.mult18}, Fmax {syn.fmax_mhz} MHz, latency {em.latency} cycles = {lat}")

@@ -83,3 +83,18 @@ def test_bad_inputs():
         FixedFormat(8, 0).quantise([1.0], rounding="even")
     with pytest.raises(ValueError, match="range"):
         format_for_range(1.0, -1.0, 4)
+
+
+def test_a_tool_that_overruns_its_timeout_is_a_clear_error(tmp_path):
+    """A synthesis tool that does not finish raises RuntimeError naming it and its log (which holds the output
+    so far), not subprocess's TimeoutExpired."""
+    import sys
+
+    from armbench.hdl.synth import _run
+
+    log = tmp_path / "tool.log"
+    cmd = [sys.executable, "-c", "import time; print('placing', flush=True); time.sleep(30)"]
+    with pytest.raises(RuntimeError, match="did not finish within 1 s"):
+        _run(cmd, log, tmp_path, timeout=1.0)
+    assert "placing" in log.read_text()
+    assert "ok" in _run([sys.executable, "-c", "print('ok')"], log, tmp_path, timeout=30.0)
