@@ -24,13 +24,13 @@ import numpy as np
 
 from .dag import Dag
 from .fixed import FixedFormat
+from .frontends.shift_add import is_shift_add
 from .golden import FloatStepper, QuantisedDag, sqnr_db
 from .ranges import assign_formats, log_closed_loop, node_label, node_ranges
 from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
 CONTROLLERS = ("smc-cf", "smc-full", "pd", "ctc-pd", "policy:PATH", "best:STUDY_DIR")
-SHIFT_ADD_GRAPHS = ("smc_cf_", "pd_")  # graph names of the front ends with a shift-add form (gain_digits)
 
 
 @dataclasses.dataclass
@@ -47,10 +47,10 @@ class ExportConfig:
     output_width: int = 18
     margin_bits: int = 1
     max_width: int = 48
-    #: None = the controller's default: "truncate" for smc-cf's shift-add form (dropping bits is then a wire),
+    #: None = the controller's default: "truncate" for a shift-add form (dropping bits is then a wire),
     #: "nearest" (round half up) otherwise
     rounding: str | None = None
-    #: smc-cf only: folded gains rounded to at most this many signed powers of two, products as shift-add trees
+    #: smc-cf and pd: gains rounded to at most this many signed powers of two, products as shift-add trees
     #: (no multipliers); None = exact 18-bit gains on multipliers
     gain_digits: int | None = 4
     exact_products: bool = True
@@ -113,22 +113,18 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
     raise ValueError(f"unknown controller {cfg.controller!r}; accepted: {', '.join(CONTROLLERS)}")
 
 
-def _shift_add(cfg: ExportConfig, dag: Dag | None) -> bool:
-    return dag is not None and cfg.gain_digits is not None and dag.name.startswith(SHIFT_ADD_GRAPHS)
-
-
 def rounding_of(cfg: ExportConfig, dag: Dag | None = None) -> str:
     """The rounding of ``cfg``'s design of ``dag``: ``cfg.rounding``, or the default when None ("truncate" for the
     shift-add forms of smc-cf and pd, where dropping bits is a wire; "nearest" for everything else)."""
     if cfg.rounding is not None:
         return cfg.rounding
-    return "truncate" if _shift_add(cfg, dag) else "nearest"
+    return "truncate" if dag is not None and is_shift_add(dag) else "nearest"
 
 
 def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
     """The float controller the closed loop is judged against: the same controller with its exact gains when the
     design rounds them to signed digits (so the comparison includes that approximation), otherwise ``dag``."""
-    if _shift_add(cfg, dag):
+    if is_shift_add(dag):
         return build_controller(dataclasses.replace(cfg, gain_digits=None))[0]
     return dag
 

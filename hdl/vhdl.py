@@ -105,11 +105,12 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
         return 0.0
     raw, f = qdag.raw[i], qdag.formats[i]
     a = [qdag.formats[j] for j in node.args]
-    t = tm.route
+    shift_product = power_of_two_product(qdag, i) is not None  # wires
+    t = 0.0 if shift_product else tm.route
     if node.op in ("add", "sub", "neg"):
         t += tm.adder(raw.width)
-    elif node.op == "mul" and power_of_two_product(qdag, i) is not None:
-        t = 0.0  # a shift: wires
+    elif shift_product:
+        pass
     elif node.op == "mul":
         t += tm.mul18 if _narrow_product(qdag, i) else tm.mul_wide
     elif node.op == "clamp":
@@ -119,8 +120,7 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
     elif node.op in TABLE_OPS:
         return t + tm.table
     shift = (a[0].frac if node.op in ("neg", "clamp", "relu", "cast", "output") else raw.frac) - f.frac
-    wire = node.op in ("cast", "output") or (node.op == "mul" and t == 0.0)
-    if wire and shift == 0 and not qdag.saturates[i]:
+    if (node.op in ("cast", "output") or shift_product) and shift == 0 and not qdag.saturates[i]:
         return 0.0  # a wire
     if shift > 0 and qdag.rounding == "nearest":
         t += tm.adder(raw.width - shift + 1)
@@ -226,15 +226,16 @@ class VhdlDesign:
         return hashlib.sha256(self.text.encode()).hexdigest()
 
 
+def dsp_blocks(wa: int, wb: int) -> int:
+    """Estimated MULT18X18D blocks of a wa × wb signed product: ⌈(wa−1)/17⌉·⌈(wb−1)/17⌉ (1 up to 18 × 18)."""
+    return -(-(wa - 1) // 17) * -(-(wb - 1) // 17) if max(wa, wb) > 18 else 1
+
+
 def dsp_count(qdag: QuantisedDag) -> tuple[int, int]:
-    """(number of multipliers, estimated MULT18X18D blocks: ⌈(wa−1)/17⌉·⌈(wb−1)/17⌉ per multiplier)."""
-    n, dsp = 0, 0
-    for i, node in enumerate(qdag.dag.nodes):
-        if is_multiplier(qdag, i):
-            n += 1
-            wa, wb = (qdag.formats[j].width for j in node.args)
-            dsp += -(-(wa - 1) // 17) * -(-(wb - 1) // 17) if max(wa, wb) > 18 else 1
-    return n, dsp
+    """(number of multipliers, estimated MULT18X18D blocks, :func:`dsp_blocks` per multiplier)."""
+    widths = [tuple(qdag.formats[j].width for j in node.args) for i, node in enumerate(qdag.dag.nodes)
+              if is_multiplier(qdag, i)]
+    return len(widths), sum(dsp_blocks(wa, wb) for wa, wb in widths)
 
 
 def constant_products(qdag: QuantisedDag) -> bool:
@@ -271,11 +272,11 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
                 per_stage[issue[i]] = u + 1
                 units[i] = u
                 unit_muls.setdefault(u, []).append(i)
-        n_dsp = 0
-        for members in unit_muls.values():
-            wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
-            wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
-            n_dsp += -(-(wa - 1) // 17) * -(-(wb - 1) // 17) if max(wa, wb) > 18 else 1
+    # a shared unit is as wide as its widest operands
+    unit_widths = {u: tuple(max(qdag.formats[dag.nodes[i].args[k]].width for i in members) for k in (0, 1))
+                   for u, members in unit_muls.items()}
+    if n_units is not None:
+        n_dsp = sum(dsp_blocks(wa, wb) for wa, wb in unit_widths.values())
     ports_in = {name: vhdl_name(name) for name in dag.inputs}
     ports_out = {name: vhdl_name(name) for name in dag.outputs}
     lowered = [p.lower() for p in (*ports_in.values(), *ports_out.values())]
@@ -454,8 +455,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for name, p in ports_out.items():
         w(f"  signal out_{p} : {fmt_of(dag.outputs[name])};")
     for u, members in unit_muls.items():
-        wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
-        wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
+        wa, wb = unit_widths[u]
         w(f"  signal mu{u}_a, mu{u}_a_r, mu{u}_a_rr : signed({wa - 1} downto 0);  -- shared multiplier {u}: "
           f"{len(members)} products")
         w(f"  signal mu{u}_b, mu{u}_b_r, mu{u}_b_rr : signed({wb - 1} downto 0);")
@@ -463,9 +463,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     w("  signal valid_r : std_logic;")
     w("begin")
     for u, members in unit_muls.items():
-        wa = max(qdag.formats[dag.nodes[i].args[0]].width for i in members)
-        wb = max(qdag.formats[dag.nodes[i].args[1]].width for i in members)
-        for k, width in ((0, wa), (1, wb)):
+        for k, width in enumerate(unit_widths[u]):
             choices = [(issue[i], ref_at(dag.nodes[i].args[k], issue[i])) for i in members]
             expr = " else ".join([f"resize({x}, {width}) when vpipe({st}) = '1'" for st, x in choices[:-1]]
                                  + [f"resize({choices[-1][1]}, {width})"])
@@ -484,8 +482,8 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             terms = [f"shift_left(resize({a[k]}, {raw.width}), {raw.frac - fa[k].frac})" for k in range(2)]
             sign = "+" if op == "add" else "-"
             expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op == "mul" and power_of_two_product(qdag, i) is not None:
-            x, k = power_of_two_product(qdag, i)
+        elif op == "mul" and (shift := power_of_two_product(qdag, i)) is not None:
+            x, k = shift
             expr = (f"rescale(shift_left(resize({ref(x, i)}, {raw.width}), {k}), {raw.frac - f.frac}, {f.width}, "
                     f"{rnd}{nosat})")
         elif op == "mul" and i in units:
@@ -584,6 +582,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     return VhdlDesign(entity, text, latency, stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
 
 
-__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "constant_products", "dsp_count",
+__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "constant_products", "dsp_blocks",
+           "dsp_count",
            "generate_vhdl", "is_multiplier", "op_delay", "power_of_two_product", "schedule", "schedule_split",
            "vhdl_name"]

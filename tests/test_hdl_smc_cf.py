@@ -109,22 +109,23 @@ def test_fast_form_formats_are_exact_and_narrow():
         quantise(dag, dataclasses.replace(cfg, overrides={"kb_s1": "exact:x"}), overrides)
 
 
+def _design(entity: str, **config):
+    cfg = ExportConfig(joints=6, range_seconds=3.0, closed_loop_seconds=2.0, **config)
+    dag, overrides, _ = build_controller(cfg)
+    qdag, log, _ = quantise(dag, cfg, overrides)
+    return cfg, qdag, log, generate_vhdl(qdag, entity)
+
+
 @pytest.fixture(scope="module")
 def smc_cf_design():
     """The default export: the shift-add form (gains to 4 signed digits), truncating."""
-    cfg = ExportConfig(joints=6, range_seconds=3.0, closed_loop_seconds=2.0)
-    dag, overrides, _ = build_controller(cfg)
-    qdag, log, ranges = quantise(dag, cfg, overrides)
-    return cfg, qdag, log, generate_vhdl(qdag, "smc_cf")
+    return _design("smc_cf")
 
 
 @pytest.fixture(scope="module")
 def smc_cf_multiplier_design():
     """The exact-gain form on multipliers, rounding half up: its narrowings can saturate."""
-    cfg = ExportConfig(joints=6, range_seconds=3.0, closed_loop_seconds=2.0, gain_digits=None)
-    dag, overrides, _ = build_controller(cfg)
-    qdag, log, ranges = quantise(dag, cfg, overrides)
-    return cfg, qdag, log, generate_vhdl(qdag, "smc_cf_mul")
+    return _design("smc_cf_mul", gain_digits=None)
 
 
 @pytest.mark.parametrize("which", ["smc_cf_design", "smc_cf_multiplier_design"])
@@ -158,25 +159,18 @@ def test_vhdl_is_reproducible_and_documented(smc_cf_design, smc_cf_multiplier_de
 
 
 @needs_ghdl
-def test_ghdl_bit_exact_10000_vectors(smc_cf_design, tmp_path):
-    _, qdag, log, design = smc_cf_design
+@pytest.mark.parametrize("which, vectors, saturates", [("smc_cf_design", 10_000, False),
+                                                       ("smc_cf_multiplier_design", 2_000, True)])
+def test_ghdl_bit_exact(which, vectors, saturates, request, tmp_path):
+    """Both forms bit for bit in GHDL: the shift-add form's exact formats cannot overflow (only the law's clamps
+    limit); in the multiplier form the full-range vectors drive internal signals into saturation."""
+    _, qdag, log, design = request.getfixturevalue(which)
     path = tmp_path / "smc_cf.vhd"
     path.write_text(design.text)
-    res = simulate_bit_exact(qdag, design, path, tmp_path / "sim", 10_000, seed=0, log=log)
+    res = simulate_bit_exact(qdag, design, path, tmp_path / "sim", vectors, seed=0, log=log)
     assert res["passed"], res["log_tail"]
-    assert res["outputs_differing"] == 0 and res["outputs_compared"] == 60_000
-    assert res["golden_overflows"] == 0  # the exact formats cannot overflow: only the law's clamps limit
-
-
-@needs_ghdl
-def test_ghdl_bit_exact_multiplier_form_with_saturation(smc_cf_multiplier_design, tmp_path):
-    _, qdag, log, design = smc_cf_multiplier_design
-    path = tmp_path / "smc_cf_mul.vhd"
-    path.write_text(design.text)
-    res = simulate_bit_exact(qdag, design, path, tmp_path / "sim", 2_000, seed=0, log=log)
-    assert res["passed"], res["log_tail"]
-    assert res["outputs_differing"] == 0 and res["outputs_compared"] == 12_000
-    assert res["golden_overflows"] > 0  # the full-range vectors drive internal signals into saturation
+    assert res["outputs_differing"] == 0 and res["outputs_compared"] == 6 * vectors
+    assert (res["golden_overflows"] > 0) == saturates
 
 
 @needs_ghdl

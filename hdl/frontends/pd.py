@@ -5,7 +5,7 @@ The law, per joint (e = q_d − q in rad, ė = q̇_d − q̇ in rad/s, the measu
     τ = clamp(Kp·e + Kv·ė, ± the torque limit)            (N·m)
 
 ``gain_digits=D`` (the default of the export) rounds Kp and Kv to at most D signed powers of two and builds the
-sum as a shift-add tree without multipliers (:func:`armbench.hdl.frontends.smc_cf.shift_add`); None keeps the exact
+sum as a shift-add tree without multipliers (:func:`armbench.hdl.frontends.shift_add.shift_add`); None keeps the exact
 gains on multipliers. Inputs ``q_d{i}``, ``qd_d{i}``, ``q{i}``, ``qd{i}`` (the names of the other front ends),
 outputs ``tau{i}``. Gravity compensation (Ĝ(q)) is not mapped: it is refused with that cause.
 """
@@ -19,35 +19,19 @@ from typing import Any
 import numpy as np
 from armbench.hdl.dag import Dag
 
-from .smc_cf import shift_add, shift_add_overrides
+from .gains import joint_gains
+from .shift_add import is_shift_add, shift_add, shift_add_overrides
 
 
 def pd_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6) -> dict[str, Any]:
     """Kp (N·m/rad), Kv (N·m·s/rad) per joint (``baselines/gains.yaml`` overridden by ``gains``) and the limits."""
-    from armbench.baselines import default_gains
-    from armbench.envs.dynamics import load_model
-
-    model = load_model(robot)
-    n = int(model.n_dof)
-    if not (isinstance(joints, int) and 1 <= joints <= n):
-        raise ValueError(f"joints must be an int in 1..{n} for {robot!r}, got {joints!r}")
-    g = {**default_gains(robot, "pd"), **dict(gains or {})}
-    unknown = set(g) - {"kp", "kv", "ki", "gravity_compensation"}
-    if unknown:
-        raise ValueError(f"pd gains: unknown keys {sorted(unknown)}; accepted: kp, kv, gravity_compensation")
-    if g.get("gravity_compensation", False):
+    merged, out = joint_gains(robot, "pd", gains, joints, ("kp", "kv", "ki", "gravity_compensation"), ("kp", "kv"))
+    if merged.get("gravity_compensation", False):
         raise ValueError("pd HDL: gravity_compensation=True is not mapped (Ĝ(q) needs the model's sin/cos "
                          "terms); export the law without it, or smc-full for a model-based law")
-    if np.any(np.asarray(g.get("ki", 0.0), dtype=float) != 0):
+    if np.any(np.asarray(merged.get("ki", 0.0), dtype=float) != 0):
         raise ValueError("pd HDL: ki ≠ 0 (PID) is not mapped: the integral needs an accumulator, which a Dag "
                          "cannot express")
-    out: dict[str, Any] = {}
-    for key in ("kp", "kv"):
-        v = np.broadcast_to(np.asarray(g[key], dtype=float), (n,))[:joints].copy()
-        if not np.all(np.isfinite(v)) or np.any(v < 0):
-            raise ValueError(f"pd gain {key} must be finite and ≥ 0, got {v}")
-        out[key] = v
-    out["limit"] = np.asarray(model.limits.torque, dtype=float)[:joints].copy()
     return out
 
 
@@ -72,9 +56,9 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
 
 
 def format_overrides(dag: Dag, output_width: int = 18, guard_bits: int = 3) -> dict[str, int | str]:
-    """e and ė exact; in the shift-add form, the tree as :func:`~armbench.hdl.frontends.smc_cf.shift_add_overrides`
+    """e and ė exact; in the shift-add form, the tree as :func:`~armbench.hdl.frontends.shift_add.shift_add_overrides`
     sets it (exact, fraction bits limited to the output's plus ``guard_bits``)."""
-    if not any(re.fullmatch(r"pd\d+_t\d+", label) for label in dag.labels.values()):
+    if not is_shift_add(dag):
         return {label: "exact" for label in dag.labels.values() if re.fullmatch(r"ed?\d+", label)}
     return shift_add_overrides(dag, r"ed?\d+", r"pd(\d+)(?:_[ta]\d+)?", output_width, guard_bits)
 

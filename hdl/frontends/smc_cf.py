@@ -23,8 +23,6 @@ Inputs ``q_d{i}``, ``q{i}`` (rad), outputs ``tau{i}`` (N·m), i = 1..n (the nami
 
 from __future__ import annotations
 
-import heapq
-import math
 import re
 from collections.abc import Mapping
 from typing import Any
@@ -32,61 +30,23 @@ from typing import Any
 import numpy as np
 from armbench.hdl.dag import Dag
 
+from .gains import joint_gains
+from .shift_add import is_shift_add, shift_add, shift_add_overrides, signed_digits
+
 SAMPLE_TIME = 1e-3  # s: the control period (seed 000's Sample_clk; armbench's physics step)
 
 
 def smc_cf_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6) -> dict[str, Any]:
     """The law's gains per joint (defaults of ``baselines/gains.yaml`` overridden by ``gains``) and torque limits."""
-    from armbench.baselines import default_gains
-    from armbench.envs.dynamics import load_model
-
-    model = load_model(robot)
-    n = int(model.n_dof)
-    if not (isinstance(joints, int) and 1 <= joints <= n):
-        raise ValueError(f"joints must be an int in 1..{n} for {robot!r}, got {joints!r}")
-    g = {**default_gains(robot, "smc-cf"), **dict(gains or {})}
-    unknown = set(g) - {"lam", "ka", "kb", "phi", "surface", "switching"}
-    if unknown:
-        raise ValueError(f"smc-cf gains: unknown keys {sorted(unknown)}; accepted: lam, ka, kb, phi, surface, "
-                         "switching")
-    if g.get("surface", "pd") != "pd":
-        raise ValueError(f"smc-cf HDL: surface {g['surface']!r} is not mapped; seed 000's FPGA law uses 'pd' "
+    merged, out = joint_gains(robot, "smc-cf", gains, joints, ("lam", "ka", "kb", "phi", "surface", "switching"),
+                              ("lam", "ka", "kb", "phi"), positive=("lam", "phi"))
+    if merged.get("surface", "pd") != "pd":
+        raise ValueError(f"smc-cf HDL: surface {merged['surface']!r} is not mapped; seed 000's FPGA law uses 'pd' "
                          "(S = λe + ė)")
-    if g.get("switching", "sat") != "sat":
-        raise ValueError(f"smc-cf HDL: switching {g['switching']!r} is not mapped; seed 000's FPGA 'sgn' is "
+    if merged.get("switching", "sat") != "sat":
+        raise ValueError(f"smc-cf HDL: switching {merged['switching']!r} is not mapped; seed 000's FPGA 'sgn' is "
                          "sat(S/φ) (switching='sat')")
-    out: dict[str, Any] = {}
-    for key in ("lam", "ka", "kb", "phi"):
-        v = np.broadcast_to(np.asarray(g[key], dtype=float), (n,))[:joints].copy()
-        if not np.all(np.isfinite(v)) or np.any(v < 0) or (key in ("lam", "phi") and np.any(v <= 0)):
-            raise ValueError(f"smc-cf gain {key} must be finite and {'> 0' if key in ('lam', 'phi') else '≥ 0'}, "
-                             f"got {v}")
-        out[key] = v
-    out["limit"] = np.asarray(model.limits.torque, dtype=float)[:joints].copy()
     return out
-
-
-def signed_digits(value: float, digits: int) -> list[tuple[int, int]]:
-    """``value`` ≈ Σ sign·2^exponent with at most ``digits`` terms, as [(sign ±1, exponent)], largest first.
-
-    Greedy: each term is the signed power of two nearest to what is left (the canonical-signed-digit form
-    truncated to its leading digits, with rounding); stops early when the value is represented exactly
-    (to 2^-40 relative)."""
-    if not (isinstance(digits, int) and digits >= 1):
-        raise ValueError(f"gain digits must be an int ≥ 1, got {digits!r}")
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"a gain rounded to signed digits must be finite and > 0, got {value!r}")
-    terms: list[tuple[int, int]] = []
-    rest = float(value)
-    for _ in range(digits):
-        if abs(rest) <= abs(value) * 2.0**-40:  # exact up to float rounding of the folded gain
-            break
-        lo = math.floor(math.log2(abs(rest)))
-        exp = lo if abs(abs(rest) - 2.0**lo) <= abs(2.0 ** (lo + 1) - abs(rest)) else lo + 1
-        sign = 1 if rest > 0 else -1
-        terms.append((sign, exp))
-        rest -= sign * 2.0**exp
-    return terms
 
 
 def folded_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
@@ -109,40 +69,6 @@ def folded_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None,
             row[name + "_rel_error"] = (built - exact) / exact if exact else 0.0
         out.append(row)
     return out
-
-
-def shift_add(dag: Dag, products: list[tuple[float, int, int]], digits: int, label: str) -> int:
-    """Σ gain·x over ``products`` [(gain, node, level)] as a balanced tree of shifted copies of the nodes.
-
-    Each gain becomes ≤ ``digits`` signed powers of two (a product by a power of two is a wire in hardware). The
-    tree is built like a Huffman code on arrival levels (``level``: adders in series before the node), so a late
-    operand (Δe) passes through as few adders as possible; a negative term is subtracted where it meets a positive
-    one, and a sum of gains > 0 always has a positive root."""
-    items: list[tuple[int, int, int, int]] = []  # (level, order, sign, node)
-    for gain, node, level in products:
-        if gain == 0.0:
-            continue
-        for sign, exp in signed_digits(gain, digits):
-            term = dag.mul(node, dag.const(2.0**exp))
-            items.append((level, len(items), sign, dag.set_label(term, f"{label}_t{len(items)}")))
-    if not items:
-        return dag.const(0.0)
-    heapq.heapify(items)
-    count = len(items)
-    while len(items) > 1:
-        la, _, sa, a = heapq.heappop(items)
-        lb, _, sb, b = heapq.heappop(items)
-        if sa == sb:
-            node, sign = dag.add(a, b), sa
-        else:
-            node, sign = (dag.sub(a, b), 1) if sa > 0 else (dag.sub(b, a), 1)
-        name = label if not items else f"{label}_a{count}"  # the last pair is the root
-        heapq.heappush(items, (max(la, lb) + 1, count, sign, dag.set_label(node, name)))
-        count += 1
-    level, _, sign, root = items[0]
-    if sign < 0:  # pragma: no cover - only with a negative gain sum, which smc_cf_gains rules out
-        raise AssertionError("negative shift-add root")
-    return root
 
 
 def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
@@ -183,35 +109,11 @@ def format_overrides(dag: Dag, output_width: int = 18, guard_bits: int = 3) -> d
     (multiplied by Kb/Ts and Ka/(φ·Ts), up to 4·10⁵) keeps the inputs' resolution.
 
     In the fast form (``gain_digits``), Δe is exact too, and the shift-add trees and the sum τ get
-    :func:`shift_add_overrides`."""
-    if not any(re.fullmatch(r"kb_s\d+_t\d+", label) for label in dag.labels.values()):
+    :func:`~armbench.hdl.frontends.shift_add.shift_add_overrides`."""
+    if not is_shift_add(dag):
         return {label: "exact" for label in dag.labels.values() if re.fullmatch(r"e\d+", label)}
     return shift_add_overrides(dag, r"d?e\d+", r"(?:tau_sum|kb_s|ka_s_phi)(\d+)(?:_[ta]\d+)?", output_width,
                                guard_bits)
-
-
-def shift_add_overrides(dag: Dag, exact: str, tree: str, output_width: int = 18, guard_bits: int = 3
-                        ) -> dict[str, str]:
-    """Overrides of a shift-add graph: labels matching ``exact`` are exact; labels matching ``tree`` (its group 1:
-    the joint number j) hold their value for any inputs ("exact") with at most ``guard_bits`` more fraction bits
-    than joint j's output (``output_width`` bits for the bounds of the clamp labelled ``tau_clamp{j}``).
-
-    The shifted terms then drop their lower bits (a wire when the design truncates), so the adders stay narrow and
-    the error stays below (terms)·2^−(F_out + guard); nothing saturates, the law's clamps are the only limits."""
-    from armbench.hdl.ranges import width_format
-
-    limits = {label[len("tau_clamp"):]: dag.nodes[i].param[1] for i, label in dag.labels.items()
-              if re.fullmatch(r"tau_clamp\d+", label)}
-    out: dict[str, str] = {}
-    for label in dag.labels.values():
-        if re.fullmatch(exact, label):
-            out[label] = "exact"
-            continue
-        m = re.fullmatch(tree, label)
-        if m:
-            frac = width_format(-limits[m.group(1)], limits[m.group(1)], output_width, 0).frac + guard_bits
-            out[label] = f"exact:{frac}"
-    return out
 
 
 def reference_law(q_d: np.ndarray, q: np.ndarray, robot: str = "puma560", gains: Mapping[str, Any] | None = None,
@@ -226,5 +128,5 @@ def reference_law(q_d: np.ndarray, q: np.ndarray, robot: str = "puma560", gains:
     return np.clip(tau, -g["limit"], g["limit"])
 
 
-__all__ = ["SAMPLE_TIME", "build_dag", "folded_gains", "format_overrides", "reference_law", "shift_add",
-           "shift_add_overrides", "signed_digits", "smc_cf_gains"]
+__all__ = ["SAMPLE_TIME", "build_dag", "folded_gains", "format_overrides", "reference_law", "signed_digits",
+           "smc_cf_gains"]
