@@ -21,11 +21,13 @@ are f(address value) rounded to nearest; the output clip of PPO is the saturatio
 Hardware (:func:`emit_mlp_vhdl`): layers run one after the other; a layer with P weight products and reuse factor
 R has ``m = ceil(P/R)`` multipliers, rounded up to a divisor or a multiple of its n_out (products in input-major
 order: multiplier i then only ever feeds the accumulators j ≡ i mod m, one adder per accumulator and no product
-multiplexer), each doing one product per clock for ``C = ceil(P/m)`` ≤ R cycles, weights in per-multiplier ROM
-constants. Latency
-of a layer: C + 2 cycles (+ n_out with a table: one ROM read per cycle, so the ROM exists once); the whole net:
-``Σ (C_l + 2 + table_l)`` cycles from the clock edge that samples ``start = '1'`` to the one after which
-``done = '1'`` (one cycle) and the outputs hold the result.
+multiplexer), each doing one product per clock for ``C = ceil(P/m)`` ≤ R cycles. A layer's weights are one ROM
+(word t: the m weights of cycle t) read synchronously, which Yosys maps to block RAM. Each product passes
+:data:`MAC_PIPELINE` = 5 registers before it is accumulated (no path is longer than one carry chain or one
+multiplier), then re-align, saturation compare and saturation select take one cycle each; a table adds one ROM
+read per output (the ROM exists once) and 2 cycles. Latency of a layer (:func:`layer_latency`): ``C + 8`` cycles,
+``C + 10 + n_out`` with a table; the whole net: their sum, from the clock edge that samples ``start = '1'`` to the
+one after which ``done = '1'`` (one cycle) and the outputs hold the result.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ from armbench.hdl.frontends.policy import MlpSpec
 #: MULT18X18D blocks of the ECP5 LFE5U-45F (the synthesis target)
 ECP5_45F_MULTIPLIERS = 72
 MAX_CONST_BITS = 31  # weights and table entries are VHDL integers
+#: registers a product passes before it is accumulated: ROM word, operands, operands again, product, product again
+MAC_PIPELINE = 5
 
 
 @dataclasses.dataclass
@@ -367,6 +371,13 @@ class EmittedMlp:
     rom_bits: int
 
 
+def layer_latency(cycles: int, layer: QLayer) -> int:
+    """Clock cycles one stage adds to the latency: its ``cycles`` products per multiplier, the
+    :data:`MAC_PIPELINE` registers of the last one, re-align, saturation compare and select; with a table, one
+    ROM address per output plus the read and the write of the last."""
+    return cycles + MAC_PIPELINE + 3 + (layer.n_out + 2 if layer.table is not None else 0)
+
+
 def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F_MULTIPLIERS) -> list[LayerSchedule]:
     """Multipliers, cycles and latency of every stage at reuse factor ``reuse``.
 
@@ -380,7 +391,7 @@ def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F
         m = _multipliers(p, layer.n_out, reuse)
         c = max(1, math.ceil(p / m))
         dsp = math.ceil(layer.in_fmt.width / 18) * math.ceil(layer.w_fmt.width / 18)
-        out.append(LayerSchedule(layer.name, p, m, c, c + 2 + (layer.n_out if layer.table is not None else 0), dsp))
+        out.append(LayerSchedule(layer.name, p, m, c, layer_latency(c, layer), dsp))
     total = sum(s.multipliers * s.dsp_per_multiplier for s in out)
     if total > max_multipliers:
         detail = ", ".join(f"{s.name}: {s.multipliers * s.dsp_per_multiplier}" for s in out)
@@ -425,11 +436,19 @@ def _int_list(values: list[int], per_line: int = 16, indent: str = "    ") -> st
 
 
 def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) -> tuple[str, str]:
-    """(declarations, process) of stage ``li``.
+    """(declarations, process) of stage ``li``: a pipeline that reads the weights from one block-RAM ROM.
 
-    Everything that a cycle counter indexes is a 1-D ROM constant per multiplier (weight, input index, target
-    accumulator) and every accumulator and product a scalar process variable: GHDL 2.0's synthesis crashes on
-    2-D ROMs and on variable arrays written at a computed index (it infers memories).
+    Edge 0 is the one that samples ``go``; the counter ``t`` equals the edge number after it. Product t (weights
+    and input index of multiplier i at ROM address t, t < C) moves through :data:`MAC_PIPELINE` registers: the
+    ROM word (read synchronously, so Yosys maps it to block RAM), the selected input and the weight, the same
+    once more (routing to the MULT18X18D), the product, the product once more; it is accumulated at edge t + 5.
+    Then re-align (edge C + 5), saturation compares (C + 6), saturation select (C + 7); with a table, one ROM
+    address per output (edges C + 8 + u), the read (C + 9 + u) and the write (C + 10 + u).
+
+    Every stage of the pipeline is at most one carry chain or one multiplier deep. Input indices and accumulator
+    selects shared by several multipliers are one ROM and one register each. Accumulators, products and
+    everything indexed by a counter are scalar signals or 1-D constants: GHDL 2.0's synthesis crashes on 2-D
+    ROMs and on arrays written at a computed index.
     """
     m, c = s.multipliers, s.cycles
     L = f"l{li}"
@@ -450,107 +469,160 @@ def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) ->
             if not active[i][t]:
                 J[i][t] = first
         targets.append(sorted(set(seen)) or [first])
+    sel = [tuple(targets[i].index(J[i][t]) for t in range(c)) for i in range(m)]
+    k_groups = list(dict.fromkeys(tuple(K[i]) for i in range(m)))  # one ROM + operand select per distinct sequence
+    s_groups = list(dict.fromkeys(sel[i] for i in range(m) if len(targets[i]) > 1))
+    gk = [k_groups.index(tuple(K[i])) for i in range(m)]
+    gs = [s_groups.index(sel[i]) if len(targets[i]) > 1 else None for i in range(m)]
     iw, ww, ow = layer.in_fmt.width, layer.w_fmt.width, layer.out_fmt.width
     pw = iw + ww
     aw = max(layer.acc_width, pw + 1)
     shift = layer.acc_frac - layer.out_fmt.frac
     rw = max(aw + 1 + max(0, -shift), ow + 1)  # width of the re-aligned value before saturation
-    n_out = layer.n_out
+    n_out, n_in = layer.n_out, layer.n_in
+    word = -(-m * ww // 4) * 4  # ROM word: the m weights of one cycle, multiplier 0 in the low bits (hex digits)
+    end = c + MAC_PIPELINE + 3 + (n_out + 2 if layer.table is not None else 0) - 1  # the edge that sets fin
     x = "x_in" if li == 0 else f"l{li - 1}_y"
     go = "go" if li == 0 else f"l{li - 1}_fin"
-    decl = [f"  -- stage {li} ({layer.name}): {layer.n_in} -> {n_out}, {s.products} products on {m} "
+
+    def hexword(t: int) -> str:
+        v = 0
+        for i in range(m):
+            v |= (W[i][t] & ((1 << ww) - 1)) << (i * ww)
+        return f'x"{v:0{word // 4}x}"'
+
+    words = [hexword(t) for t in range(c)]
+    rom = ("0 => " + words[0]) if c == 1 else ",\n    ".join(words)
+    decl = [f"  -- stage {li} ({layer.name}): {n_in} -> {n_out}, {s.products} products on {m} "
             f"multipliers x {c} cycles; in {layer.in_fmt}, weights {layer.w_fmt}, acc s{aw}.{layer.acc_frac}, "
             f"out {layer.out_fmt} saturated to [{layer.lo}, {layer.hi}]"
             + (f", then a {len(layer.table)}-entry {layer.activation} ROM of {layer.table_fmt}, one output per "
-               f"cycle" if layer.table is not None else "")]
+               f"cycle" if layer.table is not None else ""),
+            f"  type {L}_rom_t is array (0 to {c - 1}) of std_logic_vector({word - 1} downto 0);",
+            f"  -- weights: word t holds multiplier i's weight of cycle t in bits {ww}*i+{ww - 1} downto {ww}*i",
+            f"  constant {L}_WROM : {L}_rom_t := (\n    {rom});",
+            f"  signal {L}_a : natural range 0 to {c - 1} := 0;  -- ROM address",
+            f"  signal {L}_t : natural range 0 to {end} := 0;",
+            f"  signal {L}_busy, {L}_fin, {L}_acc_on, {L}_realign, {L}_compare, {L}_select : std_logic := '0';",
+            f"  signal {L}_w : std_logic_vector({word - 1} downto 0);"]
+    for g, seq in enumerate(k_groups):
+        decl += [f"  constant {L}_KROM{g} : int_1d(0 to {c - 1}) := ({_int_list(list(seq), indent='')});",
+                 f"  signal {L}_k{g} : natural range 0 to {n_in - 1};",
+                 f"  signal {L}_xs{g}, {L}_xb{g} : signed({iw - 1} downto 0) := (others => '0');"]
+    for g, seq in enumerate(s_groups):
+        decl += [f"  constant {L}_SROM{g} : int_1d(0 to {c - 1}) := ({_int_list(list(seq), indent='')});"]
+        decl += [f"  signal {L}_s{g}_{d} : natural range 0 to {max(seq)};" for d in range(MAC_PIPELINE)]
     for i in range(m):
-        decl.append(f"  constant {L}_W{i} : int_1d(0 to {c - 1}) := ({_int_list(W[i], indent='')});")
-        decl.append(f"  constant {L}_K{i} : int_1d(0 to {c - 1}) := ({_int_list(K[i], indent='')});")
-        if len(targets[i]) > 1:
-            decl.append(f"  constant {L}_J{i} : int_1d(0 to {c - 1}) := ({_int_list(J[i], indent='')});")
-    decl += [f"  signal {L}_t : natural range 0 to {c + 2 + n_out} := 0;",
-             f"  signal {L}_busy : std_logic := '0';",
-             f"  signal {L}_fin : std_logic := '0';",
+        decl += [f"  signal {L}_wa{i}, {L}_wb{i} : signed({ww - 1} downto 0) := (others => '0');",
+                 f"  signal {L}_prod{i}, {L}_p2_{i} : signed({pw - 1} downto 0) := (others => '0');"]
+    decl += [f"  signal {L}_acc{j} : signed({aw - 1} downto 0);" for j in range(n_out)]
+    decl += [f"  signal {L}_r{j} : signed({rw - 1} downto 0);" for j in range(n_out)]
+    decl += [f"  signal {L}_r2_{j} : signed({ow - 1} downto 0);" for j in range(n_out)]
+    decl += [f"  signal {L}_hi, {L}_lo : std_logic_vector(0 to {n_out - 1});",
              f"  type {L}_y_t is array (0 to {n_out - 1}) of signed({layer.result_fmt.width - 1} downto 0);",
-             f"  signal {L}_y : {L}_y_t;"]
+             f"  signal {L}_y : {L}_y_t := (others => (others => '0'));"]
     if layer.table is not None:
         decl += [f"  type {L}_q_t is array (0 to {n_out - 1}) of signed({ow - 1} downto 0);",
                  f"  signal {L}_q : {L}_q_t;",
+                 f"  signal {L}_ta : unsigned({ow - 1} downto 0) := (others => '0');  -- table address: q - min "
+                 f"= q with its sign bit inverted",
+                 f"  signal {L}_tv : signed({layer.table_fmt.width - 1} downto 0);",
                  f"  constant {L}_TAB : int_1d(0 to {len(layer.table) - 1}) := (\n"
                  f"{_int_list([int(v) for v in layer.table])});"]
 
-    def product(i: int, idx: str) -> str:
-        return f"        {L}_prod{i} := to_signed({L}_W{i}({idx}), {ww}) * {x}({L}_K{i}({idx}));"
-
-    acc_lines = []
-    for i, tj in enumerate(targets):
-        if len(tj) == 1:
-            acc_lines.append(f"        {L}_acc{tj[0]} := {L}_acc{tj[0]} + {L}_prod{i};")
-        else:
-            acc_lines += [f"        if {L}_J{i}({L}_t - 1) = {j} then {L}_acc{j} := {L}_acc{j} + {L}_prod{i}; "
-                          f"end if;" for j in tj]
+    pipe = [f"      {L}_w <= {L}_WROM({L}_a);  -- synchronous read: block RAM"]
+    for g in range(len(k_groups)):
+        pipe += [f"      {L}_k{g} <= {L}_KROM{g}({L}_a);",
+                 f"      {L}_xs{g} <= {x}({L}_k{g});",
+                 f"      {L}_xb{g} <= {L}_xs{g};"]
+    for g in range(len(s_groups)):
+        pipe.append(f"      {L}_s{g}_0 <= {L}_SROM{g}({L}_a);")
+        pipe += [f"      {L}_s{g}_{d} <= {L}_s{g}_{d - 1};" for d in range(1, MAC_PIPELINE)]
+    for i in range(m):
+        pipe += [f"      {L}_wa{i} <= signed({L}_w({ww * i + ww - 1} downto {ww * i}));",
+                 f"      {L}_wb{i} <= {L}_wa{i};",
+                 f"      {L}_prod{i} <= {L}_wb{i} * {L}_xb{gk[i]};",
+                 f"      {L}_p2_{i} <= {L}_prod{i};"]
+    acc = []
+    last = MAC_PIPELINE - 1
+    for j in range(n_out):
+        terms = [(i, targets[i].index(j)) for i in range(m) if j in targets[i]]
+        acc.append(f"          v := {L}_acc{j};")
+        for i, u in terms:
+            add = f"v := v + {L}_p2_{i};"
+            acc.append(f"          if {L}_s{gs[i]}_{last} = {u} then {add} end if;" if gs[i] is not None
+                       else f"          {add}")
+        acc.append(f"          {L}_acc{j} <= v;")
     half = f" + to_signed({1 << (shift - 1)}, {rw})" if shift > 0 and rounding == "nearest" else ""
     store = []
     for j in range(n_out):
         realign = (f"shift_right(resize({L}_acc{j}, {rw}){half}, {shift})" if shift > 0
                    else f"shift_left(resize({L}_acc{j}, {rw}), {-shift})")
-        dest = f"{L}_q({j})" if layer.table is not None else f"{L}_y({j})"
-        store += [f"        r := {realign};",
-                  f"        if r > {layer.hi} then r := to_signed({layer.hi}, {rw}); "
-                  f"elsif r < {layer.lo} then r := to_signed({layer.lo}, {rw}); end if;",
-                  f"        {dest} <= resize(r, {ow});"]
-    if layer.table is None:
-        store += [f"        {L}_fin <= '1';", f"        {L}_busy <= '0';"]
-        table_step = ""
-    else:
-        tw = layer.table_fmt.width
-        sel = "\n".join(f"        if {L}_t = {c + 2 + j} then {L}_y({j}) <= v; end if;" for j in range(n_out))
-        table_step = f"""      elsif {L}_busy = '1' then  -- edges C+2 .. C+1+n_out: one ROM read per cycle
-        v := to_signed({L}_TAB(to_integer({L}_q({L}_t - {c + 2})) + {-layer.out_fmt.min_int}), {tw});
-{sel}
-        if {L}_t = {c + 1 + n_out} then
-          {L}_fin <= '1';
-          {L}_busy <= '0';
-        end if;
-        {L}_t <= {L}_t + 1;
-"""
-    variables = "\n".join([f"    variable {L}_acc{j} : signed({aw - 1} downto 0);" for j in range(n_out)]
-                          + [f"    variable {L}_prod{i} : signed({pw - 1} downto 0);" for i in range(m)])
+        store.append(f"        if {L}_realign = '1' then {L}_r{j} <= {realign}; end if;")
+    compare = []
+    for j in range(n_out):
+        compare += [f"          {L}_hi({j}) <= '1' when {L}_r{j} > {layer.hi} else '0';",
+                    f"          {L}_lo({j}) <= '1' when {L}_r{j} < {layer.lo} else '0';",
+                    f"          {L}_r2_{j} <= resize({L}_r{j}, {ow});"]
+    dest = f"{L}_q" if layer.table is not None else f"{L}_y"
+    select = [f"          if {L}_hi({j}) = '1' then {dest}({j}) <= to_signed({layer.hi}, {ow}); "
+              f"elsif {L}_lo({j}) = '1' then {dest}({j}) <= to_signed({layer.lo}, {ow}); "
+              f"else {dest}({j}) <= {L}_r2_{j}; end if;" for j in range(n_out)]
+    t_sel = c + MAC_PIPELINE + 2  # the edge of the saturation select
+    table = ""
     if layer.table is not None:
-        variables += f"\n    variable v : signed({layer.table_fmt.width - 1} downto 0);"
-    bias = "\n".join(f"          {L}_acc{j} := {_bits(int(b), aw)};" for j, b in enumerate(layer.bias))
+        addr = "\n".join(f"        if {L}_t = {t_sel + 1 + u} then {L}_ta <= unsigned(not {L}_q({u})({ow - 1}) & "
+                         f"{L}_q({u})({ow - 2} downto 0)); end if;" for u in range(n_out))
+        write = "\n".join(f"        if {L}_t = {t_sel + 3 + u} then {L}_y({u}) <= {L}_tv; end if;"
+                          for u in range(n_out))
+        table = (f"      {L}_tv <= to_signed({L}_TAB(to_integer({L}_ta)), {layer.table_fmt.width});  "
+                 f"-- synchronous read\n      if {L}_busy = '1' then\n{addr}\n{write}\n      end if;\n")
     nl = "\n"
-    proc = f"""  -- stage {li}: edge 0 (go): acc := bias, product 0; edges 1..C-1: accumulate t-1, product t;
-  -- edge C: accumulate C-1; edge C+1: re-align, saturate{'; then one ROM read per cycle' if layer.table is not None
-                                                          else ''}.
-  -- Accumulators and products are process variables (registers: each is read before it is written).
+    proc = f"""  -- stage {li}: edge 0 samples {go} (acc := bias); product t enters at edge t and is accumulated at edge
+  -- t + {MAC_PIPELINE} (t < {c}); re-align at edge {c + MAC_PIPELINE}, saturation compare {c + MAC_PIPELINE + 1}, \
+select {t_sel}{'; table reads' if layer.table is not None else ''}; fin at edge {end}.
   {L}_proc : process (clk)
-{variables}
-    variable r : signed({rw - 1} downto 0);
-    variable ti : natural range 0 to {c};
+    variable v : signed({aw - 1} downto 0);
   begin
     if rising_edge(clk) then
-      {L}_fin <= '0';
+      if {go} = '1' or {L}_busy = '1' then  -- the product pipeline (held while idle)
+{nl.join("  " + p for p in pipe)}
+      end if;
+{table}      {L}_fin <= '0';
+      {L}_realign <= '0';
+      {L}_compare <= {L}_realign;
+      {L}_select <= {L}_compare;
       if rst = '1' then
         {L}_busy <= '0';
+        {L}_acc_on <= '0';
+        {L}_a <= 0;
         {L}_t <= 0;
-      elsif {go} = '1' or ({L}_busy = '1' and {L}_t <= {c}) then
-        if {go} = '1' then
-{bias}
-          ti := 0;
-        else  -- accumulate the products of cycle t-1 ("+" sign-extends them to {aw} bits)
-{nl.join("  " + a for a in acc_lines)}
-          ti := {L}_t;
-        end if;
-        if ti < {c} then  -- one multiply per multiplier and cycle
-{nl.join("  " + product(i, "ti") for i in range(m))}
-        end if;
-        {L}_t <= ti + 1;
+      elsif {go} = '1' then
+{nl.join(f"        {L}_acc{j} <= {_bits(int(b), aw)};" for j, b in enumerate(layer.bias))}
         {L}_busy <= '1';
-      elsif {L}_busy = '1' and {L}_t = {c + 1} then
+        {L}_t <= 1;
+        {L}_a <= {1 if c > 1 else 0};
+      elsif {L}_busy = '1' then
+        if {L}_t < {end} then {L}_t <= {L}_t + 1; end if;
+        if {L}_t < {c - 1} then {L}_a <= {L}_a + 1; else {L}_a <= 0; end if;
+        if {L}_t = {MAC_PIPELINE - 1} then {L}_acc_on <= '1'; end if;
+        if {L}_t = {c + MAC_PIPELINE - 1} then {L}_acc_on <= '0'; {L}_realign <= '1'; end if;
+        if {L}_acc_on = '1' then
+{nl.join(acc)}
+        end if;
 {nl.join(store)}
-        {L}_t <= {c + 2};
-{table_step}      end if;
+        if {L}_compare = '1' then
+{nl.join(compare)}
+        end if;
+        if {L}_select = '1' then
+{nl.join(select)}
+        end if;
+        if {L}_t = {end} then
+          {L}_fin <= '1';
+          {L}_busy <= '0';
+          {L}_t <= 0;
+        end if;
+      end if;
     end if;
   end process;
 """
@@ -621,7 +693,7 @@ end entity;
 architecture rtl of {entity} is
   type int_1d is array (natural range <>) of integer;
   type x_in_t is array (0 to {n_in - 1}) of signed({iw - 1} downto 0);
-  signal x_in : x_in_t;
+  signal x_in : x_in_t := (others => (others => '0'));
   signal go : std_logic := '0';
   signal running : std_logic := '0';
 {chr(10).join(decls)}

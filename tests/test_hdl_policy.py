@@ -165,7 +165,7 @@ def test_reuse_too_small_for_the_device_names_the_layer(tmp_path):
         mlp.emit_mlp_vhdl(q, reuse=64, out_dir=tmp_path)
     em = mlp.emit_mlp_vhdl(q, reuse=256, out_dir=tmp_path)
     assert em.dsp_blocks <= mlp.ECP5_45F_MULTIPLIERS
-    assert em.latency == sum(s.cycles + 2 + (la.n_out if la.table is not None else 0)
+    assert em.latency == sum(s.cycles + 8 + (la.n_out + 2 if la.table is not None else 0)
                              for s, la in zip(em.schedule, q.layers, strict=True))
     assert f"Latency: {em.latency} clock cycles" in em.path.read_text()
 
@@ -178,17 +178,22 @@ def test_range_beyond_the_allowed_bits_is_an_error(tmp_path):
 
 
 @pytest.mark.skipif(not ghdl_available(), reason=GHDL_MISSING)
-@pytest.mark.parametrize("algo, net_arch, n_random, relative", [("TD3", (6, 6), 10000, False),
-                                                                 ("PPO", (8,), 2000, True)])
-def test_ghdl_mlp_is_bit_exact(tmp_path, monkeypatch, algo, net_arch, n_random, relative):
+@pytest.mark.parametrize("algo, net_arch, reuse, n_random, relative", [("TD3", (6, 6), 8, 10000, False),
+                                                                        ("TD3", (6, 6), 2, 500, False),
+                                                                        ("PPO", (8,), 8, 2000, True)])
+def test_ghdl_mlp_is_bit_exact(tmp_path, monkeypatch, algo, net_arch, reuse, n_random, relative):
     """The generated VHDL in GHDL equals the golden model on every vector (TD3: ReLU + squash ROM; PPO: tanh
     ROM + output clip), and done comes exactly at the documented latency (checked inside the cocotb test).
-    The PPO case simulates in a relative directory (the simulator runs in its own)."""
+    Reuse 8: multipliers that feed several accumulators (selected by a pipelined index); reuse 2: several
+    multipliers per accumulator and per-group input selects. The PPO case simulates in a relative directory (the
+    simulator runs in its own)."""
     run, _, _ = _save_run(tmp_path, algo, net_arch=net_arch, n_obs=4, n_act=2)
     spec = load_policy(run)
     obs = _observations(1000, 8, n_obs=4)
     q = mlp.quantise_mlp(spec, obs)
-    em = mlp.emit_mlp_vhdl(q, reuse=8, out_dir=tmp_path / "hdl")
+    em = mlp.emit_mlp_vhdl(q, reuse=reuse, out_dir=tmp_path / "hdl")
+    if reuse == 2:  # the structure this case is for
+        assert any(s.multipliers > la.n_out for s, la in zip(em.schedule, q.layers, strict=True))
     vectors = mlp.bit_exact_vectors(q, n_random, obs[:200], seed=2)
     if relative:
         monkeypatch.chdir(tmp_path)
