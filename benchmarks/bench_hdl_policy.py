@@ -1,7 +1,7 @@
 """Figures of the "smc-full"/"ctc-pd" front ends (operation counts) and of the policy MLP in hardware.
 
     .venv/bin/python benchmarks/bench_hdl_policy.py [--policy RUN_DIR] [--net 64,64] [--reuse R] [--synth]
-        [--router router2] [--timeout-min 180] [--out build/bench_hdl_policy]
+        [--router router2] [--placer heap|static|sa] [--timeout-min 180] [--out build/bench_hdl_policy]
 
 Prints the op counts (multiplies split into signal×signal and signal×constant, adds, sin/cos) of the smc-full and
 ctc-pd graphs for both trig forms; then quantises a policy (``--policy``: a trained SB3 run; default: an untrained
@@ -65,6 +65,8 @@ def main() -> None:
     ap.add_argument("--clock-mhz", type=float, default=100.0, help="nextpnr target clock (default 100)")
     ap.add_argument("--router", default="router2", choices=["router1", "router2"],
                     help="nextpnr router (default router2: router1 had not finished a 64×64 actor after 2 h)")
+    ap.add_argument("--placer", default=None, choices=["heap", "static", "sa"],
+                    help="nextpnr placer (default: nextpnr's own, heap)")
     ap.add_argument("--timeout-min", type=float, default=180.0, help="place-and-route time limit, min (default 180)")
     ap.add_argument("--out", default="build/bench_hdl_policy")
     args = ap.parse_args()
@@ -105,7 +107,7 @@ def main() -> None:
         t1 = time.perf_counter()
         try:
             syn = synthesise([em.path], em.entity, out / "synth", target_mhz=args.clock_mhz,
-                             timeout=args.timeout_min * 60.0, router=args.router)
+                             timeout=args.timeout_min * 60.0, router=args.router, placer=args.placer)
         except RuntimeError as exc:
             print(f"synthesis ({time.perf_counter() - t1:.0f} s): not finished: {exc}")
             return
