@@ -1,21 +1,35 @@
 """Timing experiment: can smc-cf reach 150 MHz in 4 cycles with carry-save arithmetic? (issue 7's missed target)
 
-    .venv/bin/python benchmarks/experiment_smc_cf_carry_save.py [--seeds 1,2,3] [--out build/smc_cf_carry_save]
+    .venv/bin/python benchmarks/experiment_smc_cf_carry_save.py [--seeds 1,2,3] [--placer static]
+        [--out build/smc_cf_carry_save]
 
 **Timing only.** The VHDL written here is a hand-structured prototype: it is *not* generated from the golden
 model, not simulated and not part of the product. Its widths, shifts and constants are those of the default
 export (6 joints, 4 signed digits per folded gain, inputs s26.24, sums at 13 fraction bits, outputs s18.10), and
 its dataflow has the real law's shape, so its critical paths are those a carry-save pipeline would have.
 
-The four stages (inputs registered on strobe, as in the generated designs):
+The four stages (inputs registered on strobe, as in the generated designs). With e = q_d − q,
+L = Kb·λ·e + (Kb/Ts)·Δe = (Kb·λ + Kb/Ts)·e − (Kb/Ts)·e_prev exactly, and likewise A (the Ka part) and L + A, so
+each is a sum of signed powers of two of q_d and q (the digits of the realised gains' sum: 6–7 for the defaults)
+plus one register P that holds the e_prev part (known one sample early; here a stand-in of the right width):
 
-0. L = Σ ±2^k q_d ∓ 2^k q + P_L and A (same with the Ka digits): 17 operands each, reduced by 3:2 compressors
-   (LUT levels, no carry chain) to 4 vectors. P_L, P_A stand for the e_prev terms, which are known one sample
-   early.
-1. 4 → 2 vectors for L and A, and L + A (8 → 2) for the unsaturated candidate.
-2. Carry chains, all in parallel: the candidates L + A, L + Ka, L − Ka and the eight saturation flags
-   (A vs ±Ka, each candidate vs ±τmax), each flag a 3:2 level with its constant and one chain.
+0. L, A, and L + A three times (P with no constant, with −τmax − 1, with +τmax) as trees of 3:2 compressors (LUT
+   levels, no carry chain), three levels each, down to 4–6 vectors. The copies share every compressor before P.
+1. Each down to 2 vectors (at most 3 levels), the L and A pairs once per constant they are compared with or
+   offset by (L ± Ka, L ± Ka ∓ τmax, A ∓ Ka), one 3:2 level each.
+2. Carry chains, all in parallel and each straight from a register pair: the candidates L + A, L + Ka, L − Ka and
+   the eight saturation flags (A vs ±Ka; each candidate vs ±τmax), a flag being the sign of its chain.
 3. The output select from the flags, into the output register.
+
+Measured with this script (6 joints, 4 cycles): ``--placer static``: 158.6 / 167.0 / 164.3 MHz at nextpnr seeds
+1/2/3, 16,418 LUT4, 7673 FF, 1539 CCU2C; nextpnr's default placer (heap), seed 1: 149.8 MHz. Earlier drafts of the
+structure (not kept), static placer unless said:
+- L and A from each gain's digits separately (17 operands, 4 levels in stage 0), every constant added in stage 2:
+  120.6 / 123.5 / 134.4 MHz with heap, 140.5 MHz (seed 1) static;
+- L + A's candidate pair built a second time in another order (Yosys had shared its adder's A xor B with the
+  flags, a LUT before their chains): 144.5 / 143.3 / 141.0 MHz;
+- the gains' sums in signed digits (13 operands, 3 levels in stage 0), the L and A constants in stage 1:
+  147.0 / 139.7 MHz (seeds 1/3); the critical path was then L + A (4 levels in stage 1), hence its own tree.
 
 Prints LUT4, FF, CCU2C and Fmax per nextpnr seed.
 """
@@ -28,19 +42,28 @@ from pathlib import Path
 IN_FRAC, FRAC, WIDTH, IN_WIDTH, OUT_WIDTH, OUT_FRAC = 24, 13, 42, 26, 18, 10
 
 
-def _reduce(ops: list[str], target: int, name: str) -> tuple[list[str], list[str], list[str]]:
-    """3:2 compressors until ``target`` vectors are left: (code lines, remaining vectors, variable names)."""
-    code, names, cur, n = [], [], list(ops), 0
-    while len(cur) > target:
-        nxt = []
-        while len(cur) >= 3 and len(cur) + len(nxt) > target:
-            a, b, c = cur.pop(0), cur.pop(0), cur.pop(0)
-            code.append(f"        {name}s{n} := fa_s({a}, {b}, {c}); {name}c{n} := fa_c({a}, {b}, {c});")
-            names += [f"{name}s{n}", f"{name}c{n}"]
-            nxt += [f"{name}s{n}", f"{name}c{n}"]
-            n += 1
-        cur = cur + nxt
-    return code, cur, names
+class _Compressors:
+    """3:2 compressors of one pipeline stage: each distinct (a, b, c) triple is built once and shared."""
+
+    def __init__(self, prefix: str):
+        self.prefix, self.code, self.names, self.memo = prefix, [], [], {}
+
+    def reduce(self, ops: list[str], target: int, levels: int = 99) -> list[str]:
+        """Compressor levels until ``target`` vectors are left or after ``levels`` levels; the vectors left."""
+        cur = list(ops)
+        while len(cur) > target and levels > 0:
+            levels -= 1
+            nxt = []
+            while len(cur) >= 3 and len(cur) + len(nxt) > target:
+                key = (cur.pop(0), cur.pop(0), cur.pop(0))
+                if key not in self.memo:
+                    s, c = f"{self.prefix}s{len(self.memo)}", f"{self.prefix}c{len(self.memo)}"
+                    self.code.append(f"        {s} := fa_s{key}; {c} := fa_c{key};".replace("'", ""))
+                    self.names += [s, c]
+                    self.memo[key] = [s, c]
+                nxt += self.memo[key]
+            cur = cur + nxt
+        return cur
 
 
 def prototype_vhdl(joints: int = 6) -> str:
@@ -64,46 +87,71 @@ def prototype_vhdl(joints: int = 6) -> str:
                         f"not sh(q{j}_r, {k})" if s > 0 else f"sh(q{j}_r, {k})"]
             return out
 
-        l_digits = signed_digits(c["kb_lam"], 4) + signed_digits(c["kb_ts"], 4)
-        a_digits = signed_digits(c["ka_lam_phi"], 4) + signed_digits(c["ka_phi_ts"], 4)
-        s0_l, l1, v0 = _reduce(operands(l_digits) + [f"pl{j}"], 4, "ls")
-        s0_a, a1, v1 = _reduce(operands(a_digits) + [f"pa{j}"], 4, "as")
-        s1_l, l2, v2 = _reduce([f"l1_{j}({i})" for i in range(4)], 2, "lt")
-        s1_a, a2, v3 = _reduce([f"a1_{j}({i})" for i in range(4)], 2, "at")
-        s1_t, t2, v4 = _reduce(l2 + a2, 2, "tt")
+        # L = Kb·λ·e + (Kb/Ts)·(e − e_prev) = (Kb·λ + Kb/Ts)·(q_d − q) − (Kb/Ts)·e_prev, exactly: the realised gains'
+        # sum in signed digits (6 for the defaults) applies to q_d and q, the e_prev part is one register
+        # (and L + A, the unsaturated candidate, as its own tree with the four gains' sum: one tree level less than
+        # adding the L and A trees' outputs)
+        sums = (c["kb_lam"] + c["kb_ts"], c["ka_lam_phi"] + c["ka_phi_ts"],
+                c["kb_lam"] + c["kb_ts"] + c["ka_lam_phi"] + c["ka_phi_ts"])
+        l_digits, a_digits, t_digits = (signed_digits(v, 16) for v in sums)
+        for v, digits in zip(sums, (l_digits, a_digits, t_digits), strict=True):
+            if sum(s * 2.0**k for s, k in digits) != v:
+                raise ValueError(f"joint {j}: {v} has no exact 16-digit form")
+        st0, st1 = _Compressors("z"), _Compressors("y")
+        l1 = st0.reduce(operands(l_digits) + [f"pl{j}"], 4, levels=3)
+        a1 = st0.reduce(operands(a_digits) + [f"pa{j}"], 4, levels=3)
+        # L + A, L + A − τmax − 1 and L + A + τmax: one tree with the constant in its e_prev register (only the
+        # compressors after it are new), so that the two flags need no constant later
+        t1 = st0.reduce(operands(t_digits) + [f"pt{j}"], 4, levels=3)
+        t1h = st0.reduce(operands(t_digits) + [f"pth{j}"], 4, levels=3)
+        t1l = st0.reduce(operands(t_digits) + [f"ptl{j}"], 4, levels=3)
+        l2 = st1.reduce([f"l1_{j}({i})" for i in range(len(l1))], 2)
+        a2 = st1.reduce([f"a1_{j}({i})" for i in range(len(a1))], 2)
+        u2, th, tl = (st1.reduce([f"{n}_{j}({i})" for i in range(len(t1))], 2) for n in ("t1", "t1h", "t1l"))
         decl += [f"  signal qd{j}_r, q{j}_r, e{j}_r : signed({IN_WIDTH} downto 0);",
-                 f"  signal pl{j}, pa{j} : v_t;",
-                 f"  signal l1_{j}, a1_{j} : vs_t(0 to 3);",
-                 f"  signal l2_{j}, a2_{j}, t2_{j} : vs_t(0 to 1);",
+                 f"  signal pl{j}, pa{j}, pt{j}, pth{j}, ptl{j} : v_t;",
+                 f"  signal l1_{j} : vs_t(0 to {len(l1) - 1});",
+                 f"  signal a1_{j} : vs_t(0 to {len(a1) - 1});",
+                 f"  signal t1_{j}, t1h_{j}, t1l_{j} : vs_t(0 to {len(t1) - 1});",
+                 f"  signal th_{j}, tl_{j}, u2_{j} : vs_t(0 to 1);",
+                 f"  signal ptb_{j}, ptc_{j}, pf0_{j}, pf1_{j}, pf4_{j}, pf5_{j}, pf6_{j}, pf7_{j} : vs_t(0 to 1);",
                  f"  signal ta_{j}, tb_{j}, tc_{j} : signed({OW - 1} downto 0);",
                  f"  signal fl{j} : std_logic_vector(0 to 7);"]
         body += [f"  joint{j} : process (clk)"]
-        body += [f"    variable {v} : v_t;" for v in v0 + v1 + v2 + v3 + v4]
+        body += [f"    variable {v} : v_t;" for v in st0.names + st1.names]
         body += [f"    variable x : signed({W} downto 0);", "  begin", "    if rising_edge(clk) then",
                  f"      if strobe = '1' then qd{j}_r <= resize(q_d{j}, {IN_WIDTH + 1}); "
                  f"q{j}_r <= resize(q{j}, {IN_WIDTH + 1}); end if;",
                  "      if vpipe(3) = '1' then  -- the next sample's e_prev terms (stand-ins of the right width)",
                  f"        e{j}_r <= qd{j}_r - q{j}_r;",
                  f"        pl{j} <= std_logic_vector(resize(shift_right(e{j}_r, 9), {W}) + {2 * len(l_digits)});",
-                 f"        pa{j} <= std_logic_vector(resize(shift_right(e{j}_r, 7), {W}) + {2 * len(a_digits)});",
+                 *(f"        {name}{j} <= std_logic_vector(resize(shift_right(e{j}_r, 7), {W}) + to_signed({k}, {W}));"
+                   for name, k in (("pa", 2 * len(a_digits)), ("pt", 2 * len(t_digits)),
+                                   ("pth", 2 * len(t_digits) - lim - 1), ("ptl", 2 * len(t_digits) + lim))),
                  "      end if;", "      -- stage 0"]
-        body += s0_l + s0_a + [f"        l1_{j}({i}) <= {v};" for i, v in enumerate(l1)]
-        body += [f"        a1_{j}({i}) <= {v};" for i, v in enumerate(a1)] + ["      -- stage 1"]
-        body += s1_l + s1_a + s1_t + [f"        {n}_{j}({i}) <= {v};" for n, vs in (("l2", l2), ("a2", a2), ("t2", t2))
-                                      for i, v in enumerate(vs)]
+        body += st0.code + [f"        {n}_{j}({i}) <= {v};" for n, vs in (("l1", l1), ("a1", a1), ("t1", t1),
+                                                                           ("t1h", t1h), ("t1l", t1l))
+                            for i, v in enumerate(vs)]
+        body += ["      -- stage 1"]
+        # every L and A constant (candidates L ± Ka, the A and L flags) added in stage 1 with one more 3:2 level (3
+        # levels, within the 4 of L + A), so that their stage-2 chains read registers directly
+        pairs = {"tb": (l2, ka), "tc": (l2, -ka), "f0": (a2, -ka - 1), "f1": (a2, ka), "f4": (l2, ka - lim - 1),
+                 "f5": (l2, ka + lim), "f6": (l2, -ka - lim - 1), "f7": (l2, -ka + lim)}
+        body += st1.code + [f"        {n}_{j}({i}) <= {v};" for n, vs in (("th", th), ("tl", tl), ("u2", u2))
+                            for i, v in enumerate(vs)]
+        for name, (src, k) in pairs.items():
+            body.append(f"        p{name}_{j}(0) <= fa_s({src[0]}, {src[1]}, cnst({k})); "
+                        f"p{name}_{j}(1) <= fa_c({src[0]}, {src[1]}, cnst({k}));")
         body += ["      -- stage 2: candidates and flags, every chain in parallel",
-                 f"        x := add(t2_{j}(0), t2_{j}(1)); ta_{j} <= x({F - OF + OW - 1} downto {F - OF});"]
-        for name, k in (("tb", ka), ("tc", -ka)):
-            body.append(f"        x := add(fa_s(l2_{j}(0), l2_{j}(1), cnst({k})), fa_c(l2_{j}(0), l2_{j}(1), "
-                        f"cnst({k}))); {name}_{j} <= x({F - OF + OW - 1} downto {F - OF});")
-        # flag i: x + k > 0 for "hi" (x > bound) flags, x + k < 0 for "lo" ones
-        flags = [("a2", -ka - 1, True), ("a2", ka, False), ("t2", -lim - 1, True), ("t2", lim, False),
-                 ("l2", ka - lim - 1, True), ("l2", ka + lim, False), ("l2", -ka - lim - 1, True),
-                 ("l2", -ka + lim, False)]
-        for i, (src, k, hi) in enumerate(flags):
-            body += [f"        x := add(fa_s({src}_{j}(0), {src}_{j}(1), cnst({k})), fa_c({src}_{j}(0), "
-                     f"{src}_{j}(1), cnst({k})));",
-                     f"        fl{j}({i}) <= {'not ' if hi else ''}x({W});"]
+                 f"        x := add(u2_{j}(0), u2_{j}(1)); ta_{j} <= x({F - OF + OW - 1} downto {F - OF});"]
+        for name in ("tb", "tc"):
+            body.append(f"        x := add(p{name}_{j}(0), p{name}_{j}(1)); {name}_{j} <= x({F - OF + OW - 1} downto "
+                        f"{F - OF});")
+        # flag i: x + k ≥ 0 negated for "hi" flags (x > bound), x + k < 0 for "lo" ones; every pair holds its k
+        for i, hi in enumerate((True, False, True, False, True, False, True, False)):
+            pair = {2: "th", 3: "tl"}.get(i, f"pf{i}")
+            body.append(f"        x := add({pair}_{j}(0), {pair}_{j}(1));")
+            body.append(f"        fl{j}({i}) <= {'not ' if hi else ''}x({W});")
 
         def select(v, hi, lo, j=j, lim_out=lim_out):
             return (f"if fl{j}({hi}) = '1' then tau{j} <= to_signed({lim_out}, {OW}); elsif fl{j}({lo}) = '1' then "
@@ -159,6 +207,8 @@ architecture rtl of smc_cf_csa is
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", default="1,2,3", help="nextpnr seeds (default 1,2,3)")
+    ap.add_argument("--placer", default=None, choices=["heap", "static", "sa"],
+                    help="nextpnr placer (default: nextpnr's own, heap)")
     ap.add_argument("--out", default="build/smc_cf_carry_save")
     args = ap.parse_args()
     from armbench.hdl.synth import synthesise
@@ -169,7 +219,8 @@ def main() -> None:
     path.write_text(prototype_vhdl(), encoding="utf-8")
     print(f"wrote {path} (4 stages: strobe edge to valid = 4 cycles)")
     for seed in (int(s) for s in args.seeds.split(",")):
-        r = synthesise([path], "smc_cf_csa", out / f"seed{seed}", target_mhz=150.0, nodsp=True, seed=seed)
+        r = synthesise([path], "smc_cf_csa", out / f"seed{seed}", target_mhz=150.0, nodsp=True, seed=seed,
+                        placer=args.placer)
         print(f"seed {seed}: LUT4 {r.luts}, FF {r.flip_flops}, CCU2C {r.cells.get('CCU2C', 0)}, "
               f"Fmax {r.fmax_mhz:.1f} MHz, 4 cycles = {4000.0 / r.fmax_mhz:.1f} ns", flush=True)
 
