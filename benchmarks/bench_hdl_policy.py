@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from armbench.hdl.synth import NEXTPNR_PLACERS, NEXTPNR_ROUTERS
 
 
 def op_counts() -> None:
@@ -63,9 +64,9 @@ def main() -> None:
                                                               "that fits the device)")
     ap.add_argument("--synth", action="store_true", help="synthesise and place-and-route the MLP (slow)")
     ap.add_argument("--clock-mhz", type=float, default=100.0, help="nextpnr target clock (default 100)")
-    ap.add_argument("--router", default="router2", choices=["router1", "router2"],
+    ap.add_argument("--router", default="router2", choices=NEXTPNR_ROUTERS,
                     help="nextpnr router (default router2: router1 had not finished a 64×64 actor after 2 h)")
-    ap.add_argument("--placer", default=None, choices=["heap", "static", "sa"],
+    ap.add_argument("--placer", default=None, choices=NEXTPNR_PLACERS,
                     help="nextpnr placer (default: nextpnr's own, heap)")
     ap.add_argument("--timeout-min", type=float, default=180.0, help="place-and-route time limit, min (default 180)")
     ap.add_argument("--out", default="build/bench_hdl_policy")

@@ -21,8 +21,10 @@ plus one register P that holds the e_prev part (known one sample early; here a s
    the eight saturation flags (A vs ±Ka; each candidate vs ±τmax), a flag being the sign of its chain.
 3. The output select from the flags, into the output register.
 
-Measured with this script (6 joints, 4 cycles): ``--placer static``: 158.6 / 167.0 / 164.3 MHz at nextpnr seeds
-1/2/3, 16,418 LUT4, 7673 FF, 1539 CCU2C; nextpnr's default placer (heap), seed 1: 149.8 MHz. Earlier drafts of the
+Measured with this script (6 joints, 4 cycles): ``--placer static``: 168.6 / 156.3 / 161.4 MHz at nextpnr seeds
+1/2/3, 16,418 LUT4, 7673 FF, 1539 CCU2C; nextpnr's default placer (heap), seed 1: 148.6 MHz. The same logic
+written with the stage-1 constants inline (a different netlist order) gave 158.6 / 167.0 / 164.3 and 149.8 MHz:
+placement alone moves Fmax by about ±5 %. Earlier drafts of the
 structure (not kept), static placer unless said:
 - L and A from each gain's digits separately (17 operands, 4 levels in stage 0), every constant added in stage 2:
   120.6 / 123.5 / 134.4 MHz with heap, 140.5 MHz (seed 1) static;
@@ -38,6 +40,8 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+from armbench.hdl.synth import NEXTPNR_PLACERS
 
 IN_FRAC, FRAC, WIDTH, IN_WIDTH, OUT_WIDTH, OUT_FRAC = 24, 13, 42, 26, 18, 10
 
@@ -58,7 +62,8 @@ class _Compressors:
                 key = (cur.pop(0), cur.pop(0), cur.pop(0))
                 if key not in self.memo:
                     s, c = f"{self.prefix}s{len(self.memo)}", f"{self.prefix}c{len(self.memo)}"
-                    self.code.append(f"        {s} := fa_s{key}; {c} := fa_c{key};".replace("'", ""))
+                    args = ", ".join(key)
+                    self.code.append(f"        {s} := fa_s({args}); {c} := fa_c({args});")
                     self.names += [s, c]
                     self.memo[key] = [s, c]
                 nxt += self.memo[key]
@@ -108,6 +113,11 @@ def prototype_vhdl(joints: int = 6) -> str:
         l2 = st1.reduce([f"l1_{j}({i})" for i in range(len(l1))], 2)
         a2 = st1.reduce([f"a1_{j}({i})" for i in range(len(a1))], 2)
         u2, th, tl = (st1.reduce([f"{n}_{j}({i})" for i in range(len(t1))], 2) for n in ("t1", "t1h", "t1l"))
+        # L and A once per constant they are offset by (the candidates L ± Ka) or compared with (the flags), one
+        # more 3:2 level, so that every stage-2 chain reads a register pair
+        pairs = {name: st1.reduce(src + [f"cnst({k})"], 2) for name, (src, k) in {
+            "tb": (l2, ka), "tc": (l2, -ka), "f0": (a2, -ka - 1), "f1": (a2, ka), "f4": (l2, ka - lim - 1),
+            "f5": (l2, ka + lim), "f6": (l2, -ka - lim - 1), "f7": (l2, -ka + lim)}.items()}
         decl += [f"  signal qd{j}_r, q{j}_r, e{j}_r : signed({IN_WIDTH} downto 0);",
                  f"  signal pl{j}, pa{j}, pt{j}, pth{j}, ptl{j} : v_t;",
                  f"  signal l1_{j} : vs_t(0 to {len(l1) - 1});",
@@ -124,34 +134,29 @@ def prototype_vhdl(joints: int = 6) -> str:
                  f"q{j}_r <= resize(q{j}, {IN_WIDTH + 1}); end if;",
                  "      if vpipe(3) = '1' then  -- the next sample's e_prev terms (stand-ins of the right width)",
                  f"        e{j}_r <= qd{j}_r - q{j}_r;",
-                 f"        pl{j} <= std_logic_vector(resize(shift_right(e{j}_r, 9), {W}) + {2 * len(l_digits)});",
-                 *(f"        {name}{j} <= std_logic_vector(resize(shift_right(e{j}_r, 7), {W}) + to_signed({k}, {W}));"
-                   for name, k in (("pa", 2 * len(a_digits)), ("pt", 2 * len(t_digits)),
-                                   ("pth", 2 * len(t_digits) - lim - 1), ("ptl", 2 * len(t_digits) + lim))),
+                 *(f"        {name}{j} <= std_logic_vector(resize(shift_right(e{j}_r, {sh}), {W}) "
+                   f"+ to_signed({k}, {W}));"
+                   for name, sh, k in (("pl", 9, 2 * len(l_digits)), ("pa", 7, 2 * len(a_digits)),
+                                       ("pt", 7, 2 * len(t_digits)), ("pth", 7, 2 * len(t_digits) - lim - 1),
+                                       ("ptl", 7, 2 * len(t_digits) + lim))),
                  "      end if;", "      -- stage 0"]
         body += st0.code + [f"        {n}_{j}({i}) <= {v};" for n, vs in (("l1", l1), ("a1", a1), ("t1", t1),
                                                                            ("t1h", t1h), ("t1l", t1l))
                             for i, v in enumerate(vs)]
         body += ["      -- stage 1"]
-        # every L and A constant (candidates L ± Ka, the A and L flags) added in stage 1 with one more 3:2 level (3
-        # levels, within the 4 of L + A), so that their stage-2 chains read registers directly
-        pairs = {"tb": (l2, ka), "tc": (l2, -ka), "f0": (a2, -ka - 1), "f1": (a2, ka), "f4": (l2, ka - lim - 1),
-                 "f5": (l2, ka + lim), "f6": (l2, -ka - lim - 1), "f7": (l2, -ka + lim)}
-        body += st1.code + [f"        {n}_{j}({i}) <= {v};" for n, vs in (("th", th), ("tl", tl), ("u2", u2))
+        body += st1.code + [f"        {n}_{j}({i}) <= {v};" for n, vs in (("th", th), ("tl", tl), ("u2", u2),
+                                                                           *((f"p{k}", v) for k, v in pairs.items()))
                             for i, v in enumerate(vs)]
-        for name, (src, k) in pairs.items():
-            body.append(f"        p{name}_{j}(0) <= fa_s({src[0]}, {src[1]}, cnst({k})); "
-                        f"p{name}_{j}(1) <= fa_c({src[0]}, {src[1]}, cnst({k}));")
         body += ["      -- stage 2: candidates and flags, every chain in parallel",
                  f"        x := add(u2_{j}(0), u2_{j}(1)); ta_{j} <= x({F - OF + OW - 1} downto {F - OF});"]
         for name in ("tb", "tc"):
             body.append(f"        x := add(p{name}_{j}(0), p{name}_{j}(1)); {name}_{j} <= x({F - OF + OW - 1} downto "
                         f"{F - OF});")
         # flag i: x + k ≥ 0 negated for "hi" flags (x > bound), x + k < 0 for "lo" ones; every pair holds its k
-        for i, hi in enumerate((True, False, True, False, True, False, True, False)):
+        for i in range(8):
             pair = {2: "th", 3: "tl"}.get(i, f"pf{i}")
             body.append(f"        x := add({pair}_{j}(0), {pair}_{j}(1));")
-            body.append(f"        fl{j}({i}) <= {'not ' if hi else ''}x({W});")
+            body.append(f"        fl{j}({i}) <= {'not ' if i % 2 == 0 else ''}x({W});")
 
         def select(v, hi, lo, j=j, lim_out=lim_out):
             return (f"if fl{j}({hi}) = '1' then tau{j} <= to_signed({lim_out}, {OW}); elsif fl{j}({lo}) = '1' then "
@@ -207,7 +212,7 @@ architecture rtl of smc_cf_csa is
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seeds", default="1,2,3", help="nextpnr seeds (default 1,2,3)")
-    ap.add_argument("--placer", default=None, choices=["heap", "static", "sa"],
+    ap.add_argument("--placer", default=None, choices=NEXTPNR_PLACERS,
                     help="nextpnr placer (default: nextpnr's own, heap)")
     ap.add_argument("--out", default="build/smc_cf_carry_save")
     args = ap.parse_args()

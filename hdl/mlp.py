@@ -481,7 +481,7 @@ def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) ->
     rw = max(aw + 1 + max(0, -shift), ow + 1)  # width of the re-aligned value before saturation
     n_out, n_in = layer.n_out, layer.n_in
     word = -(-m * ww // 4) * 4  # ROM word: the m weights of one cycle, multiplier 0 in the low bits (hex digits)
-    end = c + MAC_PIPELINE + 3 + (n_out + 2 if layer.table is not None else 0) - 1  # the edge that sets fin
+    end = s.latency - 1  # the edge that sets fin
     x = "x_in" if li == 0 else f"l{li - 1}_y"
     go = "go" if li == 0 else f"l{li - 1}_fin"
 

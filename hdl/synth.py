@@ -19,6 +19,8 @@ from pathlib import Path
 ECP5_DEVICE = "--45k"
 ECP5_PACKAGE = "CABGA381"
 ECP5_45F_MULT18 = 72  # MULT18X18D blocks on the LFE5U-45F (36 sysDSP slices × 2)
+NEXTPNR_ROUTERS = ("router1", "router2")  # nextpnr-ecp5's --router values (router1 is its default)
+NEXTPNR_PLACERS = ("heap", "static", "sa")  # its --placer values (heap is its default)
 
 
 @dataclasses.dataclass
@@ -91,7 +93,12 @@ def synthesise(vhdl_files: Sequence[str | Path], top: str, out_dir: str | Path, 
         128, "static" gave 68.5 MHz where "heap" gave 61.9 MHz.
 
     :raises RuntimeError: a tool missing or failing (its log's tail in the message).
+    :raises ValueError: a router or placer nextpnr does not have.
     """
+    for option, value, accepted in (("router", router, NEXTPNR_ROUTERS), ("placer", placer, NEXTPNR_PLACERS)):
+        if value is not None and value not in accepted:
+            raise ValueError(f"{option} must be one of {', '.join(accepted)} (or None: nextpnr's default), "
+                             f"got {value!r}")
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     files = [str(Path(f).resolve()) for f in vhdl_files]
@@ -148,4 +155,5 @@ def _fmax(log: str, report: Path) -> float | None:
     return clk[-1] if clk else None
 
 
-__all__ = ["ECP5_45F_MULT18", "SynthResult", "fix_wide_constants", "synthesise", "tool"]
+__all__ = ["ECP5_45F_MULT18", "NEXTPNR_PLACERS", "NEXTPNR_ROUTERS", "SynthResult", "fix_wide_constants",
+           "synthesise", "tool"]

@@ -98,3 +98,12 @@ def test_a_tool_that_overruns_its_timeout_is_a_clear_error(tmp_path):
         _run(cmd, log, tmp_path, timeout=1.0)
     assert "placing" in log.read_text()
     assert "ok" in _run([sys.executable, "-c", "print('ok')"], log, tmp_path, timeout=30.0)
+
+
+@pytest.mark.parametrize("option, value", [("router", "router3"), ("placer", "annealing")])
+def test_an_unknown_nextpnr_router_or_placer_is_refused_before_any_tool_runs(tmp_path, option, value):
+    from armbench.hdl.synth import synthesise
+
+    with pytest.raises(ValueError, match=f"{option} must be one of .* got '{value}'"):
+        synthesise([tmp_path / "missing.vhd"], "top", tmp_path / "out", **{option: value})
+    assert not (tmp_path / "out").exists()
