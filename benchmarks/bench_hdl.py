@@ -3,36 +3,41 @@
     .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full] [--skip-cf]
         [--policy RUN]
         [--dsp auto|on|off] [--seeds 1,2,3] [--smc-cf-clock-mhz MHZ] [--gain-digits D]
+        [--architecture auto|carry-save|pipeline] [--placer heap|sa|static]
 
 Targets: smc-cf (6 joints) ≥ 150 MHz with ≤ 4 cycles latency; smc-full ≥ 100 MHz with ≤ 1 µs latency; the
 policy's latency at its Fmax for the chosen reuse factor. smc-cf and smc-full take the smallest reuse factor whose
-design fits the 72 MULT18X18D of the LFE5U-45F. Prints the table beside seed 000's Spartan-3E figures; designs
-that cannot be synthesised here are reported with the reason.
+design fits the 72 MULT18X18D of the LFE5U-45F. smc-cf is built in the export's architecture (``--architecture``,
+default auto: the 4-cycle carry-save pipeline of armbench.hdl.carry_save). Prints the table beside seed 000's
+Spartan-3E figures; designs that cannot be synthesised here are reported with the reason.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
-from armbench.hdl.export import ExportConfig, build_controller, quantise
+from armbench.hdl.export import ExportConfig, architecture_of, build_controller, generate, placer_of, quantise
 from armbench.hdl.report import synthesis_table
-from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
-from armbench.hdl.vhdl import constant_products, generate_vhdl
+from armbench.hdl.synth import ECP5_45F_MULT18, NEXTPNR_PLACERS, synthesise
+from armbench.hdl.vhdl import constant_products
 
 
 def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, dsp: str = "auto",
-        seed: int = 1, schedule_mhz: float | None = None, gain_digits: int | None = 4) -> dict:
+        seed: int = 1, schedule_mhz: float | None = None, gain_digits: int | None = 4,
+        architecture: str = "auto", placer: str | None = None) -> dict:
     """Synthesise ``controller``; ``reuse=None``: the smallest reuse factor whose design fits the 72 MULT18X18D.
 
     ``dsp``: "auto" builds the products in LUTs (``synth_ecp5 -nodsp``) when they all have a constant operand and
-    are not shared (reuse 1), "on" always uses MULT18X18D, "off" never."""
+    are not shared (reuse 1) or the design is carry-save, "on" always uses MULT18X18D, "off" never."""
     cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0,
-                       gain_digits=gain_digits)
+                       gain_digits=gain_digits, architecture=architecture, placer=placer)
+    carry_save = architecture_of(cfg) == "carry-save"
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
-    for r in ([reuse] if reuse else [1, 2, 3, 4, 6, 8, 12, 16]):
-        design = generate_vhdl(qdag, dag.name, clock_mhz=schedule_mhz or clock_mhz, reuse=r)
+    for r in ([reuse] if reuse else [1] if carry_save else [1, 2, 3, 4, 6, 8, 12, 16]):
+        design = generate(qdag, dataclasses.replace(cfg, reuse=r, clock_mhz=schedule_mhz or clock_mhz))
         if design.dsp_estimate <= ECP5_45F_MULT18:
             break
     else:
@@ -44,11 +49,11 @@ def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, d
     pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
     pathlib.Path(path).write_text(design.text)
     t0 = time.perf_counter()
-    nodsp = dsp == "off" or (dsp == "auto" and r == 1 and constant_products(qdag))
+    nodsp = dsp == "off" or (dsp == "auto" and r == 1 and (carry_save or constant_products(qdag)))
     syn = synthesise([path], design.entity, f"{out}/{controller}/synth", target_mhz=clock_mhz, nodsp=nodsp,
-                     seed=seed)
+                     seed=seed, placer=placer_of(cfg))
     row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0, "reuse": r,
-           "nodsp": nodsp, "seed": seed}
+           "nodsp": nodsp, "seed": seed, "architecture": architecture_of(cfg), "placer": placer_of(cfg) or "heap"}
     if syn.fmax_mhz:
         row["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
     ins = [qdag.input_format(n).width for n in dag.inputs]
@@ -75,7 +80,8 @@ def run_policy(path: str, reuse: int, out: str) -> dict:
 
 def products(name: str, row: dict, gain_digits: int) -> str:
     if name == "smc-cf" and gain_digits:
-        return f"as shift-add trees (gains to {gain_digits} signed digits)"
+        form = "carry-save sums" if row.get("architecture") == "carry-save" else "shift-add trees"
+        return f"as {form} (gains to {gain_digits} signed digits)"
     return "in LUTs" if row.get("nodsp") else "on MULT18X18D"
 
 
@@ -94,6 +100,11 @@ def main() -> None:
     ap.add_argument("--gain-digits", type=int, default=4,
                     help="smc-cf: gains to D signed powers of two, shift-add (default 4); 0 = exact gains on "
                          "multipliers")
+    ap.add_argument("--architecture", default="auto", choices=("auto", "carry-save", "pipeline"),
+                    help="smc-cf: the 4-cycle carry-save pipeline or the generic one scheduled for the clock "
+                         "(default auto = carry-save with gain digits)")
+    ap.add_argument("--placer", default=None, choices=NEXTPNR_PLACERS,
+                    help="nextpnr placer (default: static for the carry-save smc-cf, nextpnr's own, heap, otherwise)")
     ap.add_argument("--policy", default=None, help="an SB3 run folder or model .zip to synthesise as well")
     ap.add_argument("--policy-reuse", type=int, default=128, help="the policy's reuse factor (default 128)")
     args = ap.parse_args()
@@ -103,10 +114,10 @@ def main() -> None:
             continue
         try:
             seeds = [int(x) for x in args.seeds.split(",")]
-            extra = ({"schedule_mhz": args.smc_cf_clock_mhz, "gain_digits": args.gain_digits or None}
-                     if controller == "smc-cf" else {})
+            extra = ({"schedule_mhz": args.smc_cf_clock_mhz, "gain_digits": args.gain_digits or None,
+                      "architecture": args.architecture} if controller == "smc-cf" else {})
             runs = [run(controller, clock, f"{args.out}/seed{sd}" if len(seeds) > 1 else args.out, dsp=args.dsp,
-                        seed=sd, **extra) for sd in seeds]
+                        seed=sd, placer=args.placer, **extra) for sd in seeds]
             runs.sort(key=lambda row: row["fmax_mhz"] or 0.0)
             rows[controller] = runs[(len(runs) - 1) // 2]  # the median (the lower one of an even count)
             if len(runs) > 1:
@@ -139,7 +150,8 @@ def main() -> None:
               f"{row['latency_cycles']} cycles = {row.get('latency_ns', float('nan')):.1f} ns (target "
               f"{target}: {'met' if ok_l else 'NOT met'}); "
               f"reuse {row['reuse']}; products {products(name, row, args.gain_digits)}; nextpnr seed "
-              f"{row.get('seed', 1)}; synthesis + place and route {row['seconds']:.0f} s")
+              f"{row.get('seed', 1)}, placer {row.get('placer', 'heap')}; synthesis + place and route "
+              f"{row['seconds']:.0f} s")
     for n in notes:
         print(n)
 

@@ -9,6 +9,8 @@ from typing import Any
 
 def register(sub: Any) -> None:
     """Add ``export-hdl`` to the ``armbench`` subparsers ``sub``."""
+    from .synth import NEXTPNR_PLACERS
+
     p = sub.add_parser("export-hdl", help="controller → fixed-point VHDL, verified in GHDL, synthesised for ECP5",
                        description="Quantise a controller (range analysis on a closed-loop float run), generate "
                                    "VHDL-2008, check it bit-exact against the golden model and in closed loop with "
@@ -33,6 +35,13 @@ def register(sub: Any) -> None:
     p.add_argument("--gain-digits", type=int, default=4,
                    help="smc-cf: folded gains rounded to at most this many signed powers of two and built from "
                         "shifts and adds (default 4); 0 = exact 18-bit gains on multipliers")
+    p.add_argument("--architecture", default="auto", choices=["auto", "carry-save", "pipeline"],
+                   help="smc-cf's shift-add form as the 4-cycle carry-save pipeline (hdl/carry_save.py) or as the "
+                        "generic pipeline scheduled for --clock-mhz (hdl/vhdl.py); auto = carry-save where it "
+                        "applies (smc-cf with gain digits), pipeline otherwise (default auto)")
+    p.add_argument("--placer", default=None, choices=list(NEXTPNR_PLACERS),
+                   help="nextpnr's placer (default: static for the carry-save smc-cf, which it places at 164–166 "
+                        "MHz against heap's 125; nextpnr's own, heap, otherwise)")
     p.add_argument("--vectors", type=int, default=10_000, help="random vectors of the bit-exact check")
     p.add_argument("--seconds", type=float, default=2.0, help="closed-loop co-simulation length, s")
     p.add_argument("--seed", type=int, default=0)
@@ -53,9 +62,9 @@ def _export_hdl(args: argparse.Namespace) -> int:
                        scenario=args.scenario, reuse=args.reuse, clock_mhz=args.clock_mhz,
                        input_width=args.input_width, width=args.width, output_width=args.output_width,
                        max_width=args.max_width, rounding=args.rounding, vectors=args.vectors,
-                       gain_digits=args.gain_digits or None,
+                       gain_digits=args.gain_digits or None, architecture=args.architecture,
                        closed_loop_seconds=args.seconds, seed=args.seed, simulate=not args.no_sim,
-                       synth=not args.no_synth)
+                       synth=not args.no_synth, placer=args.placer)
     if (cfg.simulate or cfg.synth) and not ghdl_available():
         print(f"error: {GHDL_MISSING}", file=sys.stderr)
         return 2

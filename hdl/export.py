@@ -31,6 +31,10 @@ from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
 CONTROLLERS = ("smc-cf", "smc-full", "pd", "ctc-pd", "policy:PATH", "best:STUDY_DIR")
+ARCHITECTURES = ("auto", "carry-save", "pipeline")
+# the carry-save form's golden model keeps every sum exact (up to ~50 bits for the defaults); its hardware vectors
+# are checked against ExportConfig.max_width instead (armbench.hdl.carry_save.plan_joints)
+CARRY_SAVE_GOLDEN_MAX_WIDTH = 96
 
 
 @dataclasses.dataclass
@@ -53,6 +57,9 @@ class ExportConfig:
     #: smc-cf and pd: gains rounded to at most this many signed powers of two, products as shift-add trees
     #: (no multipliers); None = exact 18-bit gains on multipliers
     gain_digits: int | None = 4
+    #: "carry-save" (:mod:`armbench.hdl.carry_save`: 4 cycles, smc-cf's shift-add form only), "pipeline"
+    #: (:mod:`armbench.hdl.vhdl`: stages scheduled for ``clock_mhz``), "auto" = carry-save where it applies
+    architecture: str = "auto"
     exact_products: bool = True
     clock_mhz: float = 150.0
     reuse: int = 1
@@ -62,6 +69,8 @@ class ExportConfig:
     seed: int = 0
     simulate: bool = True
     synth: bool = True
+    #: nextpnr's placer (``hdl.synth.NEXTPNR_PLACERS``); None = :func:`placer_of`'s default
+    placer: str | None = None
     overrides: Mapping[str, int] = dataclasses.field(default_factory=dict)
 
 
@@ -84,7 +93,10 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
             worst = max(abs(v) for row in folded for k, v in row.items() if k.endswith("_rel_error"))
             params["gain_digits"] = (f"{cfg.gain_digits} signed powers of two per folded gain (shift-add, no "
                                      f"multipliers); largest relative gain error {worst:.2e}")
-        return dag, smc_cf.format_overrides(dag, cfg.output_width), params
+        carry_save = architecture_of(cfg) == "carry-save"
+        if carry_save:
+            params["architecture"] = "carry-save (every sum exact up to the clamps)"
+        return dag, smc_cf.format_overrides(dag, cfg.output_width, carry_save=carry_save), params
     if spec == "pd":
         from .frontends import pd
 
@@ -113,6 +125,43 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
     raise ValueError(f"unknown controller {cfg.controller!r}; accepted: {', '.join(CONTROLLERS)}")
 
 
+def architecture_of(cfg: ExportConfig) -> str:
+    """"carry-save" or "pipeline": ``cfg.architecture``, "auto" resolved (carry-save for smc-cf's shift-add form).
+
+    :raises ValueError: an unknown architecture, or carry-save asked for a controller it does not map."""
+    if cfg.architecture not in ARCHITECTURES:
+        raise ValueError(f"architecture must be one of {', '.join(ARCHITECTURES)}, got {cfg.architecture!r}")
+    fits = cfg.controller == "smc-cf" and cfg.gain_digits is not None
+    if cfg.architecture == "carry-save" and not fits:
+        raise ValueError(f"architecture 'carry-save' maps smc-cf's shift-add form only (controller smc-cf with "
+                         f"gain digits), not controller {cfg.controller!r} with gain_digits={cfg.gain_digits!r}; "
+                         "use --architecture pipeline")
+    if cfg.architecture == "auto":
+        return "carry-save" if fits else "pipeline"
+    return cfg.architecture
+
+
+def placer_of(cfg: ExportConfig) -> str | None:
+    """nextpnr's placer for ``cfg``: ``cfg.placer``, or by default "static" for the carry-save architecture (it
+    places that design at 164–166 MHz where nextpnr's default, heap, reaches 125 MHz; docs/hdl.md) and nextpnr's
+    own default (None) otherwise."""
+    if cfg.placer is not None:
+        return cfg.placer
+    return "static" if architecture_of(cfg) == "carry-save" else None
+
+
+def generate(qdag: QuantisedDag, cfg: ExportConfig, parameters: Mapping[str, Any] | None = None) -> VhdlDesign:
+    """The VHDL of ``qdag`` in ``cfg``'s architecture (see :func:`architecture_of`)."""
+    if architecture_of(cfg) == "carry-save":
+        from .carry_save import generate_carry_save_vhdl
+
+        if cfg.reuse != 1:
+            raise ValueError(f"the carry-save form has no multipliers to share: reuse must be 1, got {cfg.reuse}")
+        return generate_carry_save_vhdl(qdag, qdag.dag.name, clock_mhz=cfg.clock_mhz, parameters=parameters,
+                                        max_width=cfg.max_width)
+    return generate_vhdl(qdag, qdag.dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=parameters)
+
+
 def rounding_of(cfg: ExportConfig, dag: Dag | None = None) -> str:
     """The rounding of ``cfg``'s design of ``dag``: ``cfg.rounding``, or the default when None ("truncate" for the
     shift-add forms of smc-cf and pd, where dropping bits is a wire; "nearest" for everything else)."""
@@ -125,7 +174,7 @@ def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
     """The float controller the closed loop is judged against: the same controller with its exact gains when the
     design rounds them to signed digits (so the comparison includes that approximation), otherwise ``dag``."""
     if is_shift_add(dag):
-        return build_controller(dataclasses.replace(cfg, gain_digits=None))[0]
+        return build_controller(dataclasses.replace(cfg, gain_digits=None, architecture="pipeline"))[0]
     return dag
 
 
@@ -156,8 +205,9 @@ def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = 
     """Range analysis on a closed-loop float run and the formats: (golden model, logged inputs, ranges)."""
     log = log_closed_loop(dag, cfg.robot, cfg.scenario, cfg.range_seconds, joints=cfg.joints, seed=cfg.seed)
     ranges = node_ranges(dag, log)
+    max_width = CARRY_SAVE_GOLDEN_MAX_WIDTH if architecture_of(cfg) == "carry-save" else cfg.max_width
     formats = assign_formats(dag, ranges, width=cfg.width, input_width=cfg.input_width,
-                             output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=cfg.max_width,
+                             output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=max_width,
                              exact_products=cfg.exact_products,
                              overrides={**dict(overrides or {}), **dict(cfg.overrides)})
     return QuantisedDag(dag, formats, rounding=rounding_of(cfg, dag)), log, ranges
@@ -186,30 +236,43 @@ def quantisation_report(qdag: QuantisedDag, log: Mapping[str, np.ndarray],
 
 def test_vectors(qdag: QuantisedDag, n: int, seed: int, log: Mapping[str, np.ndarray] | None = None
                  ) -> dict[str, np.ndarray]:
-    """``n`` input samples (integers): the extremes of every input format first (all min, all max, zero,
-    alternating), then uniform over the full formats (overflow cases), then values inside the logged ranges.
+    """``n`` input samples (integers), in time order: the extremes of every input format first (all min, all max,
+    zero, alternating), then, shuffled, uniform values over the full formats (overflow cases) and values inside
+    the logged ranges, and last a contiguous stretch of the logged run itself (or a slow random walk without a
+    log), so that laws with a delay (ė) also see smooth histories, where they do not saturate; the stretch's
+    second half carries a jitter of every scale.
     """
     if n < 8:
         raise ValueError(f"need at least 8 test vectors, got {n}")
     rng = np.random.default_rng(seed)
     names = list(qdag.dag.inputs)
     fmts = [qdag.input_format(k) for k in names]
+    n_full = n_walk = (n - 8) // 3
+    n_typical = n - 8 - n_full - n_walk
+    log_len = min(len(np.atleast_1d(log[k])) for k in names if k in log) if log and any(k in log for k in names) else 0
+    start = int(rng.integers(0, max(log_len - n_walk, 0) + 1))
     cols = []
     for k, f in enumerate(fmts):
         fixed = [f.min_int, f.max_int, 0, f.max_int if k % 2 else f.min_int, f.min_int if k % 2 else f.max_int,
                  -1, 1, f.min_int + 1]
-        n_full = (n - len(fixed)) // 2
         full = rng.integers(f.min_int, f.max_int, size=n_full, endpoint=True)
         if log is not None and names[k] in log:
             lo, hi = float(np.min(log[names[k]])), float(np.max(log[names[k]]))
             span = max(hi - lo, 4 * f.lsb)
-            x = rng.uniform(lo - 0.25 * span, hi + 0.25 * span, size=n - len(fixed) - n_full)
+            x = rng.uniform(lo - 0.25 * span, hi + 0.25 * span, size=n_typical)
             typical, _ = f.quantise(x)
+            stretch = np.resize(np.asarray(log[names[k]], dtype=float)[start:start + n_walk], n_walk)
+            # its second half with a jitter of log-uniform size (1 LSB to a tenth of the span): differences of
+            # every scale between samples, so that a rate-dependent law meets each of its saturations
+            jitter = rng.choice([-1.0, 1.0], n_walk) * np.exp(rng.uniform(np.log(f.lsb), np.log(span / 10), n_walk))
+            walk, _ = f.quantise(stretch + np.where(np.arange(n_walk) >= n_walk // 2, jitter, 0.0))
         else:
-            typical = rng.integers(f.min_int // 64, f.max_int // 64, size=n - len(fixed) - n_full, endpoint=True)
-        cols.append(np.concatenate([np.array(fixed, dtype=np.int64), full, typical]))
-    # the same time order for every input; shuffle the random part so the delays see mixed histories
-    order = np.concatenate([np.arange(8), 8 + rng.permutation(n - 8)])
+            typical = rng.integers(f.min_int // 64, f.max_int // 64, size=n_typical, endpoint=True)
+            steps = rng.integers(-max(f.max_int // 4096, 1), max(f.max_int // 4096, 1), size=n_walk, endpoint=True)
+            walk = np.clip(np.cumsum(steps), f.min_int // 64, f.max_int // 64)
+        cols.append(np.concatenate([np.array(fixed, dtype=np.int64), full, typical, walk]).astype(np.int64))
+    # the same time order for every input; the random part shuffled so the delays see mixed histories
+    order = np.concatenate([np.arange(8), 8 + rng.permutation(n_full + n_typical), np.arange(n - n_walk, n)])
     return {name: col[order] for name, col in zip(names, cols, strict=True)}
 
 
@@ -293,10 +356,10 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     qdag, log, ranges = quantise(dag, cfg, overrides)
     progress("[3/6] golden model and quantisation report")
     qrep = quantisation_report(qdag, log, ranges)
-    progress(f"[4/6] VHDL for {cfg.clock_mhz:g} MHz")
+    progress(f"[4/6] VHDL, {architecture_of(cfg)} architecture, for {cfg.clock_mhz:g} MHz")
     params = {**params, "scenario": cfg.scenario, "input_width": cfg.input_width, "width": cfg.width,
               "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": qdag.rounding}
-    design = generate_vhdl(qdag, dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=params)
+    design = generate(qdag, cfg, params)
     if cfg.synth and design.dsp_estimate > ECP5_45F_MULT18:
         raise ValueError(f"{dag.name}: {design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D "
                          f"but the LFE5U-45F has {ECP5_45F_MULT18}, at reuse factor {cfg.reuse}; raise --reuse (shared "
@@ -327,8 +390,9 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
         from .vhdl import constant_products
 
         # products all by constants (smc-cf's folded gains), unshared: adders in LUTs close faster than MULT18X18D
-        nodsp = cfg.reuse == 1 and constant_products(qdag)
-        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz, nodsp=nodsp)
+        nodsp = cfg.reuse == 1 and (architecture_of(cfg) == "carry-save" or constant_products(qdag))
+        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz, nodsp=nodsp,
+                         placer=placer_of(cfg))
         report["synthesis"] = syn.as_dict()
         if syn.fmax_mhz:
             report["synthesis"]["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
@@ -375,7 +439,7 @@ def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] 
         from .synth import synthesise
 
         progress("[5/5] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        syn = synthesise([emitted.path], emitted.entity, out / "synth", target_mhz=cfg.clock_mhz)
+        syn = synthesise([emitted.path], emitted.entity, out / "synth", target_mhz=cfg.clock_mhz, placer=cfg.placer)
         report["synthesis"] = syn.as_dict()
         if syn.fmax_mhz:
             report["synthesis"]["latency_ns"] = emitted.latency * 1000.0 / syn.fmax_mhz
@@ -410,6 +474,6 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-__all__ = ["CONTROLLERS", "ExportConfig", "build_controller", "export", "export_policy", "quantisation_report",
-           "quantise",
+__all__ = ["ARCHITECTURES", "CONTROLLERS", "ExportConfig", "architecture_of", "build_controller", "export",
+           "export_policy", "generate", "placer_of", "quantisation_report", "quantise",
            "resolve_best", "simulate_bit_exact", "simulate_closed_loop", "test_vectors"]

@@ -183,7 +183,7 @@ def _exact_full(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> FixedFo
         return FixedFormat(max(x.width + frac - x.frac for x in a) + 1, frac)
     if node.op == "neg":
         return FixedFormat(a[0].width + 1, a[0].frac)
-    if node.op in ("cast", "output", "relu"):
+    if node.op in ("cast", "output", "relu", "clamp"):  # a clamp's bounds lie inside its argument's format
         return a[0]
     if node.op == "mul":
         for k, c in enumerate(node.args):  # by a power of two 2^p (integer 1 in its format): a shift, no growth

@@ -203,8 +203,47 @@ def vhdl_name(name: str) -> str:
     return ident
 
 
-def _bits(value: int, width: int) -> str:
+def bit_string(value: int, width: int) -> str:
+    """``value`` as ``width`` two's-complement bits, the body of a VHDL bit-string literal."""
     return format(value & ((1 << width) - 1), f"0{width}b")
+
+
+def port_names(qdag: QuantisedDag) -> tuple[dict[str, str], dict[str, str]]:
+    """(graph input name → VHDL port, graph output name → VHDL port).
+
+    :raises ValueError: names that collide as VHDL identifiers (VHDL is case-insensitive)."""
+    dag = qdag.dag
+    ports_in = {name: vhdl_name(name) for name in dag.inputs}
+    ports_out = {name: vhdl_name(name) for name in dag.outputs}
+    lowered = [p.lower() for p in (*ports_in.values(), *ports_out.values())]
+    if len(set(lowered)) != len(lowered):
+        raise ValueError(f"graph {dag.name!r}: input/output names collide as VHDL identifiers "
+                         f"(case-insensitive): {sorted(lowered)}")
+    return ports_in, ports_out
+
+
+def entity_declaration(qdag: QuantisedDag, entity: str, ports_in: Mapping[str, str],
+                       ports_out: Mapping[str, str]) -> list[str]:
+    """The header's port list, the library clauses and the entity (clk, rst, strobe, the graph's ports as
+    ``signed`` in their formats, valid): the interface every generated controller shares."""
+    dag = qdag.dag
+    lines = ["-- Ports:"]
+    lines += [f"--   {p:<12} in   {qdag.formats[dag.inputs[name]]}" for name, p in ports_in.items()]
+    lines += [f"--   {p:<12} out  {qdag.formats[dag.outputs[name]]}" for name, p in ports_out.items()]
+    lines += ["", "library ieee;", "use ieee.std_logic_1164.all;", "use ieee.numeric_std.all;", "",
+              f"entity {entity} is", "  port (", "    clk    : in  std_logic;", "    rst    : in  std_logic;",
+              "    strobe : in  std_logic;"]
+    lines += [f"    {p} : in  signed({qdag.formats[dag.inputs[name]].width - 1} downto 0);"
+              for name, p in ports_in.items()]
+    lines += [f"    {p} : out signed({qdag.formats[dag.outputs[name]].width - 1} downto 0);"
+              for name, p in ports_out.items()]
+    return lines + ["    valid  : out std_logic", "  );", f"end entity {entity};", ""]
+
+
+def architecture_end(ports_out: Mapping[str, str]) -> list[str]:
+    """The end of every generated architecture: each output port driven by its register ``out_<port>``, ``valid``
+    by ``valid_r``."""
+    return [f"  {p} <= out_{p};" for p in ports_out.values()] + ["  valid <= valid_r;", "end architecture rtl;"]
 
 
 @dataclasses.dataclass
@@ -277,12 +316,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
                    for u, members in unit_muls.items()}
     if n_units is not None:
         n_dsp = sum(dsp_blocks(wa, wb) for wa, wb in unit_widths.values())
-    ports_in = {name: vhdl_name(name) for name in dag.inputs}
-    ports_out = {name: vhdl_name(name) for name in dag.outputs}
-    lowered = [p.lower() for p in (*ports_in.values(), *ports_out.values())]
-    if len(set(lowered)) != len(lowered):
-        raise ValueError(f"graph {dag.name!r}: input/output names collide as VHDL identifiers "
-                         f"(case-insensitive): {sorted(lowered)}")
+    ports_in, ports_out = port_names(qdag)
     sig = {}
     for i, node in enumerate(dag.nodes):
         label = node_label(dag, i)
@@ -344,29 +378,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
           f" per stage; about {n_dsp} MULT18X18D), each pipelined: operands and product registered twice.")
     for k, v in params.items():
         w(f"-- {k}: {v}")
-    w("-- Ports:")
-    for name, p in ports_in.items():
-        w(f"--   {p:<12} in   {qdag.formats[dag.inputs[name]]}")
-    for name, p in ports_out.items():
-        w(f"--   {p:<12} out  {qdag.formats[dag.outputs[name]]}")
-    w("")
-    w("library ieee;")
-    w("use ieee.std_logic_1164.all;")
-    w("use ieee.numeric_std.all;")
-    w("")
-    w(f"entity {entity} is")
-    w("  port (")
-    w("    clk    : in  std_logic;")
-    w("    rst    : in  std_logic;")
-    w("    strobe : in  std_logic;")
-    for name, p in ports_in.items():
-        w(f"    {p} : in  {fmt_of(dag.inputs[name])};")
-    for name, p in ports_out.items():
-        w(f"    {p} : out {fmt_of(dag.outputs[name])};")
-    w("    valid  : out std_logic")
-    w("  );")
-    w(f"end entity {entity};")
-    w("")
+    lines += entity_declaration(qdag, entity, ports_in, ports_out)
     w(f"architecture rtl of {entity} is")
     w("  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate when sat")
     w("  -- (sat is false only where the formats prove that the value fits)")
@@ -422,14 +434,14 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     for i, node in enumerate(dag.nodes):
         f = qdag.formats[i]
         if node.op == "const":
-            w(f"  constant {sig[i]} : {fmt_of(i)} := \"{_bits(qdag.const_ints[i], f.width)}\";  "
+            w(f"  constant {sig[i]} : {fmt_of(i)} := \"{bit_string(qdag.const_ints[i], f.width)}\";  "
               f"-- {node.param!r} as {f}")
         elif node.op == "clamp":
             fa = qdag.formats[node.args[0]]
             lo, hi = qdag.clamp_ints[i]
-            w(f"  constant {sig[i]}_lo : signed({fa.width - 1} downto 0) := \"{_bits(lo, fa.width)}\";"
+            w(f"  constant {sig[i]}_lo : signed({fa.width - 1} downto 0) := \"{bit_string(lo, fa.width)}\";"
               f"  -- {node.param[0]!r}")
-            w(f"  constant {sig[i]}_hi : signed({fa.width - 1} downto 0) := \"{_bits(hi, fa.width)}\";"
+            w(f"  constant {sig[i]}_hi : signed({fa.width - 1} downto 0) := \"{bit_string(hi, fa.width)}\";"
               f"  -- {node.param[1]!r}")
         elif node.op in TABLE_OPS:
             table = qdag.tables[i]
@@ -437,7 +449,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
             table_types.append(i)
             w(f"  type {tname} is array (0 to {len(table) - 1}) of {fmt_of(i)};")
             w(f"  constant {sig[i]}_rom : {tname} := (  -- {node.op} over the argument's range, {f}")
-            entries = [f"\"{_bits(int(v), f.width)}\"" for v in table]
+            entries = [f"\"{bit_string(int(v), f.width)}\"" for v in table]
             for k in range(0, len(entries), 4):
                 w("    " + ", ".join(entries[k:k + 4]) + ("," if k + 4 < len(entries) else ""))
             w("  );")
@@ -574,15 +586,13 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     w("    end if;")
     w("  end process;")
     w("")
-    for p in ports_out.values():
-        w(f"  {p} <= out_{p};")
-    w("  valid <= valid_r;")
-    w("end architecture rtl;")
+    lines += architecture_end(ports_out)
     text = "\n".join(lines) + "\n"
     return VhdlDesign(entity, text, latency, stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
 
 
-__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "constant_products", "dsp_blocks",
+__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "bit_string", "constant_products",
+           "architecture_end", "dsp_blocks", "entity_declaration", "port_names",
            "dsp_count",
            "generate_vhdl", "is_multiplier", "op_delay", "power_of_two_product", "schedule", "schedule_split",
            "vhdl_name"]

@@ -94,7 +94,7 @@ def test_fast_form_is_the_law_with_the_rounded_gains():
 def test_fast_form_formats_are_exact_and_narrow():
     """The fast form's overrides make every node before the clamps exact, so no internal node can saturate, and
     drop fraction bits beyond the output's plus 3 guard bits (the adders stay ≤ 40 bits wide)."""
-    cfg = ExportConfig(joints=2, range_seconds=0.5)
+    cfg = ExportConfig(joints=2, range_seconds=0.5, architecture="pipeline")
     dag, overrides, params = build_controller(cfg)
     assert "gain_digits" in params and dag.name.endswith("_d4")
     assert any(str(v).startswith("exact:") for v in overrides.values())
@@ -118,8 +118,8 @@ def _design(entity: str, **config):
 
 @pytest.fixture(scope="module")
 def smc_cf_design():
-    """The default export: the shift-add form (gains to 4 signed digits), truncating."""
-    return _design("smc_cf")
+    """The shift-add form (gains to 4 signed digits), truncating, in the generic pipeline."""
+    return _design("smc_cf", architecture="pipeline")
 
 
 @pytest.fixture(scope="module")

@@ -104,12 +104,20 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     return dag
 
 
-def format_overrides(dag: Dag, output_width: int = 18, guard_bits: int = 3) -> dict[str, int | str]:
+def format_overrides(dag: Dag, output_width: int = 18, guard_bits: int = 3, carry_save: bool = False
+                     ) -> dict[str, int | str]:
     """Formats the law needs beyond the defaults: e = q_d − q exact (no rounding, no saturation), so that Δe
     (multiplied by Kb/Ts and Ka/(φ·Ts), up to 4·10⁵) keeps the inputs' resolution.
 
     In the fast form (``gain_digits``), Δe is exact too, and the shift-add trees and the sum τ get
-    :func:`~armbench.hdl.frontends.shift_add.shift_add_overrides`."""
+    :func:`~armbench.hdl.frontends.shift_add.shift_add_overrides`. With ``carry_save`` (the fast form for
+    :mod:`armbench.hdl.carry_save`), every node up to the output clamp is exact, the Ka clamp included: the
+    clamps and the output rounding are then the only narrowing."""
+    if carry_save:
+        if not is_shift_add(dag):
+            raise ValueError("the carry-save form needs smc-cf's shift-add graph (gain_digits set)")
+        pattern = r"d?e\d+|(?:tau_sum|kb_s|ka_s_phi|ka_sat)\d+(?:_[ta]\d+)?"
+        return {label: "exact" for label in dag.labels.values() if re.fullmatch(pattern, label)}
     if not is_shift_add(dag):
         return {label: "exact" for label in dag.labels.values() if re.fullmatch(r"e\d+", label)}
     return shift_add_overrides(dag, r"d?e\d+", r"(?:tau_sum|kb_s|ka_s_phi)(\d+)(?:_[ta]\d+)?", output_width,
