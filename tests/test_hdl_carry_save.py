@@ -118,6 +118,26 @@ def test_ghdl_detects_a_wrong_golden_model(carry_save_design, tmp_path):
 
 
 @needs_ghdl
+def test_ghdl_p_registers_are_ready_at_the_minimum_strobe_spacing(tmp_path):
+    """The testbench spaces strobes LATENCY + 1 cycles apart, the documented minimum: the design passes, and the
+    same design with its P registers loading one cycle later (ready only for LATENCY + 2) fails."""
+    cfg = ExportConfig(joints=2, range_seconds=1.0)
+    dag, overrides, _ = build_controller(cfg)
+    qdag, log, _ = quantise(dag, cfg, overrides)
+    design = generate(qdag, cfg)
+    late = (design.text.replace("  signal valid_r : std_logic;", "  signal valid_r, late_r : std_logic;")
+            .replace(f"        valid_r <= vpipe({LATENCY - 1});", f"        valid_r <= vpipe({LATENCY - 1});\n"
+                     "        late_r <= valid_r;")
+            .replace("if valid_r = '1' then  -- the cycle after the last stage", "if late_r = '1' then"))
+    assert late.count("late_r") == 2 + cfg.joints  # declared, assigned, read by each joint's P registers
+    for name, text, ok in (("on_time", design.text, True), ("late", late, False)):
+        path = tmp_path / f"{name}.vhd"
+        path.write_text(text)
+        res = simulate_bit_exact(qdag, design, path, tmp_path / name, 300, seed=0, log=log)
+        assert res["passed"] == ok and (res["outputs_differing"] == 0) == ok, (name, res["log_tail"])
+
+
+@needs_ghdl
 def test_ghdl_closed_loop_within_5_percent_of_the_exact_gain_law(carry_save_design, tmp_path):
     cfg, qdag, _, design = carry_save_design
     path = tmp_path / "smc_cf_cs.vhd"

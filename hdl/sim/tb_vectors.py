@@ -3,7 +3,9 @@
 Stimuli come from the ``.npz`` in ``ARMBENCH_TB_VECTORS`` (written by :func:`write_vectors`): input port names and
 integers (T, n_in), expected output integers (T, n_out), the latency. For each sample the inputs are set, strobe
 is pulsed for one cycle, the test checks that ``valid`` rises exactly ``latency`` cycles after the strobe edge,
-reads the outputs and compares them bit for bit. The integers read back go to ``ARMBENCH_TB_RESULT`` (.npz).
+reads the outputs and compares them bit for bit; the next strobe follows at once, ``latency + 1`` cycles after the
+last (the closest spacing the generated designs allow, so their delay and P registers are checked at it). The
+integers read back go to ``ARMBENCH_TB_RESULT`` (.npz).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ def read_result(path: str | Path) -> dict[str, np.ndarray]:
 try:  # the module is imported by pytest too (for write_vectors); cocotb only exists inside the simulator run
     import cocotb
     from cocotb.clock import Clock
-    from cocotb.triggers import ClockCycles, ReadOnly, RisingEdge
+    from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly, RisingEdge
 except ImportError:  # pragma: no cover
     cocotb = None
 
@@ -69,7 +71,9 @@ if cocotb is not None:
         else:
             raise AssertionError(f"valid did not rise within {latency} cycles")
         out = [p.value.to_signed() for p in out_ports]
-        await RisingEdge(dut.clk)  # leave the read-only phase; strobes are latency + 2 cycles apart
+        # leave the read-only phase at the falling edge, so that the next strobe is registered at the next rising
+        # edge: strobes latency + 1 cycles apart, the closest the generated designs allow
+        await FallingEdge(dut.clk)
         return out
 
     @cocotb.test()
