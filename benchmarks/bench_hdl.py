@@ -18,10 +18,17 @@ import argparse
 import dataclasses
 import time
 
-from armbench.hdl.export import ExportConfig, architecture_of, build_controller, generate, placer_of, quantise
+from armbench.hdl.export import (
+    ExportConfig,
+    architecture_of,
+    build_controller,
+    generate,
+    nodsp_of,
+    placer_of,
+    quantise,
+)
 from armbench.hdl.report import synthesis_table
 from armbench.hdl.synth import ECP5_45F_MULT18, NEXTPNR_PLACERS, synthesise
-from armbench.hdl.vhdl import constant_products
 
 
 def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, dsp: str = "auto",
@@ -33,10 +40,9 @@ def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, d
     are not shared (reuse 1) or the design is carry-save, "on" always uses MULT18X18D, "off" never."""
     cfg = ExportConfig(controller=controller, joints=6, clock_mhz=clock_mhz, range_seconds=3.0,
                        gain_digits=gain_digits, architecture=architecture, placer=placer)
-    carry_save = architecture_of(cfg) == "carry-save"
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
-    for r in ([reuse] if reuse else [1] if carry_save else [1, 2, 3, 4, 6, 8, 12, 16]):
+    for r in ([reuse] if reuse else [1, 2, 3, 4, 6, 8, 12, 16]):
         design = generate(qdag, dataclasses.replace(cfg, reuse=r, clock_mhz=schedule_mhz or clock_mhz))
         if design.dsp_estimate <= ECP5_45F_MULT18:
             break
@@ -49,7 +55,7 @@ def run(controller: str, clock_mhz: float, out: str, reuse: int | None = None, d
     pathlib.Path(path).parent.mkdir(parents=True, exist_ok=True)
     pathlib.Path(path).write_text(design.text)
     t0 = time.perf_counter()
-    nodsp = dsp == "off" or (dsp == "auto" and r == 1 and (carry_save or constant_products(qdag)))
+    nodsp = dsp == "off" or (dsp == "auto" and nodsp_of(qdag, dataclasses.replace(cfg, reuse=r)))
     syn = synthesise([path], design.entity, f"{out}/{controller}/synth", target_mhz=clock_mhz, nodsp=nodsp,
                      seed=seed, placer=placer_of(cfg))
     row = {**syn.as_dict(), "latency_cycles": design.latency, "seconds": time.perf_counter() - t0, "reuse": r,

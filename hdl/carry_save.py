@@ -108,6 +108,14 @@ class JointPlan:
     input_width: int    # the widest input the sums read, bits
 
 
+def _require_exact(qdag: QuantisedDag, i: int) -> None:
+    """Raise unless node ``i`` keeps its raw value: no fraction bit dropped, no saturation possible."""
+    f = qdag.formats[i]
+    if f.frac < qdag.raw[i].frac or qdag.saturates[i]:
+        raise ValueError(f"carry-save: {node_label(qdag.dag, i)} ({qdag.dag.nodes[i].op}, {f}) rounds or saturates; "
+                         "every node before the clamps must be exact (smc_cf.format_overrides(..., carry_save=True))")
+
+
 def _linear(qdag: QuantisedDag, i: int, memo: dict[int, dict[tuple[str, str], Fraction]]
             ) -> dict[tuple[str, str], Fraction]:
     """Node ``i``'s value as Σ coefficient · input integer, keys ("now"|"prev", input name); checks that every node
@@ -116,9 +124,8 @@ def _linear(qdag: QuantisedDag, i: int, memo: dict[int, dict[tuple[str, str], Fr
         return memo[i]
     dag = qdag.dag
     node, f = dag.nodes[i], qdag.formats[i]
-    if node.op not in ("input", "const", "delay") and (f.frac < qdag.raw[i].frac or qdag.saturates[i]):
-        raise ValueError(f"carry-save: {node_label(dag, i)} ({node.op}, {f}) rounds or saturates; every node before "
-                         "the clamps must be exact (smc_cf.format_overrides(..., carry_save=True))")
+    if node.op not in ("input", "const", "delay"):
+        _require_exact(qdag, i)
     args = [] if node.op == "delay" else [_linear(qdag, j, memo) for j in node.args]
     if node.op == "input":
         form = {("now", node.param): Fraction(1, 2**f.frac) if f.frac >= 0 else Fraction(2**-f.frac)}
@@ -185,9 +192,7 @@ def plan_joints(qdag: QuantisedDag, max_width: int | None = None) -> list[JointP
         l_node = next(x for x in dag.nodes[s].args if x != sw) if dag.nodes[s].args.count(sw) == 1 else sw
         a_node = dag.nodes[sw].args[0]
         for i in (sw, s):
-            if qdag.formats[i].frac < qdag.raw[i].frac or qdag.saturates[i]:
-                raise ValueError(f"carry-save: {node_label(dag, i)} ({qdag.formats[i]}) rounds or saturates; it "
-                                 "must be exact (smc_cf.format_overrides(..., carry_save=True))")
+            _require_exact(qdag, i)
         if qdag.formats[o] != qdag.formats[c]:
             raise ValueError(f"carry-save: output {name!r} re-aligns its clamp ({qdag.formats[c]} → "
                              f"{qdag.formats[o]}); give them one format")
@@ -260,8 +265,8 @@ class _Compressors:
 class _Joint:
     """The VHDL of one joint: declarations, constants and its process."""
 
-    def __init__(self, j: int, plan: JointPlan, ports_in: Mapping[str, str]):
-        self.j, self.plan, self.ports = j, plan, ports_in
+    def __init__(self, j: int, plan: JointPlan):
+        self.j, self.plan = j, plan
         self.consts: dict[int, str] = {}
         self.decl: list[str] = []
         self.body: list[str] = []
@@ -401,7 +406,7 @@ def generate_carry_save_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
 
 def _emit_joint(j: int, plan: JointPlan, ports_in: Mapping[str, str], port_out: str) -> _Joint:
     """Declarations and the process of output ``j`` (stages 0–3 and the P registers' pipeline)."""
-    jt = _Joint(j, plan, ports_in)
+    jt = _Joint(j, plan)
     wd, t_sum = plan.width, plan.l_sum + plan.a_sum
     # the P registers: the previous sample's part of each sum, k·(x − y) (smc-cf's e_prev), plus every constant of
     # the sum's stage-0 tree. P stage 0: ¬y; 1: d = x + ¬y + 1; 2: the L and A parts as compressor trees of d; 3: T's
@@ -440,7 +445,6 @@ def _emit_joint(j: int, plan: JointPlan, ports_in: Mapping[str, str], port_out: 
                # share its A xor B with the compressors of T's copies, a carry cell before them
                f"      pp_l2_{j} <= pp_l_{j};", f"      pp_a2_{j} <= pp_a_{j};"]
     p_reset = {p: jt.const(c) for p, c in p_const.items()}
-    p_offsets = p_const
     # stage 0: L, A, and T three times (its copies differ only in P, the last operand)
     s0 = _Compressors("z")
     s0_out = {name: s0.reduce(ops[src][0] + [f"p_{name}_{j}"], 4, STAGE0_LEVELS) for name, src in
@@ -461,7 +465,7 @@ def _emit_joint(j: int, plan: JointPlan, ports_in: Mapping[str, str], port_out: 
                f"  type w{j}_vec is array (natural range <>) of w{j}_t;",
                *(f"  constant {n} : w{j}_t := \"{bit_string(v, wd)}\";" for v, n in jt.consts.items()),
                *jt.decl,
-               f"  signal {', '.join(f'p_{p}_{j}' for p in p_offsets)} : w{j}_t;",
+               f"  signal {', '.join(f'p_{p}_{j}' for p in p_const)} : w{j}_t;",
                *(f"  signal s0_{n}_{j} : w{j}_vec(0 to {len(vs) - 1});" for n, vs in s0_out.items()),
                *(f"  signal s1_{n}_{j} : w{j}_vec(0 to {len(vs) - 1});" for n, vs in pairs.items()),
                f"  signal ta_{j}, tb_{j}, tc_{j} : signed({ow - 1} downto 0);",
@@ -477,7 +481,7 @@ def _emit_joint(j: int, plan: JointPlan, ports_in: Mapping[str, str], port_out: 
     b.append("    if rising_edge(clk) then")
     b += pp_code
     b.append("      if rst = '1' then")
-    b += [f"        p_{p}_{j} <= {p_reset[p]};" for p in p_offsets]
+    b += [f"        p_{p}_{j} <= {p_reset[p]};" for p in p_const]
     b.append(f"        out_{port_out} <= (others => '0');")
     b.append("      else")
     b.append("        if valid_r = '1' then  -- the cycle after the last stage")

@@ -150,6 +150,15 @@ def placer_of(cfg: ExportConfig) -> str | None:
     return "static" if architecture_of(cfg) == "carry-save" else None
 
 
+def nodsp_of(qdag: QuantisedDag, cfg: ExportConfig) -> bool:
+    """Whether synthesis builds the products in LUTs (``synth_ecp5 -nodsp``): unshared (reuse 1) and either the
+    carry-save form (no products at all) or every product by a constant (smc-cf's folded gains), where adders in
+    LUTs close faster than MULT18X18D."""
+    from .vhdl import constant_products
+
+    return cfg.reuse == 1 and (architecture_of(cfg) == "carry-save" or constant_products(qdag))
+
+
 def generate(qdag: QuantisedDag, cfg: ExportConfig, parameters: Mapping[str, Any] | None = None) -> VhdlDesign:
     """The VHDL of ``qdag`` in ``cfg``'s architecture (see :func:`architecture_of`)."""
     if architecture_of(cfg) == "carry-save":
@@ -249,7 +258,7 @@ def test_vectors(qdag: QuantisedDag, n: int, seed: int, log: Mapping[str, np.nda
     fmts = [qdag.input_format(k) for k in names]
     n_full = n_walk = (n - 8) // 3
     n_typical = n - 8 - n_full - n_walk
-    log_len = min(len(np.atleast_1d(log[k])) for k in names if k in log) if log and any(k in log for k in names) else 0
+    log_len = min((len(np.atleast_1d(log[k])) for k in names if k in log), default=0) if log else 0
     start = int(rng.integers(0, max(log_len - n_walk, 0) + 1))
     cols = []
     for k, f in enumerate(fmts):
@@ -387,12 +396,8 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
         from .synth import synthesise
 
         progress("[6/6] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        from .vhdl import constant_products
-
-        # products all by constants (smc-cf's folded gains), unshared: adders in LUTs close faster than MULT18X18D
-        nodsp = cfg.reuse == 1 and (architecture_of(cfg) == "carry-save" or constant_products(qdag))
-        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz, nodsp=nodsp,
-                         placer=placer_of(cfg))
+        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz,
+                         nodsp=nodsp_of(qdag, cfg), placer=placer_of(cfg))
         report["synthesis"] = syn.as_dict()
         if syn.fmax_mhz:
             report["synthesis"]["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
@@ -439,7 +444,8 @@ def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] 
         from .synth import synthesise
 
         progress("[5/5] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        syn = synthesise([emitted.path], emitted.entity, out / "synth", target_mhz=cfg.clock_mhz, placer=cfg.placer)
+        syn = synthesise([emitted.path], emitted.entity, out / "synth", target_mhz=cfg.clock_mhz,
+                         placer=placer_of(cfg))
         report["synthesis"] = syn.as_dict()
         if syn.fmax_mhz:
             report["synthesis"]["latency_ns"] = emitted.latency * 1000.0 / syn.fmax_mhz
@@ -475,5 +481,5 @@ def _json_default(obj: Any) -> Any:
 
 
 __all__ = ["ARCHITECTURES", "CONTROLLERS", "ExportConfig", "architecture_of", "build_controller", "export",
-           "export_policy", "generate", "placer_of", "quantisation_report", "quantise",
+           "export_policy", "generate", "nodsp_of", "placer_of", "quantisation_report", "quantise",
            "resolve_best", "simulate_bit_exact", "simulate_closed_loop", "test_vectors"]

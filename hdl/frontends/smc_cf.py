@@ -33,6 +33,8 @@ from armbench.hdl.dag import Dag
 from .gains import joint_gains
 from .shift_add import is_shift_add, shift_add, shift_add_overrides, signed_digits
 
+_ERRORS = r"d?e\d+"  # the labels of e and Δe
+_SUMS = "tau_sum|kb_s|ka_s_phi"  # the sums' labels (with a joint number, and _t/_a for their terms and adds)
 SAMPLE_TIME = 1e-3  # s: the control period (seed 000's Sample_clk; armbench's physics step)
 
 
@@ -116,11 +118,11 @@ def format_overrides(dag: Dag, output_width: int = 18, guard_bits: int = 3, carr
     if carry_save:
         if not is_shift_add(dag):
             raise ValueError("the carry-save form needs smc-cf's shift-add graph (gain_digits set)")
-        pattern = r"d?e\d+|(?:tau_sum|kb_s|ka_s_phi|ka_sat)\d+(?:_[ta]\d+)?"
+        pattern = rf"{_ERRORS}|(?:{_SUMS}|ka_sat)\d+(?:_[ta]\d+)?"
         return {label: "exact" for label in dag.labels.values() if re.fullmatch(pattern, label)}
     if not is_shift_add(dag):
         return {label: "exact" for label in dag.labels.values() if re.fullmatch(r"e\d+", label)}
-    return shift_add_overrides(dag, r"d?e\d+", r"(?:tau_sum|kb_s|ka_s_phi)(\d+)(?:_[ta]\d+)?", output_width,
+    return shift_add_overrides(dag, _ERRORS, rf"(?:{_SUMS})(\d+)(?:_[ta]\d+)?", output_width,
                                guard_bits)
 
 
