@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from armbench.core.seeds import EVALUATE_SEED_START, STUDY_EVAL_SEED0
+
 
 def _parse_gains(text: str | None, robot: str | None, base: str | None) -> dict[str, Any] | None:
     """``--gains``: a YAML file (a gains mapping, or ``armbench tune``'s robot → controller → gains) or
@@ -87,7 +89,7 @@ def _evaluate_checked(args: argparse.Namespace) -> int:
 
     from armbench.agents.evaluation import evaluate, metrics_table, plot_episode
     from armbench.agents.loading import load_agent
-    from armbench.experiments.reproduce.report import write_text_atomically
+    from armbench.core.files import write_text_atomically
 
     agent = load_agent(args.model)
     if args.robot is not None:  # an explicit robot must be the model's (ValueError naming both otherwise)
@@ -142,8 +144,9 @@ def register(sub: Any) -> None:
     ev.add_argument("--scenario", help="scenario (default: the training scenario)")
     ev.add_argument("--backend", choices=["pybullet", "analytic"], help="plant (default: the training one)")
     ev.add_argument("--robot", choices=["puma560", "prob"], help="check the model is this robot's (default: its own)")
-    ev.add_argument("--seed-start", dest="seed_start", type=int, default=95_000,
-                    help="first seed (default 95000; seeds 95000-99999 are held out from training and selection)")
+    ev.add_argument("--seed-start", dest="seed_start", type=int, default=EVALUATE_SEED_START,
+                    help=f"first seed (default {EVALUATE_SEED_START}; seeds {EVALUATE_SEED_START}-"
+                         f"{STUDY_EVAL_SEED0 - 1} are held out from training and selection)")
     ev.add_argument("--out", help="output folder (default <run>/evaluation)")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=_evaluate)

@@ -1,15 +1,9 @@
 """Training configuration: :class:`TrainConfig`, the profiles of ``hyperparameters.yaml`` and the seed ranges.
 
-Seed ranges (every episode's disturbance draws come from its reset seed, see ``armbench.envs.scenarios``):
-
-| range | used by |
-|---|---|
-| [0, 80 000) | training resets (drawn per episode from ``SeedSequence([cfg.seed, env index, episode index])``) |
-| :data:`EVAL_SEEDS` = 90 000 … 90 009 | the periodic evaluation during training (best-model selection) |
-| [95 000, 100 000) | ``armbench evaluate`` and ``benchmarks/bench_residual.py`` (from 95 000 up) |
-| ≥ 100 000 | the study (issue 6) |
-
-So training never sees an evaluation seed, and the best model is not selected on the seeds it is reported on.
+The seeds a run uses come from the seed plan (:mod:`armbench.core.seeds`): training resets in [0, 80 000), the
+periodic evaluation (best-model selection) on 90 000 … 90 009, ``armbench evaluate`` from 95 000, the study from
+100 000; so training never sees an evaluation seed, and the best model is not selected on the seeds it is reported
+on.
 """
 
 from __future__ import annotations
@@ -20,17 +14,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-#: the held-out seeds of the periodic evaluation during training (never used by training resets)
-EVAL_SEEDS: tuple[int, ...] = tuple(range(90_000, 90_010))
-#: training resets draw their seeds in [0, TRAIN_SEED_END)
-TRAIN_SEED_END = 80_000
-#: first seed of ``armbench evaluate`` and of the benchmark (held out from training and from model selection)
-EVALUATE_SEED_START = 95_000
-#: the study's seeds start here
-STUDY_SEED_START = 100_000
+from armbench.core.robots import ROBOTS
 
 ALGOS = ("sac", "td3", "ppo")
-ROBOTS = ("puma560", "prob")
 BACKENDS = ("pybullet", "analytic")
 HYPERPARAMETERS_FILE = Path(__file__).with_name("hyperparameters.yaml")
 #: keys of hyperparameters.yaml that are armbench's, not the SB3 constructor's
@@ -108,7 +94,7 @@ class TrainConfig:
             if value not in accepted:
                 raise ValueError(f"unknown {name} {value!r}; accepted: {list(accepted)}")
 
-        choice("robot", self.robot, ROBOTS)
+        choice("robot", self.robot, list(ROBOTS))
         choice("base", self.base, ("none", *CONTROLLERS))
         choice("algo", self.algo, ALGOS)
         choice("profile", self.profile, tuple(PROFILES))
@@ -149,7 +135,7 @@ class TrainConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists instead of arrays) for YAML."""
-        from armbench.files import to_plain
+        from armbench.core.files import to_plain
 
         return to_plain(dataclasses.asdict(self))
 
@@ -163,5 +149,4 @@ class TrainConfig:
         return cls(**dict(data))
 
 
-__all__ = ["ALGOS", "EVALUATE_SEED_START", "EVAL_SEEDS", "PROFILES", "STUDY_SEED_START", "TRAIN_SEED_END",
-           "TrainConfig", "hyperparameters"]
+__all__ = ["ALGOS", "PROFILES", "TrainConfig", "hyperparameters"]

@@ -1,10 +1,10 @@
 """Evaluation of a trained agent against its base controller alone, on the same held-out seeds.
 
 :func:`evaluate` runs ``episodes`` episodes (seeds ``seed_start, seed_start + 1, …``; default from
-:data:`~armbench.agents.config.EVALUATE_SEED_START` = 95 000, held out from training and from best-model
+:data:`~armbench.core.seeds.EVALUATE_SEED_START` = 95 000, held out from training and from best-model
 selection) of the agent and of its base alone (the same controller and gains as the env's torque hook with no
-residual; nothing for pure RL), records every physics step (:func:`armbench.experiments.episodes.record_episode`)
-and summarises each run with :func:`armbench.experiments.metrics.summarize`. :func:`metrics_table` prints mean and
+residual; nothing for pure RL), records every physics step (:func:`armbench.core.episodes.record_episode`)
+and summarises each run with :func:`armbench.core.metrics.summarize`. :func:`metrics_table` prints mean and
 95% CI (Student t over episodes) and the paired relative reduction of the agent versus the base;
 :func:`plot_episode` draws tracking and torque of one seed.
 """
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.agents.config import EVALUATE_SEED_START
+from armbench.core.seeds import EVALUATE_SEED_START
 
 #: the table's rows: (label, unit, reducer of summarize's dict to one number per episode)
 TABLE_METRICS: tuple[tuple[str, str, Any], ...] = (
@@ -70,21 +70,21 @@ class Evaluation:
 
 def base_env(agent: Any, scenario: str, backend: str) -> Any:
     """The scenario env with the agent's base controller (same gains) as its torque hook and no residual."""
-    from armbench.baselines import attach_as_torque_hook, make_controller
+    from armbench.baselines import attach_controller, make_controller
     from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
 
     cfg = agent.config
     env = make_scenario_env(cfg.robot, scenario, backend=backend, control_dt=cfg.control_dt)
-    attach_as_torque_hook(make_controller(cfg.base, load_model(cfg.robot), **dict(cfg.gains or {})), env)
+    attach_controller(make_controller(cfg.base, load_model(cfg.robot), **dict(cfg.gains or {})), env)
     return env
 
 
 def evaluate(agent: Any, scenario: str | None = None, episodes: int = 20, seed_start: int = EVALUATE_SEED_START,
              backend: str | None = None, progress: bool = False) -> Evaluation:
     """Run the agent and its base alone on seeds ``seed_start … seed_start + episodes − 1`` (module docstring)."""
-    from armbench.experiments.episodes import record_episode
-    from armbench.experiments.metrics import summarize
+    from armbench.core.episodes import record_episode
+    from armbench.core.metrics import summarize
 
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
@@ -145,7 +145,7 @@ def metrics_table(ev: Evaluation) -> str:
 
 def plot_episode(ev: Evaluation, path: str | Path, index: int = 0) -> Path:
     """PNG of episode ``index``: q vs q_ref per joint (agent and base) and the commanded torques."""
-    from armbench.experiments.reproduce.report import pyplot, save_figure_atomically
+    from armbench.core.files import pyplot, save_figure_atomically
 
     plt = pyplot()
     who_list = list(ev.records)

@@ -5,7 +5,7 @@ Which statistics go with which model file:
 | model file | VecNormalize file |
 |---|---|
 | ``model.zip`` (final) | ``vecnormalize.pkl`` |
-| ``best_model.zip`` (best on EVAL_SEEDS) | ``best_vecnormalize.pkl`` |
+| ``best_model.zip`` (best on AGENT_EVAL_SEEDS) | ``best_vecnormalize.pkl`` |
 | ``checkpoints/rl_model_<N>_steps.zip`` | ``checkpoints/rl_model_vecnormalize_<N>_steps.pkl`` |
 
 A missing VecNormalize file is an error (an un-normalised observation would silently give another policy).

@@ -1,8 +1,9 @@
 """Residual policy learning on a baseline controller: :class:`ResidualWrapper` and :func:`make_residual_env`.
 
-The base controller runs as the env's torque hook at every physics step (1 ms) from the measured state; the
-agent's action a ∈ [-1, 1]^k (k active joints) is held over its control period (the env's ``control_dt``, 10 ms by
-default) and the hook applies, on each active joint j::
+The base controller runs as the env's sub-step controller (:mod:`armbench.envs.substep`) at every physics step
+(1 ms) from the measured state; the agent's action a ∈ [-1, 1]^k (k active joints) is held over its control
+period (the env's ``control_dt``, 10 ms by default) and the wrapper's sub-step controller
+(:class:`ResidualDrive`) applies, on each active joint j::
 
     τ_base,j  = clip(base_j(t, q_meas, q̇_meas, ref), ±τ_max,j)        (the drive saturates the base alone too)
     τ_res,j   = alpha · τ_max,j · a_j                                    (|τ_res,j| ≤ alpha · τ_max,j always)
@@ -13,8 +14,9 @@ RL through the same interface (τ_base = 0; ``alpha`` then defaults to 1, the fu
 
 Observation (float32; :attr:`ResidualWrapper.observation_terms` lists them in order): the env's terms (default
 q, q̇, q_ref, q̇_ref, q̈_ref, e, ė, ∫e over the active joints, SI units), then τ_base / τ_max of the last physics
-step, then the base's sliding variable S (rad/s; only for bases that expose one: smc, smc-cf, fuzzy-hybrid,
-dob-ismc), then the episode phase t / T. After a reset τ_base and S are 0 (the base has not run yet).
+step, then the base's sliding variable S (rad/s; only for bases that expose one, ``"s"`` in their
+:attr:`~armbench.baselines.Controller.signals`: smc, smc-cf, fuzzy-hybrid, dob-ismc), then the episode phase
+t / T. After a reset τ_base and S are 0 (the base has not run yet).
 
 Reward: the env's reward with its weights, with the effort and rate terms taken on the residual action a (the env
 sees a zero action, so its own effort and rate terms are 0):
@@ -33,8 +35,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-#: bases whose controller exposes its sliding variable as ``controller.s`` (rad/s)
-SLIDING_BASES = ("smc", "smc-cf", "fuzzy-hybrid", "dob-ismc")
 #: the error (rad, every active joint) a diverged episode is charged for each of its remaining steps
 DIVERGED_ERROR = np.pi / 2
 #: default residual bound, fraction of each torque limit: residual bases / pure RL
@@ -46,11 +46,43 @@ def default_alpha(base: str) -> float:
     return DEFAULT_ALPHA["none"] if base == "none" else DEFAULT_ALPHA["residual"]
 
 
+class ResidualDrive:
+    """The residual wrapper's sub-step controller: the base's drive (clipped, locked joints zeroed) plus the held
+    residual, clipped at the limits; it logs both torques of every physics step.
+
+    :param base: the base's :class:`~armbench.baselines.ControllerDrive`, or ``None`` (pure RL: τ_base = 0).
+    :param torque_limit: each joint's limit, N·m (n,).
+    """
+
+    def __init__(self, base: Any, torque_limit: np.ndarray):
+        self.base = base
+        self._limit = np.asarray(torque_limit, dtype=np.float64)
+        #: the residual torque held over the control period, N·m (n,)
+        self.residual = np.zeros_like(self._limit)
+        #: the base's torque of the last physics step, N·m (n,)
+        self.tau_base = np.zeros_like(self._limit)
+        self.log_base: list[np.ndarray] = []
+        self.log_total: list[np.ndarray] = []
+
+    def reset(self) -> None:
+        if self.base is not None:
+            self.base.reset()
+
+    def torque(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Any) -> np.ndarray:
+        limit = self._limit
+        tau_base = self.base.torque(t, q, qd, ref) if self.base is not None else np.zeros_like(limit)
+        total = np.clip(tau_base + self.residual, -limit, limit)
+        self.tau_base = tau_base
+        self.log_base.append(tau_base)
+        self.log_total.append(total)
+        return total
+
+
 class ResidualWrapper(gym.Wrapper):
     """A bounded residual torque on top of a baseline controller (module docstring).
 
-    :param env: an armbench tracking env (``TrackingEnv``, possibly wrapped by ``gym.make``); its torque hook is
-        taken over by this wrapper.
+    :param env: an armbench tracking env (``TrackingEnv``, possibly wrapped by ``gym.make``); its sub-step
+        controller is this wrapper's :class:`ResidualDrive`.
     :param base: a controller name of :mod:`armbench.baselines` (``"ctc-pd"``, ``"smc"``, …), ``"none"`` (pure RL),
         or a ready :class:`~armbench.baselines.Controller` object.
     :param alpha: residual bound as a fraction of each joint's torque limit, in (0, 1]; ``None`` → 0.2 with a base,
@@ -62,7 +94,7 @@ class ResidualWrapper(gym.Wrapper):
                  gains: Mapping[str, Any] | None = None):
         super().__init__(env)
         inner = env.unwrapped
-        for attr in ("torque_hook", "limits", "active", "observation_terms", "reference", "episode_steps"):
+        for attr in ("set_substep_controller", "limits", "active", "observation_terms", "reference", "episode_steps"):
             if not hasattr(inner, attr):
                 raise ValueError(f"env must be an armbench TrackingEnv (missing {attr!r}), got {type(inner).__name__}")
         self.base_name, self.controller = self._make_base(base, inner, gains)
@@ -77,7 +109,7 @@ class ResidualWrapper(gym.Wrapper):
         self._limit = np.asarray(inner.limits.torque, dtype=np.float64)
         self._res_scale = np.zeros(n)
         self._res_scale[self._active] = self.alpha * self._limit[self._active]
-        self._has_s = self.base_name in SLIDING_BASES
+        self._has_s = self.controller is not None and "s" in getattr(self.controller, "signals", ())
         k = self._active.size
         terms = [*inner.observation_terms]
         if self.base_name != "none":
@@ -92,19 +124,14 @@ class ResidualWrapper(gym.Wrapper):
         self.observation_space = spaces.Box(-bound, bound, (size,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (k,), dtype=np.float32)
         self._zero_action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-        self._residual = np.zeros(n)
         self._prev_action = np.zeros(k)
-        self._tau_base = np.zeros(n)
-        self._log_base: list[np.ndarray] = []
-        self._log_total: list[np.ndarray] = []
-        # the base as the env's own per-physics-step hook (reset when time goes back, clipped at the limits, locked
-        # joints zeroed); this wrapper's hook then adds the held residual on top
-        self._base_hook = None
+        base_drive = None
         if self.controller is not None:
-            from armbench.baselines import attach_as_torque_hook
+            from armbench.baselines import ControllerDrive
 
-            self._base_hook = attach_as_torque_hook(self.controller, env)
-        inner.torque_hook = self._hook
+            base_drive = ControllerDrive.for_env(self.controller, env)
+        self.drive = ResidualDrive(base_drive, self._limit)
+        inner.set_substep_controller(self.drive)
 
     # -- construction ---------------------------------------------------------------------------------------------
     @staticmethod
@@ -127,23 +154,13 @@ class ResidualWrapper(gym.Wrapper):
             return type(base).__name__, base
         raise ValueError(f"base must be a controller name ({['none', *CONTROLLERS]}) or a Controller, got {base!r}")
 
-    # -- the torque hook (every physics step) ---------------------------------------------------------------------
-    def _hook(self, t: float, q: np.ndarray, qd: np.ndarray, ref) -> np.ndarray:
-        limit = self._limit
-        tau_base = self._base_hook(t, q, qd, ref) if self._base_hook is not None else np.zeros_like(limit)
-        total = np.clip(tau_base + self._residual, -limit, limit)
-        self._tau_base = tau_base
-        self._log_base.append(tau_base)
-        self._log_total.append(total)
-        return total
-
     # -- gym API --------------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if self.controller is not None:
             self.controller.reset()
-        self._residual = np.zeros_like(self._limit)
+        self.drive.residual = np.zeros_like(self._limit)
         self._prev_action = np.zeros(self._active.size)
-        self._tau_base = np.zeros_like(self._limit)
+        self.drive.tau_base = np.zeros_like(self._limit)
         obs, info = self.env.reset(seed=seed, options=options)
         return self._observation(obs), info
 
@@ -153,9 +170,10 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"action must be {self.action_space.shape[0]} finite values in [-1, 1] (residual "
                              f"torque / (alpha · torque limit) of joints {self._active.tolist()}), got {action!r}")
         a = np.clip(a, -1.0, 1.0)
-        self._residual = np.zeros_like(self._limit)
-        self._residual[self._active] = a * self._res_scale[self._active]
-        self._log_base, self._log_total = [], []
+        residual = np.zeros_like(self._limit)
+        residual[self._active] = a * self._res_scale[self._active]
+        self.drive.residual = residual
+        self.drive.log_base, self.drive.log_total = [], []
         obs, reward, terminated, truncated, info = self.env.step(self._zero_action)
         w = self._inner.reward_weights
         da = a - self._prev_action
@@ -166,16 +184,16 @@ class ResidualWrapper(gym.Wrapper):
             reward -= max(remaining, 0) * w["error"] * self._active.size * DIVERGED_ERROR**2
         self._prev_action = a
         info = dict(info)
-        info["residual_torque"] = self._residual.copy()
-        info["base_torque_steps"] = np.array(self._log_base)      # (physics steps, n), N·m, after the base's clip
-        info["total_torque_steps"] = np.array(self._log_total)    # (physics steps, n), N·m, sent to the env
+        info["residual_torque"] = residual.copy()
+        info["base_torque_steps"] = np.array(self.drive.log_base)    # (physics steps, n), N·m, after the base's clip
+        info["total_torque_steps"] = np.array(self.drive.log_total)  # (physics steps, n), N·m, sent to the env
         return self._observation(obs), reward, terminated, truncated, info
 
     def _observation(self, obs: np.ndarray) -> np.ndarray:
         a = self._active
         parts = [np.asarray(obs, dtype=np.float64)]
         if self.controller is not None:
-            parts.append(self._tau_base[a] / self._limit[a])
+            parts.append(self.drive.tau_base[a] / self._limit[a])
         if self._has_s:
             parts.append(np.asarray(self.controller.s, dtype=np.float64)[a])
         inner = self._inner
@@ -185,7 +203,7 @@ class ResidualWrapper(gym.Wrapper):
         return np.clip(out, -bound, bound).astype(np.float32)
 
     def close(self):
-        self._inner.torque_hook = None
+        self._inner.set_substep_controller(None)
         super().close()
 
 
@@ -200,4 +218,4 @@ def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha:
     return ResidualWrapper(env, base=base, alpha=alpha, gains=gains)
 
 
-__all__ = ["DEFAULT_ALPHA", "DIVERGED_ERROR", "SLIDING_BASES", "ResidualWrapper", "default_alpha", "make_residual_env"]
+__all__ = ["DEFAULT_ALPHA", "DIVERGED_ERROR", "ResidualDrive", "ResidualWrapper", "default_alpha", "make_residual_env"]

@@ -4,7 +4,7 @@ A run folder holds::
 
     config.yaml            the TrainConfig, the resolved hyperparameters, seed ranges, package versions, status
     model.zip              the final model                    vecnormalize.pkl       its VecNormalize statistics
-    best_model.zip         best on EVAL_SEEDS (periodic eval)  best_vecnormalize.pkl  the statistics at that time
+    best_model.zip         best on AGENT_EVAL_SEEDS (periodic eval)  best_vecnormalize.pkl  the statistics at that time
     checkpoints/           rl_model_<N>_steps.zip (+ _replay_buffer_ and _vecnormalize_ files of the latest one)
     eval/evaluations.npz   SB3's EvalCallback log            tb/                    TensorBoard logs
 
@@ -15,7 +15,6 @@ nothing); Ctrl-C saves a checkpoint and raises :class:`TrainingInterrupted`.
 from __future__ import annotations
 
 import functools
-import os
 import re
 import sys
 from collections.abc import Sequence
@@ -24,7 +23,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from armbench.agents.config import ARMBENCH_KEYS, EVAL_SEEDS, TRAIN_SEED_END, TrainConfig
+from armbench.agents.config import ARMBENCH_KEYS, TrainConfig
+from armbench.core.seeds import AGENT_EVAL_SEEDS, TRAIN_SEED_END
 from armbench.envs.scenarios import EPISODE_SECONDS
 
 CHECKPOINT_PREFIX = "rl_model"
@@ -156,8 +156,7 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
     """Write ``config.yaml`` (atomically): config, resolved hyperparameters, base gains, seeds, versions, status."""
     import yaml
     from armbench.agents.residual import default_alpha
-
-    from armbench.files import to_plain, write_text_atomically
+    from armbench.core.files import to_plain, write_text_atomically
 
     gains: dict[str, Any] = {}
     if cfg.base != "none":
@@ -170,7 +169,7 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
                      "alpha": cfg.alpha if cfg.alpha is not None else default_alpha(cfg.base),
                      "hyperparameters": cfg.hyperparameters},
         "seeds": {"training_resets": f"[0, {TRAIN_SEED_END}) from SeedSequence([seed, env index, episode])",
-                  "periodic_evaluation": list(EVAL_SEEDS)},
+                  "periodic_evaluation": list(AGENT_EVAL_SEEDS)},
         "versions": package_versions(),
         "status": status,
     }
@@ -203,16 +202,22 @@ def _ckpt_paths(run: Path, steps: int) -> dict[str, Path]:
             "vecnormalize": d / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"}
 
 
-def _save_model_atomically(model: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.stem}.tmp.zip")
-    model.save(tmp)
-    os.replace(tmp, path)
+def _save_atomically(save: Any, path: Path) -> None:
+    """``save(file)`` (an SB3 ``save``, which takes an open binary file) into ``path``, whole or not at all."""
+    from armbench.core.files import write_atomically
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:
+            save(fh)
+
+    write_atomically(path, write)
 
 
 def _save_pickle_atomically(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    obj.save(tmp)
-    os.replace(tmp, path)
+    """``obj`` pickled into ``path`` (as VecNormalize.save does), whole or not at all."""
+    import pickle
+
+    _save_atomically(functools.partial(pickle.dump, obj), path)
 
 
 def save_checkpoint(run: Path, model: Any) -> int:
@@ -220,11 +225,9 @@ def save_checkpoint(run: Path, model: Any) -> int:
     steps = int(model.num_timesteps)
     paths = _ckpt_paths(run, steps)
     paths["model"].parent.mkdir(parents=True, exist_ok=True)
-    _save_model_atomically(model, paths["model"])
+    _save_atomically(model.save, paths["model"])
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        tmp = paths["replay"].with_name(f".{paths['replay'].name}.tmp.pkl")
-        model.save_replay_buffer(tmp)
-        os.replace(tmp, paths["replay"])
+        _save_atomically(model.save_replay_buffer, paths["replay"])
     _save_pickle_atomically(model.get_vec_normalize_env(), paths["vecnormalize"])
     _prune_checkpoints(run, keep=steps)
     return steps
@@ -238,7 +241,7 @@ def _prune_checkpoints(run: Path, keep: int) -> None:
             p.unlink(missing_ok=True)
 
 
-def _callbacks(run: Path, cfg: TrainConfig, model_env: Any, extra: Sequence[Any]):
+def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any]):
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, EveryNTimesteps
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -269,10 +272,10 @@ def _callbacks(run: Path, cfg: TrainConfig, model_env: Any, extra: Sequence[Any]
             super()._init_callback()
             self.last_time_trigger = (self.model.num_timesteps // self.n_steps) * self.n_steps
 
-    eval_env = VecNormalize(_vec_env(cfg, 1, seeds=EVAL_SEEDS), training=False, norm_obs=True, norm_reward=False,
+    eval_env = VecNormalize(_vec_env(cfg, 1, seeds=AGENT_EVAL_SEEDS), training=False, norm_obs=True, norm_reward=False,
                             clip_obs=10.0)
     # the save of best_model.zip happens before callback_on_new_best, so both stay in step
-    evaluation = EvalCallback(eval_env, n_eval_episodes=len(EVAL_SEEDS), eval_freq=1, deterministic=True,
+    evaluation = EvalCallback(eval_env, n_eval_episodes=len(AGENT_EVAL_SEEDS), eval_freq=1, deterministic=True,
                               best_model_save_path=str(run), log_path=str(run / "eval"),
                               callback_on_new_best=SaveBestVecNormalize(), verbose=0)
     log = run / "eval" / "evaluations.npz"
@@ -348,7 +351,7 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
                     verbose=verbose, **_sb3_kwargs(cfg, venv.action_space.shape[0]))
         scale_output_layer(model, float(hp.get("init_output_scale", 1.0)))
     write_run_config(run, cfg, {"finished": False, "num_timesteps": int(model.num_timesteps)})
-    callback, eval_env = _callbacks(run, cfg, venv, callbacks)
+    callback, eval_env = _callbacks(run, cfg, callbacks)
     try:
         remaining = total - int(model.num_timesteps)
         if remaining > 0:
@@ -361,10 +364,10 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
         raise TrainingInterrupted(f"training interrupted at {steps} of {total} timesteps; checkpoint saved in "
                                   f"{run / 'checkpoints'}; continue with resume=True (armbench train --resume "
                                   f"--out {run})") from None
-    _save_model_atomically(model, run / "model.zip")
+    _save_atomically(model.save, run / "model.zip")
     _save_pickle_atomically(venv, run / "vecnormalize.pkl")
     if not (run / "best_model.zip").is_file():  # no evaluation ran (a budget below eval_freq)
-        _save_model_atomically(model, run / "best_model.zip")
+        _save_atomically(model.save, run / "best_model.zip")
         _save_pickle_atomically(venv, run / "best_vecnormalize.pkl")
     write_run_config(run, cfg, {"finished": True, "num_timesteps": int(model.num_timesteps)})
     _close(venv, eval_env)

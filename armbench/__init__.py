@@ -1,28 +1,30 @@
 """armbench: robust classical versus learned control of the PUMA 560 and the P-Rob, down to hardware.
 
-Subpackages (the design card's folders, mapped in pyproject.toml):
+Subpackages, each importing only those listed before it (docs/architecture.md):
 
+- ``armbench.core``: shared definitions: the robot registry, the named scenarios, the seed plan, result files,
+  metrics and the episode record.
 - ``armbench.envs``: robot models (``dynamics``), URDFs (``robots``), simulation backends, disturbances and the
   Gymnasium tracking environments, registered here as ``armbench/Puma560-v0`` and ``armbench/PRob-v0``.
-- ``armbench.baselines``: the seeds' controllers (issue 4).
-- ``armbench.agents``: residual Stable-Baselines3 agents (issue 5).
-- ``armbench.experiments``: the classical-versus-learned study (issue 6).
-- ``armbench.hdl``: fixed-point VHDL export (issue 7).
+- ``armbench.baselines``: the seed papers' controllers and gain tuning.
+- ``armbench.agents``: residual Stable-Baselines3 agents.
+- ``armbench.experiments``: the seed reproductions and the classical-versus-learned study.
+- ``armbench.hdl``: fixed-point VHDL export.
 """
 
-__version__ = "0.1.0"
+from armbench.core.robots import ROBOTS
 
-ENV_IDS = {"armbench/Puma560-v0": "puma560", "armbench/PRob-v0": "prob"}
+__version__ = "0.1.0"
 
 
 def _register_envs() -> None:
     from gymnasium.envs.registration import register, registry
 
-    for env_id, robot in ENV_IDS.items():
-        if env_id not in registry:
-            register(id=env_id, entry_point="armbench.envs.tracking_env:TrackingEnv", kwargs={"robot": robot})
+    for robot, spec in ROBOTS.items():
+        if spec.env_id not in registry:
+            register(id=spec.env_id, entry_point="armbench.envs.tracking_env:TrackingEnv", kwargs={"robot": robot})
 
 
 _register_envs()
 
-__all__ = ["ENV_IDS", "__version__"]
+__all__ = ["__version__"]

@@ -1,12 +1,13 @@
 """The seeds' controllers as baseline policies: :func:`make_controller` builds one by name with the default gains
-of ``gains.yaml``; :class:`ControllerPolicy` and :func:`attach_as_torque_hook` run it in the environments."""
+of ``gains.yaml``; :class:`ControllerPolicy` and :func:`attach_controller` run it in the
+environments (``ControllerDrive``: as the env's sub-step controller)."""
 
 from armbench.baselines.base import Controller
 from armbench.baselines.ctc import ComputedTorqueController
 from armbench.baselines.dob_ismc import DisturbanceObserver, DOBIntegralSMC
 from armbench.baselines.fuzzy_hybrid import FuzzyHybridController
 from armbench.baselines.pid import PIDController
-from armbench.baselines.policy import ControllerPolicy, attach_as_torque_hook
+from armbench.baselines.policy import ControllerDrive, ControllerPolicy, attach_controller
 from armbench.baselines.registry import CONTROLLERS, accepted_gains, default_gains, make_controller
 from armbench.baselines.smc import ChatteringFreeSMC, SlidingModeController
 
@@ -15,6 +16,7 @@ __all__ = [
     "ChatteringFreeSMC",
     "ComputedTorqueController",
     "Controller",
+    "ControllerDrive",
     "ControllerPolicy",
     "DOBIntegralSMC",
     "DisturbanceObserver",
@@ -22,7 +24,7 @@ __all__ = [
     "PIDController",
     "SlidingModeController",
     "accepted_gains",
-    "attach_as_torque_hook",
+    "attach_controller",
     "default_gains",
     "make_controller",
 ]

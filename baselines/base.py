@@ -1,11 +1,11 @@
-"""The :class:`Controller` interface every baseline implements (see ../shared/DESIGN.md), and the helpers the
+"""The :class:`Controller` interface every baseline implements, and the helpers the
 baselines share: per-joint gain vectors, choice and model checks, the time step taken from successive calls."""
 
 from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from armbench.envs.dynamics import RobotModel
@@ -15,7 +15,14 @@ Ref = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 class Controller(ABC):
-    """A joint-torque feedback law. It sees only the measured state, the reference and its own nominal model."""
+    """A joint-torque feedback law. It sees only the measured state, the reference and its own nominal model.
+
+    :attr:`signals` names the internal signals a controller exposes as attributes after each :meth:`compute`, each
+    an (n,) array: ``"s"``, its sliding variable (rad/s); ``"d_hat"``, its disturbance estimate (N·m).
+    """
+
+    #: the internal signals this controller exposes as attributes (see the class docstring)
+    signals: ClassVar[tuple[str, ...]] = ()
 
     def reset(self) -> None:  # noqa: B027 - stateless controllers need no reset
         """Clear internal state (integrators, observers) before an episode."""

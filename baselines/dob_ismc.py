@@ -135,6 +135,8 @@ class DOBIntegralSMC(Controller):
     :param observer: ``False`` runs the ISMC without the observer (d̂ = 0), for ablations.
     """
 
+    signals = ("s", "d_hat")
+
     def __init__(
         self,
         model: RobotModel,

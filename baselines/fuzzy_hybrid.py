@@ -68,8 +68,6 @@ from armbench.envs.dynamics import RobotModel
 
 #: linguistic labels of the three Gaussian sets of every input (centres −a, 0, +a)
 LABELS = ("N", "Z", "P")
-#: the compensators and their second input
-COMPENSATORS = ("F1(q, qd)", "F2(q, qdd_r)", "F3(q, qdd)")
 #: the velocity product of the computed-torque part: Ĉ(q, q̇) q̇ (eq 67 as printed) or Ĉ(q, q̇) q̇_r (Slotine–Li)
 CORIOLIS = ("measured", "reference")
 _UNIT = np.array([-1.0, 0.0, 1.0])
@@ -95,6 +93,8 @@ class FuzzyHybridController(Controller):
     :param acc_filter: bandwidth of the q̈ estimate, rad/s (> 0).
     :param coriolis: ``"measured"``: N̂(q, q̇) = Ĉ(q, q̇) q̇ + Ĝ as eq 67 prints it; ``"reference"``: Ĉ(q, q̇) q̇_r + Ĝ.
     """
+
+    signals = ("s",)
 
     def __init__(
         self,

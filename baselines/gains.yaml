@@ -21,12 +21,12 @@ puma560:
   pd:
     kp: [400.0, 700.0, 120.0, 20.0, 18.0, 20.0]      # hand: m_ref·ω², ω = 10 rad/s
     kv: [80.0, 135.0, 23.0, 4.0, 3.6, 3.9]           # hand: 2ζω·m_ref, ζ = 1
-    gravity_compensation: false                      # issue 4: off by default
+    gravity_compensation: false                      # off by default (the papers' laws have no gravity term)
   pid:
     kp: [400.0, 700.0, 120.0, 20.0, 18.0, 20.0]      # hand: as "pd"
     kv: [80.0, 135.0, 23.0, 4.0, 3.6, 3.9]           # hand: as "pd"
     ki: [1000.0, 1700.0, 290.0, 50.0, 45.0, 48.0]    # hand: m_ref·ω³/4 (Routh bound Kv·Kp/m = 2000·m_ref)
-    gravity_compensation: false                      # issue 4: off by default
+    gravity_compensation: false                      # off by default (the papers' laws have no gravity term)
   ctc-pd:
     kp: 30.0                                         # seed 001 Tables 5-6 row 2 / text: "PD CTC Kp = 30"
     kv: 4.0                                          # seed 001 Tables 5-6 row 2 / text: "Kv = 4"
@@ -79,12 +79,12 @@ prob:
     kp: [132.0, 296.0, 116.0, 12.0, 29.2, 6.0]       # hand: m_ref·ω², ω = 20 rad/s (the seed-002 sine moves at
                                                      #   π rad/s; ω = 10 leaves 0.5 rad of lag and sag)
     kv: [13.2, 29.6, 11.6, 1.2, 2.92, 0.6]           # hand: 2ζω·m_ref, ζ = 1
-    gravity_compensation: false                      # issue 4: off by default
+    gravity_compensation: false                      # off by default (the papers' laws have no gravity term)
   pid:
     kp: [132.0, 296.0, 116.0, 12.0, 29.2, 6.0]       # hand: as "pd"
     kv: [13.2, 29.6, 11.6, 1.2, 2.92, 0.6]           # hand: as "pd"
     ki: [660.0, 1480.0, 580.0, 60.0, 146.0, 30.0]    # hand: m_ref·ω³/4
-    gravity_compensation: false                      # issue 4: off by default
+    gravity_compensation: false                      # off by default (the papers' laws have no gravity term)
   ctc-pd:
     kp: 100.0                                        # hand: ω_n = 10 rad/s (seed 001's PUMA gains are too soft
     kv: 20.0                                         #   for the seed 002 sine); hand: ζ = 1

@@ -1,19 +1,20 @@
-"""Any :class:`Controller` as a policy of the armbench environments, or as their per-sub-step torque hook.
+"""Any :class:`Controller` as a policy of the armbench environments, or as their sub-step controller.
 
 - :class:`ControllerPolicy`: ``policy(obs) -> action`` in [-1, 1] for ``gym.make("armbench/…")`` (no special case in
   the env): it reads q, q̇ and the reference from the observation, the time from the env, and normalises the
   torque by the env's ``torque_scale``.
-- :func:`attach_as_torque_hook`: the controller runs at every physics sub-step from the measured state and the
-  env's reference (the base of the residual agents, whose action is then added on top).
+- :class:`ControllerDrive` and :func:`attach_controller`: the controller as the env's sub-step controller, run at
+  every physics step from the measured state and the env's reference (:mod:`armbench.envs.substep`; the base of
+  the residual agents, whose action is then added on top).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from armbench.baselines.base import Controller
+from armbench.baselines.base import Controller, Ref
 
 #: the observation terms a controller needs
 REQUIRED_TERMS = ("q", "qd", "q_ref", "qd_ref", "qdd_ref")
@@ -94,37 +95,56 @@ class ControllerPolicy:
         return self(observation), None
 
 
-def attach_as_torque_hook(controller: Controller, env: Any, clip: bool = True) -> Callable:
-    """Run ``controller`` at every physics sub-step of ``env`` (``env.unwrapped.torque_hook``); returns the hook.
+class ControllerDrive:
+    """A controller as the env's sub-step controller (:class:`armbench.envs.substep.SubStepController`): at every
+    physics step it computes the controller's torque from the measured state and the reference, zeroes the locked
+    joints' and, with ``clip``, clips each joint's to ± its limit (as a drive saturates; the env adds the action on
+    top).
 
-    The hook receives the measured state and the env's reference; the torque of locked joints is zeroed, and with
-    ``clip`` each joint's torque is clipped to ± its limit (as a drive saturates; the env adds the action on top).
-    The controller is reset when the env's time goes back. Detach with ``env.unwrapped.torque_hook = None``.
+    :param controller: any :class:`Controller`.
+    :param torque_limit: each joint's limit, N·m (n,).
+    :param locked: 0-based indices of the env's locked joints.
+    :param clip: clip at the limits.
     """
-    _check_controller(controller)
-    base = env.unwrapped
-    if not hasattr(base, "torque_hook") or not hasattr(base, "limits"):
-        raise ValueError(f"env must be an armbench TrackingEnv (with torque_hook and limits), got "
-                         f"{type(base).__name__}")
-    limit = np.asarray(base.limits.torque, dtype=np.float64)
-    locked = list(getattr(base, "locked", ()))
-    last: list[float | None] = [None]
 
-    def hook(t: float, q: np.ndarray, qd: np.ndarray, ref) -> np.ndarray:
-        if last[0] is not None and t < last[0]:
-            controller.reset()
-        last[0] = t
-        tau = np.asarray(controller.compute(t, q, qd, ref), dtype=np.float64)
-        if clip:
-            tau = np.clip(tau, -limit, limit)
-        if locked:
+    def __init__(self, controller: Controller, torque_limit: np.ndarray, locked: Sequence[int] = (),
+                 clip: bool = True):
+        self.controller = _check_controller(controller)
+        self._limit = np.asarray(torque_limit, dtype=np.float64)
+        self._locked = list(locked)
+        self._clip = bool(clip)
+
+    @classmethod
+    def for_env(cls, controller: Controller, env: Any, clip: bool = True) -> ControllerDrive:
+        """The drive of ``controller`` on ``env``'s limits and locked joints."""
+        base = env.unwrapped
+        if not (callable(getattr(base, "set_substep_controller", None)) and hasattr(base, "limits")):
+            raise ValueError(f"env must be an armbench TrackingEnv (with set_substep_controller and limits), got "
+                             f"{type(base).__name__}")
+        return cls(controller, base.limits.torque, getattr(base, "locked", ()), clip)
+
+    def reset(self) -> None:
+        """Reset the controller (the env calls this at every reset)."""
+        self.controller.reset()
+
+    def torque(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
+        """The controller's torque at ``t`` (s), N·m (n,), clipped and with locked joints zeroed."""
+        tau = np.asarray(self.controller.compute(t, q, qd, ref), dtype=np.float64)
+        if self._clip:
+            tau = np.clip(tau, -self._limit, self._limit)
+        if self._locked:
             tau = tau.copy()
-            tau[locked] = 0.0
+            tau[self._locked] = 0.0
         return tau
 
+
+def attach_controller(controller: Controller, env: Any, clip: bool = True) -> ControllerDrive:
+    """Run ``controller`` at every physics step of ``env`` (its sub-step controller, :class:`ControllerDrive`);
+    returns the drive. Detach with ``env.unwrapped.set_substep_controller(None)``."""
+    drive = ControllerDrive.for_env(controller, env, clip)
     controller.reset()
-    base.torque_hook = hook
-    return hook
+    env.unwrapped.set_substep_controller(drive)
+    return drive
 
 
-__all__ = ["REQUIRED_TERMS", "ControllerPolicy", "attach_as_torque_hook"]
+__all__ = ["REQUIRED_TERMS", "ControllerDrive", "ControllerPolicy", "attach_controller"]

@@ -87,6 +87,8 @@ class SlidingModeController(Controller):
     :param phi: boundary-layer half-width φ, rad/s (``"sat"`` only; scalar or per joint, > 0).
     """
 
+    signals = ("s",)
+
     def __init__(
         self,
         model: RobotModel,

@@ -1,4 +1,4 @@
-"""Issue 5's measured target: residual SAC on ctc-pd versus ctc-pd alone, and pure SAC, on both robots.
+"""The residual benchmark: residual SAC on ctc-pd versus ctc-pd alone, and pure SAC, on both robots.
 
 For each robot (PyBullet plant, scenario "uncertainty+payload", quick profile): train residual SAC on ctc-pd and
 pure SAC (seed 0, the quick budget), then run the trained agents (final model.zip and best_model.zip) and ctc-pd
@@ -79,14 +79,14 @@ def run_agent(robot: str, name: str, out: str, timesteps: int | None, episodes: 
 
 def base_alone(robot: str, episodes: int, seed_start: int) -> list[float]:
     """RMS error of ctc-pd alone on the evaluation seeds (default gains, same env as the residual agent's)."""
-    from armbench.baselines import attach_as_torque_hook, make_controller
+    from armbench.baselines import attach_controller, make_controller
+    from armbench.core.episodes import record_episode
+    from armbench.core.metrics import summarize
     from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
-    from armbench.experiments.episodes import record_episode
-    from armbench.experiments.metrics import summarize
 
     env = make_scenario_env(robot, SCENARIO, backend="pybullet", control_dt=0.01)
-    attach_as_torque_hook(make_controller(BASE, load_model(robot)), env)
+    attach_controller(make_controller(BASE, load_model(robot)), env)
     out = []
     for seed in range(seed_start, seed_start + episodes):
         rec = record_episode(env, None, seed=seed)
@@ -108,7 +108,7 @@ def table(entries: list[dict], bases: dict[str, list[float]]) -> str:
                 m, h = mean_ci95(entry[which])
                 r, rh = paired_reduction(entry[which], base)
                 div = entry[which + ":diverged"]
-                label = f"{entry['name']} ({'final' if which == 'model.zip' else 'best on EVAL_SEEDS'})"
+                label = f"{entry['name']} ({'final' if which == 'model.zip' else 'best on AGENT_EVAL_SEEDS'})"
                 if which == "model.zip" and entry.get("checkpoint"):
                     label = f"{entry['name']} (checkpoint)"
                 lines.append(f"| {robot} | {label} | {m:.4f} ± {h:.2g} | {100 * r:+.1f}% ± {100 * rh:.2g}%"

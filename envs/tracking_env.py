@@ -11,10 +11,17 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from armbench.core.robots import robot_spec
 from armbench.envs.backends import make_backend
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
 from armbench.envs.dynamics import load_model
 from armbench.envs.references import Reference, make_reference
+from armbench.envs.substep import (
+    PhysicsObserver,
+    SubStepController,
+    check_physics_observer,
+    check_substep_controller,
+)
 from gymnasium import spaces
 
 OBSERVATION_TERMS = ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "e", "ed", "ie")
@@ -22,15 +29,6 @@ DEFAULT_REWARD_WEIGHTS = {"error": 100.0, "effort": 1e-3, "rate": 1e-2}
 DIVERGED_PENALTY = 100.0
 #: every observation entry lies in [-OBS_BOUND, OBS_BOUND] (SI units; far beyond any non-diverged state)
 OBS_BOUND = 1e4
-
-#: per-robot defaults: start pose (rad), reference, final pose (rad) and move duration (s)
-ROBOT_DEFAULTS: dict[str, dict[str, Any]] = {
-    "puma560": dict(q_home=np.zeros(6), reference="quintic",
-                    q_final=np.array([0.5, -0.5, 0.5, 0.3, 0.3, 0.3]), move_seconds=2.0),
-    # seed 002: every joint starts at 0.5 rad at rest and tracks θd = sin(πt)
-    "prob": dict(q_home=np.full(6, 0.5), reference="sine", q_final=None, move_seconds=2.0),
-}
-
 
 class TrackingEnv(gym.Env):
     r"""Track a joint-space reference with joint torques, on the PyBullet plant or the seeds' analytic model.
@@ -85,7 +83,7 @@ class TrackingEnv(gym.Env):
     |---|---|
     | time | episode time at the end of the step, s |
     | tracking_error | true e = q_ref − q at the end of the step (all joints), rad |
-    | commanded_torque | torque from the action and the torque hook, mean over the step (all joints), N·m |
+    | commanded_torque | torque from the action and the sub-step controller, mean over the step (all joints), N·m |
     | applied_torque | torque delivered to the plant after every disturbance, mean over the step, N·m |
     | disturbances | {name: what it added, mean over the step}: joint torque (N·m) for "torque" and "command" kinds |
     | action_clipped | number of action entries clipped to [-1, 1] this step |
@@ -115,6 +113,8 @@ class TrackingEnv(gym.Env):
     :param divergence_speed_factor: divergence bound on |q̇| as a multiple of the speed limits, default 5.
     :param render_mode: ``"rgb_array"`` (PyBullet TinyRenderer, headless) or ``"human"`` (a matplotlib window).
     :param render_width: frame width (pixels). :param render_height: frame height (pixels).
+    :param substep_controller: a controller run at every physics step, its torque added to the action's
+        (:mod:`armbench.envs.substep`; also :meth:`set_substep_controller`).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -139,14 +139,13 @@ class TrackingEnv(gym.Env):
         render_mode: str | None = None,
         render_width: int = 320,
         render_height: int = 240,
+        substep_controller: SubStepController | None = None,
     ):
-        if robot not in ROBOT_DEFAULTS:
-            raise ValueError(f"unknown robot {robot!r}; accepted: {list(ROBOT_DEFAULTS)}")
+        spec = robot_spec(robot)
         if backend not in ("pybullet", "analytic"):
             raise ValueError(f"unknown backend {backend!r}; accepted: ['pybullet', 'analytic']")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"unknown render_mode {render_mode!r}; accepted: {self.metadata['render_modes']}")
-        defaults = ROBOT_DEFAULTS[robot]
         self.robot, self.backend_name, self.model_source = robot, backend, model_source
         self.nominal = load_model(robot, source="seed")
         self.plant_model = load_model(robot, source=model_source) if backend == "analytic" else None
@@ -170,10 +169,12 @@ class TrackingEnv(gym.Env):
         self.locked = tuple(j for j in range(n) if j not in active)
 
         self._initial_state = initial_state
-        q_home = self._draw_initial(np.random.default_rng(0))[0] if not callable(initial_state) else defaults["q_home"]
-        reference = defaults["reference"] if reference is None else reference
-        q_final = defaults["q_final"] if q_final is None else np.asarray(q_final, dtype=np.float64)
-        move = defaults["move_seconds"] if move_seconds is None else move_seconds
+        self._q_home = np.array(spec.q_home, dtype=np.float64)
+        q_home = self._draw_initial(np.random.default_rng(0))[0] if not callable(initial_state) else self._q_home
+        reference = spec.reference if reference is None else reference
+        q_final = q_final if q_final is not None else spec.q_final
+        q_final = None if q_final is None else np.asarray(q_final, dtype=np.float64)
+        move = spec.move_seconds if move_seconds is None else move_seconds
         self._reference: Reference = make_reference(reference, n, q_home, q_final, move)
         self._q_lock = np.asarray(q_home, dtype=np.float64).copy()  # re-set at each reset
 
@@ -204,11 +205,8 @@ class TrackingEnv(gym.Env):
                                             dtype=np.float64)
         self.torque_scale = self.limits.torque[self.active]
 
-        #: optional ``(t, q_meas, qd_meas, ref) -> τ`` (n,) added at every physics step (residual agents)
-        self.torque_hook: Callable | None = None
-        #: optional ``(t, q, qd, tau_commanded, tau_applied)`` called before every physics step with the true state
-        #: (rad, rad/s) at its start and the torques (N·m) held over it (episode recorders)
-        self.physics_recorder: Callable | None = None
+        self._substep_controller = check_substep_controller(substep_controller)
+        self._physics_observers: list[PhysicsObserver] = []
         self.render_mode, self.render_width, self.render_height = render_mode, int(render_width), int(render_height)
         self._plant = None
         self._plant_key = None
@@ -231,6 +229,25 @@ class TrackingEnv(gym.Env):
         return self._step_count * self.control_dt
 
     @property
+    def substep_controller(self) -> SubStepController | None:
+        """The controller run at every physics step (:mod:`armbench.envs.substep`), or ``None``."""
+        return self._substep_controller
+
+    def set_substep_controller(self, controller: SubStepController | None) -> SubStepController | None:
+        """Run ``controller`` at every physics step from the next reset on (``None``: none); returns the previous
+        one."""
+        previous, self._substep_controller = self._substep_controller, check_substep_controller(controller)
+        return previous
+
+    def add_physics_observer(self, observer: PhysicsObserver) -> None:
+        """Call ``observer.observe(t, q, qd, tau_commanded, tau_applied)`` before every physics step."""
+        self._physics_observers.append(check_physics_observer(observer))
+
+    def remove_physics_observer(self, observer: PhysicsObserver) -> None:
+        """Stop calling ``observer`` (``ValueError`` if it was not added)."""
+        self._physics_observers.remove(observer)
+
+    @property
     def measured_state(self) -> tuple[np.ndarray, np.ndarray]:
         """The measured (q, q̇) the last observation was made from (sensor noise included), rad and rad/s."""
         return self._measured
@@ -239,7 +256,7 @@ class TrackingEnv(gym.Env):
     def _draw_initial(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         spec, n = self._initial_state, self.n_dof
         if spec is None:
-            q, qd = ROBOT_DEFAULTS[self.robot]["q_home"], np.zeros(n)
+            q, qd = self._q_home, np.zeros(n)
         elif callable(spec):
             q, qd = spec(rng)
         elif isinstance(spec, tuple) and len(spec) == 2:
@@ -300,6 +317,8 @@ class TrackingEnv(gym.Env):
         qd0[list(self.locked)] = 0.0
         self._q_lock = q0.copy()
         self._plant.reset(q0, qd0)
+        if self._substep_controller is not None:
+            self._substep_controller.reset()
         self._step_count = 0
         self._ie = np.zeros(self.n_dof)
         self._prev_action = np.zeros(len(self.active))
@@ -348,9 +367,10 @@ class TrackingEnv(gym.Env):
             t = plant.time
             q, qd = plant.state()
             tau = tau_action
-            if self.torque_hook is not None:
+            if self._substep_controller is not None:
                 qm, qdm = self._measure(q, qd)
-                tau = tau + np.asarray(self.torque_hook(t, qm, qdm, self.reference(t)), dtype=np.float64)
+                tau = tau + np.asarray(self._substep_controller.torque(t, qm, qdm, self.reference(t)),
+                                       dtype=np.float64)
             sums["commanded"] += tau
             tau_commanded = tau
             for key, d in zip(self._disturbance_keys, self.disturbances, strict=True):
@@ -364,8 +384,8 @@ class TrackingEnv(gym.Env):
                     dist_sums[key] += added
                     tau = tau + added
             sums["applied"] += tau
-            if self.physics_recorder is not None:
-                self.physics_recorder(t, q, qd, tau_commanded, tau)
+            for observer in self._physics_observers:
+                observer.observe(t, q, qd, tau_commanded, tau)
             try:
                 plant.step(tau)
             except (ValueError, RuntimeError, np.linalg.LinAlgError):
@@ -412,7 +432,7 @@ class TrackingEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        q = self._last_finite[0] if self._plant is not None else ROBOT_DEFAULTS[self.robot]["q_home"]
+        q = self._last_finite[0] if self._plant is not None else self._q_home
         frame = self._robot_view().render(q, self.render_width, self.render_height)
         if self.render_mode == "rgb_array":
             return frame

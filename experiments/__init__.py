@@ -1,2 +1,2 @@
-"""Experiments: tracking metrics (:mod:`~armbench.experiments.metrics`), the demo, and later the
-classical-versus-learned study (issue 6) and the seed reproductions."""
+"""Experiments: the classical-versus-learned study (:mod:`~armbench.experiments.study`, the main job), the seed
+papers' reproductions (:mod:`~armbench.experiments.reproduce`) and the demo."""

@@ -1,8 +1,9 @@
-"""A short demo: both robots track a quintic move under computed-torque control, on each backend.
+"""A short demo: both robots track their standard task (:mod:`armbench.core.robots`) under computed-torque
+control, on each backend.
 
-The controller's model is always the seed closed-form model; the plant is either the PyBullet URDF arm (with
-the seed's rotor inertia) or the seed model itself (analytic backend). It prints the RMS and maximum tracking
-error per joint. The study of a later issue replaces this as the main job.
+The controller's model is always the paper's closed-form model; the plant is either the PyBullet URDF arm (with
+the rotor inertia) or the paper model itself (analytic backend). It prints the RMS and maximum tracking error per
+joint. The main job is the study (``armbench study``).
 """
 
 from __future__ import annotations
@@ -11,15 +12,10 @@ import dataclasses
 
 import numpy as np
 from armbench.baselines import make_controller
+from armbench.core.robots import robot_spec
 from armbench.envs.backends import make_backend
 from armbench.envs.dynamics import load_model
-from armbench.envs.references import quintic
-
-#: start pose and move of each robot (rad): PUMA from the zero pose; P-Rob from seed 002's 0.5 rad start.
-MOVES = {
-    "puma560": (np.zeros(6), np.array([0.6, -0.5, 0.7, 0.4, 0.5, 0.3])),
-    "prob": (np.full(6, 0.5), np.array([0.4, -0.3, 0.4, 0.3, -0.4, 0.3])),
-}
+from armbench.envs.references import make_reference
 
 
 @dataclasses.dataclass
@@ -35,10 +31,13 @@ def run_demo(
     robot: str, backend: str = "pybullet", move_seconds: float = 2.0, hold_seconds: float = 1.0,
     kp: float = 100.0, kv: float = 20.0, dt: float = 1e-3,
 ) -> DemoResult:
-    """Track a quintic move with PD computed torque (ωn = √kp, control at every physics step)."""
+    """Track the robot's standard task with PD computed torque (ωn = √kp, control at every physics step) for
+    ``move_seconds + hold_seconds``."""
     nominal = load_model(robot, source="seed")
-    q0, move = MOVES[robot]
-    reference = quintic(q0, q0 + move, move_seconds)
+    spec = robot_spec(robot)
+    q0 = np.array(spec.q_home)
+    q_final = None if spec.q_final is None else np.array(spec.q_final)
+    reference = make_reference(spec.reference, spec.n_dof, q0, q_final, move_seconds)
     plant = make_backend(backend, robot=robot, dt=dt) if backend == "pybullet" else make_backend(
         backend, model=nominal, dt=dt
     )
@@ -59,8 +58,8 @@ def run_demo(
 
 def main(robots: list[str], backends: list[str]) -> list[DemoResult]:
     results = []
-    print("PD computed-torque control (kp = 100 1/s², kv = 20 1/s), quintic move of 2 s then 1 s hold;")
-    print("controller model: seed closed form. Errors in mrad.\n")
+    print("PD computed-torque control (kp = 100 1/s², kv = 20 1/s) on each robot's standard task, 3 s;")
+    print("controller model: the paper's closed form. Errors in mrad.\n")
     header = f"{'robot':8} {'plant':9} " + " ".join(f"{'j' + str(i + 1):>7}" for i in range(6)) + "    overall"
     for robot in robots:
         print(header)

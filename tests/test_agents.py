@@ -11,9 +11,10 @@ import shutil
 import numpy as np
 import pytest
 import yaml
-from armbench.agents import EVAL_SEEDS, TRAIN_SEED_END, ResidualWrapper, TrainConfig, load_agent, train
+from armbench.agents import ResidualWrapper, TrainConfig, load_agent, train
 from armbench.agents.residual import DIVERGED_ERROR
 from armbench.agents.training import EpisodeSeeds, TrainingInterrupted, latest_checkpoint, read_run_config
+from armbench.core.seeds import AGENT_EVAL_SEEDS, TRAIN_SEED_END
 from stable_baselines3.common.callbacks import BaseCallback
 
 #: hyperparameters that keep a 2,000-step training to a few seconds (no periodic evaluation except where asked)
@@ -111,7 +112,7 @@ def test_interrupted_run_resumes_to_the_same_total(tmp_path, capsys):
     assert cap.final.replay_buffer.size() == 1199
     assert read_run_config(run)["status"] == {"finished": True, "num_timesteps": 1200}
     log = np.load(run / "eval" / "evaluations.npz")  # the evaluation before the interrupt is kept
-    assert log["timesteps"].tolist() == [600, 1200] and log["results"].shape == (2, len(EVAL_SEEDS))
+    assert log["timesteps"].tolist() == [600, 1200] and log["results"].shape == (2, len(AGENT_EVAL_SEEDS))
     assert (run / "best_model.zip").is_file() and (run / "best_vecnormalize.pkl").is_file()
     mtime = (run / "model.zip").stat().st_mtime_ns
     train(cfg, run, resume=True, progress=False)  # a finished run: nothing happens
@@ -128,13 +129,15 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
     env = make_residual_env("puma560", "uncertainty+payload", base, alpha=alpha)
     limit = env.unwrapped.limits.torque
     bound = env.alpha * limit
-    commanded = []
-    env.unwrapped.physics_recorder = lambda t, q, qd, tau_cmd, tau_app: commanded.append(np.array(tau_cmd))
+    from armbench.core.episodes import PhysicsLog
+
+    log = PhysicsLog(env.unwrapped.reference, None)
+    env.unwrapped.add_physics_observer(log)
     rng = np.random.default_rng(0)
     env.reset(seed=3)
     for _ in range(60):
         action = rng.uniform(-1.5, 1.5, 6)  # beyond [-1, 1] too: clipped
-        commanded.clear()
+        log.rows.clear()
         _, reward, terminated, truncated, info = env.step(action)
         base_tau, total = info["base_torque_steps"], info["total_torque_steps"]
         assert base_tau.shape == total.shape == ((10, 6) if not terminated else total.shape)
@@ -143,7 +146,7 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
         assert np.all(np.abs(unsaturated - base_tau) <= bound + 1e-9)
         assert np.all(np.abs(total) <= limit + 1e-9)
         np.testing.assert_allclose(total, np.clip(unsaturated, -limit, limit))
-        np.testing.assert_array_equal(np.array(commanded), total)  # the env adds nothing (its own action is 0)
+        np.testing.assert_array_equal(np.array([row[3] for row in log.rows]), total)  # the env adds nothing
         if base == "none":
             assert np.all(base_tau == 0)
         if terminated:  # pure RL at random full torques may diverge; the bound held up to there
@@ -156,14 +159,14 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
 
 def test_zero_residual_is_the_base_alone():
     from armbench.agents import make_residual_env
-    from armbench.baselines import attach_as_torque_hook, make_controller
+    from armbench.baselines import attach_controller, make_controller
     from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
 
     wrapped = make_residual_env("prob", "uncertainty+payload", "dob-ismc")
     assert wrapped.observation_terms[-3:] == ("tau_base", "s", "phase")
     plain = make_scenario_env("prob", "uncertainty+payload", control_dt=0.01)
-    attach_as_torque_hook(make_controller("dob-ismc", load_model("prob")), plain)
+    attach_controller(make_controller("dob-ismc", load_model("prob")), plain)
     obs_w, _ = wrapped.reset(seed=11)
     obs_p, _ = plain.reset(seed=11)
     for _ in range(30):
@@ -181,12 +184,12 @@ def test_training_seeds_avoid_the_evaluation_seeds():
 
     env = EpisodeSeeds(make_residual_env("puma560", "nominal", "pd"), root=0, rank=0)
     seeds = [env.next_seed() for _ in range(5000)]
-    assert all(0 <= s < TRAIN_SEED_END for s in seeds) and not set(seeds) & set(EVAL_SEEDS)
+    assert all(0 <= s < TRAIN_SEED_END for s in seeds) and not set(seeds) & set(AGENT_EVAL_SEEDS)
     assert len(set(seeds)) > 4800
     again = EpisodeSeeds(env.env, root=0, rank=0)
     assert [again.next_seed() for _ in range(5)] == seeds[:5]
-    cycle = EpisodeSeeds(env.env, seeds=EVAL_SEEDS)
-    assert [cycle.next_seed() for _ in range(len(EVAL_SEEDS))] == list(EVAL_SEEDS)
+    cycle = EpisodeSeeds(env.env, seeds=AGENT_EVAL_SEEDS)
+    assert [cycle.next_seed() for _ in range(len(AGENT_EVAL_SEEDS))] == list(AGENT_EVAL_SEEDS)
     env.close()
 
 

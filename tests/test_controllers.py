@@ -3,7 +3,7 @@ bounded adaptation, every controller as a policy in both envs, and the checks on
 
 Plants are the analytic backend on the seed model (``plant = controller model`` unless a test perturbs it), one
 physics step of 1 ms with the torque held (zero-order hold), as in the envs. Chattering index and RMS error are
-those of :mod:`armbench.experiments.metrics` (``chattering_rate``: Σ|Δτ| / duration, N·m/s).
+those of :mod:`armbench.core.metrics` (``chattering_rate``: Σ|Δτ| / duration, N·m/s).
 """
 
 from __future__ import annotations
@@ -20,20 +20,18 @@ from armbench.baselines import (
     PIDController,
     SlidingModeController,
     accepted_gains,
-    attach_as_torque_hook,
+    attach_controller,
     default_gains,
     make_controller,
 )
+from armbench.core.metrics import chattering_rate, dob_convergence_time, rms_error_overall
+from armbench.core.robots import ROBOTS, robot_of_env_id
 from armbench.envs.backends import make_backend
 from armbench.envs.disturbances import DisturbanceContext, make_disturbance
 from armbench.envs.dynamics import load_model
 from armbench.envs.references import quintic, sine
-from armbench.experiments.metrics import chattering_rate, dob_convergence_time, rms_error_overall
 from scipy.linalg import expm
 
-import armbench
-
-ROBOTS = ["puma560", "prob"]
 DT = 1e-3
 
 
@@ -269,11 +267,11 @@ def test_fuzzy_basis_functions_are_a_partition_of_unity():
 
 
 # ------------------------------------------------------------------------------------------ policies in the envs
-@pytest.mark.parametrize("env_id", list(armbench.ENV_IDS))
+@pytest.mark.parametrize("env_id", [spec.env_id for spec in ROBOTS.values()])
 @pytest.mark.parametrize("name", list(CONTROLLERS))
 def test_every_controller_drives_both_envs_as_a_policy(env_id, name):
     env = gym.make(env_id, episode_seconds=0.2)  # default backend: PyBullet plant, seed nominal model
-    policy = ControllerPolicy(make_controller(name, load_model(armbench.ENV_IDS[env_id])), env)
+    policy = ControllerPolicy(make_controller(name, load_model(robot_of_env_id(env_id))), env)
     for episode in range(2):
         obs, _ = env.reset(seed=episode)
         done, steps = False, 0
@@ -335,16 +333,17 @@ def test_policy_resets_the_controller_at_each_episode():
     env.close()
 
 
-@pytest.mark.parametrize("env_id", list(armbench.ENV_IDS))
-def test_torque_hook_runs_the_controller_at_every_physics_substep(env_id):
-    """The residual agents' base: with the hook attached and a zero action, the controller alone tracks."""
-    robot = armbench.ENV_IDS[env_id]
+@pytest.mark.parametrize("env_id", [spec.env_id for spec in ROBOTS.values()])
+def test_attached_controller_runs_at_every_physics_substep(env_id):
+    """The residual agents' base: attached as the env's sub-step controller with a zero action, the controller alone
+    tracks."""
+    robot = robot_of_env_id(env_id)
     env = gym.make(env_id, backend="analytic", control_dt=0.01, episode_seconds=1.0)
     ctrl = make_controller("ctc-pd" if robot == "puma560" else "dob-ismc", load_model(robot))
     calls = []
     inner = ctrl.compute
     ctrl.compute = lambda t, q, qd, ref: calls.append(t) or inner(t, q, qd, ref)  # count the calls
-    attach_as_torque_hook(ctrl, env)
+    attach_controller(ctrl, env)
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
     for _ in range(2):
         calls.clear()

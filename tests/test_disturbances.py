@@ -533,3 +533,54 @@ def test_every_class_is_a_documented_dataclass():
         for f in dataclasses.fields(cls):
             assert f.default is not dataclasses.MISSING, (cls, f.name)
             assert f":param {f.name}:" in cls.__doc__, (cls, f.name)
+
+
+def test_reset_draws_every_range_with_range_draw_in_field_order():
+    amplitude, frequency, phase = Range(1.0, 2.0), Range([0.1] * N, [0.5] * N), Range(0.0, 1.0)
+    d = reset(SinusoidTorque(amplitude=amplitude, frequency=frequency, phase=phase), seed=7)
+    rng = np.random.default_rng(7)
+    expected = [amplitude.draw(rng), frequency.draw(rng), phase.draw(rng)]
+    assert isinstance(expected[0], float) and isinstance(expected[1], np.ndarray) and expected[1].shape == (N,)
+    assert d.param("amplitude") == expected[0] and d.param("phase") == expected[2]
+    np.testing.assert_array_equal(d.param("frequency"), expected[1])
+    assert d.param("offset") == 0.0 and d.param("joints") is None
+
+
+def test_every_registered_parameter_is_described_with_its_unit():
+    import dataclasses
+
+    for name, cls in DISTURBANCES.items():
+        text = cls.describe_parameters()
+        for f in dataclasses.fields(cls):
+            assert f"{f.name} (" in text and f"{f.name} (default" not in text, (name, f.name)
+
+
+def test_a_new_disturbance_gets_checks_draws_and_report_from_the_base():
+    import dataclasses
+
+    from armbench.envs.disturbances.base import parameter
+
+    @dataclasses.dataclass
+    class Gain(Disturbance):
+        """Scales the command.
+
+        :param factor: dimensionless, > 0 (default 1.0).
+        """
+
+        factor: float | Range = parameter(1.0, "dimensionless, > 0", minimum=0.0, strict=True)
+        name = "gain"
+        kind = "command"
+
+        def command(self, t, tau):
+            return self.param("factor") * tau
+
+    assert Gain.describe_parameters() == "factor (dimensionless, > 0; default 1.0)"
+    with pytest.raises(ValueError, match=r"^disturbance 'gain': parameter 'factor' must be > 0; got 0\.0\. "
+                                         r"Accepted parameters of 'gain': factor \(dimensionless"):
+        Gain(0.0)
+    with pytest.raises(ValueError, match=r"parameter 'factor' must be a single number"):
+        Gain([1.0, 2.0])
+    d = Gain(Range(2.0, 3.0))
+    d.reset(np.random.default_rng(1), ctx_for())
+    assert d.episode_parameters() == {"factor": Range(2.0, 3.0).draw(np.random.default_rng(1))}
+    np.testing.assert_array_equal(d.command(0.0, np.ones(N)), d.param("factor"))

@@ -1,4 +1,4 @@
-"""armbench.experiments.metrics against analytic cases, their documented conventions and input checks.
+"""armbench.core.metrics against analytic cases, their documented conventions and input checks.
 
 Tolerances come from the sampling step dt: a crossing time interpolated linearly on a smooth curve y is off by at
 most ≈ dt²·|y''|/(8|y'|); a sampled maximum misses the true peak by at most ½·|y''|·(dt/2)²; a sample mean
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from armbench.experiments import metrics as m
+from armbench.core import metrics as m
 
 DT = 1e-3
 
@@ -265,9 +265,14 @@ def test_summarize_bundles_the_metrics_with_units():
     e = q_ref - q
     tau = 5.0 * e + 0.1 * np.sin(2 * np.pi * 60 * t)[:, None]
     base = m.summarize(t, e, tau)
-    assert set(base) == {
-        "rms", "rms_overall", "max_abs", "steady_state", "itae", "effort", "chattering_rate", "chattering_hf_fraction"
-    }
+    assert set(base) == {"rms", "rms_overall", "rms_tracking", "max_abs", "steady_state", "itae", "effort",
+                         "chattering_rate", "chattering_hf_fraction"}
+    late = t >= m.TRACKING_WINDOW_START
+    assert base["rms_tracking"] == pytest.approx(float(np.sqrt(np.mean(e[late] ** 2))), rel=1e-12)
+    assert base["rms_tracking"] < 1e-3 * base["rms_overall"]  # the first-order response has settled after 1 s
+    assert "rms_tracking" not in m.summarize(t[t < 0.5], e[t < 0.5], tau[t < 0.5])  # too short for the window
+    with pytest.raises(ValueError, match="no sample at or after"):
+        m.rms_error_after(t, e, start=3.0)
     full = m.summarize(t, e, tau, q_ref, d_hat=np.full(q.shape, 2.01), d=np.full(3, 2.0))  # within 2% of 2 N·m
     assert set(full) <= set(m.UNITS) and set(m.UNITS) == set(m.METRICS) == set(full)
     for name, value in full.items():

@@ -1,10 +1,11 @@
-"""The named scenarios (armbench.envs.scenarios) and the shared episode recorder (armbench.experiments.episodes)."""
+"""The named scenarios (armbench.envs.scenarios) and the shared episode recorder (armbench.core.episodes)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from armbench.baselines import attach_as_torque_hook, make_controller
+from armbench.baselines import attach_controller, make_controller
+from armbench.core.episodes import record_episode
 from armbench.envs.dynamics import load_model
 from armbench.envs.scenarios import (
     EPISODE_SECONDS,
@@ -14,7 +15,6 @@ from armbench.envs.scenarios import (
     scenario_disturbances,
     scenario_names,
 )
-from armbench.experiments.episodes import record_episode
 
 ROBOTS = ("puma560", "prob")
 
@@ -61,7 +61,7 @@ def test_reference_torque_rms_is_the_inverse_dynamics_of_the_reference():
     (The PUMA starts at rest on its reference; the P-Rob starts 0.5 rad off seed 002's sine, so its transient would
     dominate the controller's torque.)"""
     env = make_scenario_env("puma560", "nominal", backend="analytic", control_dt=0.01)
-    attach_as_torque_hook(make_controller("ctc-pd", load_model("puma560"), kp=400.0, kv=40.0), env)
+    attach_controller(make_controller("ctc-pd", load_model("puma560"), kp=400.0, kv=40.0), env)
     rec = record_episode(env, None, seed=0)
     env.close()
     measured = np.sqrt(np.mean(rec.tau**2, axis=0))
@@ -71,7 +71,7 @@ def test_reference_torque_rms_is_the_inverse_dynamics_of_the_reference():
 def test_same_seed_same_episode_and_the_draws_differ_between_seeds():
     def run(seed):
         env = make_scenario_env("puma560", "realistic", backend="pybullet", control_dt=0.01)
-        attach_as_torque_hook(make_controller("ctc-pd", load_model("puma560")), env)
+        attach_controller(make_controller("ctc-pd", load_model("puma560")), env)
         rec = record_episode(env, None, seed=seed)
         env.close()
         return rec
@@ -83,7 +83,7 @@ def test_same_seed_same_episode_and_the_draws_differ_between_seeds():
 
 def test_record_episode_samples_every_physics_step_with_the_true_state():
     env = make_scenario_env("puma560", "sensor-noise", backend="analytic", control_dt=0.01)
-    attach_as_torque_hook(make_controller("ctc-pd", load_model("puma560")), env)
+    attach_controller(make_controller("ctc-pd", load_model("puma560")), env)
     rec = record_episode(env, None, seed=1)
     n_steps = int(round(EPISODE_SECONDS / 1e-3))
     assert rec.t.shape == (n_steps,) and rec.q.shape == rec.q_ref.shape == rec.tau.shape == (n_steps, 6)

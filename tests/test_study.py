@@ -31,14 +31,14 @@ def _csv_rows(path: Path) -> list[dict[str, str]]:
 
 def _direct_rms(robot: str, controller: str, scenario: str, seed: int, **gains) -> float:
     """The cell recomputed outside the study."""
-    from armbench.baselines import attach_as_torque_hook, make_controller
+    from armbench.baselines import attach_controller, make_controller
+    from armbench.core.episodes import record_episode
+    from armbench.core.metrics import summarize
     from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
-    from armbench.experiments.episodes import record_episode
-    from armbench.experiments.metrics import summarize
 
     env = make_scenario_env(robot, scenario, backend="pybullet", control_dt=0.01)
-    attach_as_torque_hook(make_controller(controller, load_model(robot), **gains), env)
+    attach_controller(make_controller(controller, load_model(robot), **gains), env)
     rec = record_episode(env, None, seed=seed)
     env.close()
     return float(summarize(rec.t, rec.e, rec.tau)["rms_overall"])
@@ -78,7 +78,7 @@ def test_resume_skips_finished_cells(tmp_path, monkeypatch):
     real = study_runner.run_cell_with_jobs
 
     def counting(cell, *args, **kwargs):
-        calls.append(cell["key"])
+        calls.append(cell.key)
         return real(cell, *args, **kwargs)
 
     monkeypatch.setattr(study_runner, "run_cell_with_jobs", counting)
@@ -184,15 +184,15 @@ def test_tuned_cells_use_the_tuned_gains(tmp_path, monkeypatch):
         seed_gains = {"kp": 30.0, "kv": 4.0}
         eval_plant = "analytic"
 
-        def __init__(self, sc, tune_seeds, held_out_seeds):
-            self.scenario, self.tune_seeds, self.held_out_seeds = sc, tuple(tune_seeds), tuple(held_out_seeds)
+        def __init__(self, task, tune_seeds, held_out_seeds):
+            self.task, self.tune_seeds, self.held_out_seeds = task, tuple(tune_seeds), tuple(held_out_seeds)
 
         def cost(self, which, seeds):
             return 1.0 if which == "seed" else 0.5
 
-    def fake_tune(controller, scenario, **kw):
-        seen.update(controller=controller, scenario=scenario, **kw)
-        return FakeResult(scenario, kw["tune_seeds"], kw["held_out_seeds"])
+    def fake_tune(controller, task, settings):
+        seen.update(controller=controller, task=task, settings=settings)
+        return FakeResult(task, settings.tune_seeds, settings.held_out_seeds)
 
     monkeypatch.setattr(tuning, "tune", fake_tune)
     prof = _profile(tuned={"controllers": ["ctc-pd"], "method": "gd", "iterations": 2, "tune_seeds": 2,
@@ -200,8 +200,8 @@ def test_tuned_cells_use_the_tuned_gains(tmp_path, monkeypatch):
     res = run_study(prof, tmp_path, robots=["puma560"], controllers=["ctc-pd", "ctc-pd:tuned"],
                     scenarios=["nominal"], seeds=2, executor="serial", progress=False, plots=False)
     assert not res.run.failures and res.run.jobs_run == 1
-    assert seen["tune_seeds"] == [200000, 200001] and seen["scenario"].episode_seconds == 3.0
-    assert seen["scenario"].reference == "quintic" and seen["scenario"].plant_uncertainty
+    assert seen["settings"].tune_seeds == (200000, 200001) and seen["task"].episode_seconds == 3.0
+    assert seen["task"].reference == "quintic" and seen["task"].plant_uncertainty
     tuned = [r for r in res.rows if r["controller"] == "ctc-pd:tuned"]
     assert tuned[0]["rms_overall"] == pytest.approx(_direct_rms("puma560", "ctc-pd", "nominal", 100000,
                                                                 kp=60.0, kv=15.0), rel=1e-9)

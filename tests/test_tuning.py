@@ -1,5 +1,5 @@
 """Gain tuning (armbench.baselines.tuning): torch laws vs numpy controllers, the rollout vs the env, GD, PSO, SPSA,
-the ``armbench tune`` command and its errors. Fast: tiny scenarios and budgets."""
+the settings, the tasks, the ``armbench tune`` command and its errors. Fast: tiny tasks and budgets."""
 
 from __future__ import annotations
 
@@ -11,15 +11,17 @@ import torch
 import yaml
 from armbench.baselines.registry import make_controller
 from armbench.baselines.tuning import (
-    SCENARIOS,
     TORCH_LAWS,
+    TUNING_TASKS,
     CostWeights,
     GainSpace,
     TorchRollout,
+    TuneSettings,
+    TuningTask,
     build_space,
     constriction,
     env_costs,
-    get_scenario,
+    get_task,
     make_torch_law,
     pso,
     spsa,
@@ -99,11 +101,11 @@ def test_surrogate_only_changes_sign_switching():
     assert torch.equal(smooth.switch(s, 0.05, "sat"), torch.clamp(s / 0.05, -1, 1))
 
 
-@pytest.mark.parametrize("scenario", ["tiny-puma-step", "puma-step-uncertain", "prob-sine-d2"])
-def test_torch_rollout_cost_equals_env_cost(scenario):
+@pytest.mark.parametrize("task", ["tiny-puma-step", "puma-step-uncertain", "prob-sine-d2"])
+def test_torch_rollout_cost_equals_env_cost(task):
     """The RK4 torch rollout with the exact law and the env's analytic plant with the numpy controller give the
     same cost: same reference, same noise samples and plant constants per seed, same clip, same formula."""
-    sc = get_scenario(scenario)
+    sc = get_task(task)
     if sc.n_steps > 60:
         sc = dataclasses.replace(sc, episode_seconds=60 * sc.dt)
     model = load_model(sc.robot)
@@ -114,21 +116,23 @@ def test_torch_rollout_cost_equals_env_cost(scenario):
     np.testing.assert_allclose(res.cost.numpy(), ev.cost, rtol=1e-9)
 
 
+class _NoBar:
+    """A progress bar that shows nothing (what ``_gradient_descent`` updates)."""
+
+    def update(self, n):
+        pass
+
+    def set_postfix(self, **kw):
+        pass
+
+
 def test_gradient_descent_lowers_the_cost():
-    sc = get_scenario("tiny-puma-step")
+    sc = get_task("tiny-puma-step")
     model = load_model("puma560")
     law = make_torch_law("smc-cf", model, {"surface": "pd", "switching": "sign", "phi": 0.05}, smooth_eps=0.02)
     rollout = TorchRollout(sc, (0, 1), law)
     space = build_space("smc-cf", {"lam": 4.0, "ka": 10.0, "kb": 60.0}, 6)
-
-    class Bar:
-        def update(self, n):
-            pass
-
-        def set_postfix(self, **kw):
-            pass
-
-    x, history = _gradient_descent(rollout, space, 4, 0.1, Bar())
+    x, history = _gradient_descent(rollout, space, 4, 0.1, _NoBar())
     costs = [h["cost"] for h in history]
     assert len(costs) == 5 and all(np.isfinite(costs))
     assert costs[-1] < costs[0] and min(costs) < 0.98 * costs[0]
@@ -137,21 +141,13 @@ def test_gradient_descent_lowers_the_cost():
 
 def test_gradient_descent_with_a_surrogate_picks_by_the_exact_cost():
     """sign switching: the surrogate steers, the exact law's cost chooses (never worse than the start)."""
-    sc = get_scenario("tiny-puma-step")
+    sc = get_task("tiny-puma-step")
     model = load_model("puma560")
     options = {"surface": "pd", "switching": "sign"}
     rollout = TorchRollout(sc, (0,), make_torch_law("smc", model, options, smooth_eps=0.02))
     exact = TorchRollout(sc, (0,), make_torch_law("smc", model, options))
     space = build_space("smc", {"lam": 4.0, "k": 10.0}, 6)
-
-    class Bar:
-        def update(self, n):
-            pass
-
-        def set_postfix(self, **kw):
-            pass
-
-    x, history = _gradient_descent(rollout, space, 3, 0.2, Bar(), exact)
+    x, history = _gradient_descent(rollout, space, 3, 0.2, _NoBar(), exact)
     exact_costs = [h["exact_cost"] for h in history]
     with torch.no_grad():
         chosen = float(exact(space.torch(torch.as_tensor(x))).cost.mean())
@@ -215,18 +211,18 @@ def test_spsa_reduces_a_noisy_quadratic():
     assert res.evaluations == 400
 
 
-def test_tune_pso_and_spsa_on_a_tiny_scenario():
-    r = tune("ctc-pd", "tiny-puma-step", method="pso", iterations=3, particles=4, tune_seeds=(0,),
-             held_out_seeds=(9,), progress=False)
+def test_tune_pso_and_spsa_on_a_tiny_task():
+    r = tune("ctc-pd", "tiny-puma-step", TuneSettings(method="pso", iterations=3, particles=4, tune_seeds=(0,),
+                                                      held_out_seeds=(9,), progress=False))
     assert r.cost("tuned", "tune") <= r.cost("seed", "tune") + 1e-12  # the seed is a particle; same plant family
-    s = tune("ctc-pd", "tiny-puma-step", method="spsa", iterations=2, tune_seeds=(0,), held_out_seeds=(9,),
-             plant="analytic", progress=False)
+    s = tune("ctc-pd", "tiny-puma-step", TuneSettings(method="spsa", iterations=2, tune_seeds=(0,),
+                                                      held_out_seeds=(9,), plant="analytic", progress=False))
     assert s.eval_plant == "analytic" and np.all(np.isfinite(s.x))
 
 
 def test_cli_tune_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
-    rc = cli_main(["tune", "--robot", "puma560", "--controller", "smc-cf", "--method", "gd", "--scenario",
+    rc = cli_main(["tune", "--robot", "puma560", "--controller", "smc-cf", "--method", "gd", "--task",
                    "tiny-puma-step", "--out", str(out), "--iterations", "2", "--seeds", "2", "--held-out", "2",
                    "--quiet"])
     assert rc == 0
@@ -239,6 +235,10 @@ def test_cli_tune_end_to_end(tmp_path, capsys):
     for key in ("seed_gains", "tuned_gains", "reduction_percent"):
         assert set(doc["cost"][key]) == {"tune", "held_out"}
     make_controller("smc-cf", load_model("puma560"), **doc["gains"])  # the file's gains load as they are
+    # the file's task and settings rebuild the run's inputs
+    assert TuningTask(**doc["task"]) == get_task("tiny-puma-step")
+    assert TuneSettings.from_dict(doc["settings"]) == TuneSettings(
+        method="gd", robot="puma560", iterations=2, tune_seeds=(0, 1), held_out_seeds=(1000, 1001), progress=False)
     png = (out / "convergence.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp") or ".tmp." in p.name]
@@ -246,7 +246,7 @@ def test_cli_tune_end_to_end(tmp_path, capsys):
 
 @pytest.mark.parametrize(("kwargs", "match"), [
     ({"controller": "nope"}, "unknown controller"),
-    ({"scenario": "nope"}, "unknown scenario"),
+    ({"task": "nope"}, "unknown tuning task"),
     ({"method": "newton"}, "unknown method"),
     ({"robot": "prob"}, "is on robot 'puma560'"),
     ({"gains": ["lam"]}, "cannot tune"),
@@ -255,33 +255,104 @@ def test_cli_tune_end_to_end(tmp_path, capsys):
     ({"eval_plant": "mujoco"}, "unknown eval_plant"),
 ])
 def test_bad_inputs_raise_clear_errors(kwargs, match):
-    args = {"controller": "ctc-pd", "scenario": "tiny-puma-step", "method": "gd", "progress": False, **kwargs}
+    args = {"controller": "ctc-pd", "task": "tiny-puma-step", "method": "gd", "progress": False, **kwargs}
+    controller, task = args.pop("controller"), args.pop("task")
     with pytest.raises(ValueError, match=match):
-        tune(**args)
+        tune(controller, task, TuneSettings(**args))
 
 
 def test_cli_bad_input_exit_code(tmp_path, capsys):
-    rc = cli_main(["tune", "--robot", "puma560", "--controller", "nope", "--scenario", "tiny-puma-step", "--out",
+    rc = cli_main(["tune", "--robot", "puma560", "--controller", "nope", "--task", "tiny-puma-step", "--out",
                    str(tmp_path / "x"), "--quiet"])
     assert rc == 2
     assert "unknown controller 'nope'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        cli_main(["tune", "--robot", "puma560", "--controller", "ctc-pd", "--scenario", "tiny-puma-step", "--method",
+        cli_main(["tune", "--robot", "puma560", "--controller", "ctc-pd", "--task", "tiny-puma-step", "--method",
                   "newton", "--out", str(tmp_path / "y")])
 
 
-def test_scenarios_are_consistent():
-    for name, sc in SCENARIOS.items():
+def test_tasks_are_consistent():
+    for name, sc in TUNING_TASKS.items():
         assert sc.name == name
         q_d, _, _ = sc.reference_arrays()
         assert q_d.shape == (sc.n_steps + 1, sc.n_dof)
-    noise = get_scenario("puma-step-noise")
+    noise = get_task("puma-step-noise-limit40")
     d0, _ = noise.draw(0)
     d0b, _ = noise.draw(0)
     d1, _ = noise.draw(1)
     assert np.array_equal(d0, d0b) and not np.array_equal(d0, d1)
     assert np.all(d0[:, 3:] == 0.0)  # noise on joints 1-3 only
-    d2, _ = get_scenario("prob-sine-d2").draw(0)
+    d2, _ = get_task("prob-sine-d2").draw(0)
     np.testing.assert_allclose(d2[0], 3.0)  # d2(0) = 3 + sin 0 / 1
     with pytest.raises(ValueError, match="weight"):
         CostWeights(rms=-1.0)
+
+
+def test_settings_validate_every_field_and_round_trip():
+    s = TuneSettings(method="pso", gains=["kp", "kv"], fixed={"kv": 5.0}, iterations=4, particles=6,
+                     tune_seeds=[3, 4], held_out_seeds=(10,), eval_plant="analytic", weights=CostWeights(rms=2.0))
+    assert s.gains == ("kp", "kv") and s.tune_seeds == (3, 4)  # sequences normalised to tuples
+    assert TuneSettings.from_dict(s.to_dict()) == s
+    assert yaml.safe_load(yaml.safe_dump(s.to_dict())) == s.to_dict()  # plain data
+    assert TuneSettings().n_iterations == 30 and TuneSettings(method="pso").n_iterations == 15
+    assert TuneSettings(method="spsa", plant="analytic").reported_plant == "analytic"
+    assert TuneSettings(method="gd").reported_plant == "analytic"
+    assert TuneSettings(method="spsa").reported_plant == "pybullet"
+    with pytest.raises(ValueError, match="unknown tuning setting"):
+        TuneSettings.from_dict({"scenario": "puma-step"})
+    # one line per bad field, each naming its field
+    with pytest.raises(ValueError) as err:
+        TuneSettings(method="newton", lr=-1.0, particles=1, tune_seeds=(), seed=-2, integrator="euler")
+    lines = str(err.value).splitlines()[1:]
+    assert [line.split(":")[0] for line in lines] == ["method", "lr", "particles", "tune_seeds", "seed", "integrator"]
+    for bad, match in [({"bound_factor": 1.0}, "bound_factor: must be a number > 1"),
+                       ({"iterations": 0}, "iterations: must be an integer >= 1"),
+                       ({"eps": 0.0}, "eps: must be a positive number"),
+                       ({"gains": "kp"}, "gains: must be a non-empty list"),
+                       ({"robot": "ur5"}, "robot: unknown robot 'ur5'"),
+                       ({"plant": "mujoco"}, "plant: unknown plant"),
+                       ({"threads": 0}, "threads: must be an integer >= 1"),
+                       ({"weights": {"rms": 1.0}}, "weights: must be a CostWeights")]:
+        with pytest.raises(ValueError, match=match):
+            TuneSettings(**bad)
+
+
+def test_settings_integrators_are_the_torch_backends():
+    from armbench.baselines.tuning.settings import INTEGRATORS
+    from armbench.envs.backends import torch_batched
+
+    assert set(INTEGRATORS) == set(torch_batched.INTEGRATORS)
+
+
+def test_tasks_take_named_scenarios_from_the_scenario_registry():
+    """prob-sine-d2's d2 is the time-varying scenario's; the PUMA noise task reads "40 %" against the torque
+    limits, not as the noise40 scenario does (the reference torque RMS)."""
+    from armbench.envs.scenarios import scenario_disturbances
+
+    d2 = get_task("prob-sine-d2")
+    assert d2.scenario == "time-varying" and d2.disturbances == ()
+    assert d2.disturbance_specs() == scenario_disturbances("prob", "time-varying")
+    noise = get_task("puma-step-noise-limit40")
+    (spec,) = noise.disturbance_specs()
+    assert spec["level"] == 0.4 and "amplitude" not in spec  # σ = 0.4 × the torque limit (the disturbance default)
+    (noise40,) = scenario_disturbances("puma560", "noise40")
+    assert "amplitude" in noise40  # noise40: σ = 0.4 × the reference torque RMS
+    limit = np.asarray(load_model("puma560").limits.torque)
+    d = np.concatenate([noise.draw(s)[0] for s in range(20)])
+    assert 0.3 * limit[1] < np.std(d[:, 1]) < 0.5 * limit[1]
+    with pytest.raises(ValueError, match="unknown scenario"):
+        TuningTask("x", "prob", "sine", (0.5,) * 6, None, scenario="earthquake")
+    with pytest.raises(ValueError, match="unknown tuning task"):
+        get_task("puma-step-noise")
+
+
+def test_command_line_does_not_import_torch():
+    """``armbench tune`` is registered by armbench.baselines.tuning.commands, which loads no torch (the tuner's
+    modules load when the handler runs)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from armbench.cli import build_parser; build_parser(); "
+            "import armbench.baselines.tuning as t; t.TuneSettings; print('torch' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"

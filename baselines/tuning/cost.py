@@ -9,10 +9,10 @@ One episode of T steps of dt seconds (t_k = k·dt) gives, over all n joints,
 Four dimensionless-per-unit terms, each a mean over the joints (so they do not grow with n):
 
     ITAE = (2 / T_e²) · Σ_k t_k |e_k,j| dt            rad     time-weighted mean |e|; T_e = T·dt
-    RMS  = sqrt(mean_{k,j} e_k,j²)                    rad     (experiments.metrics.rms_error_overall)
+    RMS  = sqrt(mean_{k,j} e_k,j²)                    rad     (core.metrics.rms_error_overall)
     U    = mean_{k,j} (τ_k,j / τ_max,j)²              –       normalised torque power
     CH   = mean_{k,j} |τ_k,j − τ_{k−1},j| / (dt·τ_max,j)   1/s   normalised chattering rate, k = 1 … T − 1
-                                                              (experiments.metrics.chattering_rate / τ_max)
+                                                              (core.metrics.chattering_rate / τ_max)
 
 (the factor 2/T_e² makes ITAE the mean of |e| weighted by t / mean(t): a constant error E gives ITAE = E).
 
@@ -25,7 +25,7 @@ Why:
   steady state, the wander a noise torque causes — and hardly the unavoidable start of a step. A constant
   0.01 rad error costs 0.1.
 - RMS has a small weight: on a step, the bulk of the RMS error is the rise under the torque limits, which no gain
-  changes (0.18–0.22 rad for the 1 rad PUMA step of the scenarios, whatever the gains; weighted like ITAE it
+  changes (0.18–0.22 rad for the 1 rad PUMA step of the tuning tasks, whatever the gains; weighted like ITAE it
   made 80 % of the cost a floor). It stays to penalise overshoot and slow rises.
 - effort: a torque at 30 % of its limit all the time costs 0.09, as much as a 0.009 rad ITAE error, so a
   controller that fights a 40 % noise torque pays for it.
@@ -33,7 +33,7 @@ Why:
   200 1/s, a cost of 2 (as much as a 0.2 rad ITAE error), while a smooth computed-torque response to a 1 rad
   step has CH ≈ 1 1/s (cost 0.01).
 
-The scenario's cost is the mean of J over its seeds. The same formula runs in numpy (the env's plants) and in
+A tuning task's cost is the mean of J over its seeds. The same formula runs in numpy (the env's plants) and in
 torch (the differentiable rollout): :func:`episode_cost` works on either.
 """
 

@@ -1,16 +1,18 @@
-"""Derivative-free optimisers over a box: particle swarm optimisation (seed 003's "GDO", eqs 47–51) and SPSA.
+"""Derivative-free optimisers over a box: particle swarm optimisation (the fuzzy-hybrid paper's "GDO",
+eqs 47–51) and SPSA.
 
 Both minimise; both draw every random number from the ``np.random.Generator`` they are given, so a run is
 reproducible from its seed.
 
-Particle swarm (:func:`pso`), seed 003 eqs 47–51 with the constriction coefficient of Clerc and Kennedy::
+Particle swarm (:func:`pso`), the fuzzy-hybrid paper's eqs 47–51 with the constriction coefficient of Clerc and
+Kennedy::
 
     V ← χ (V + c1 r1 (P − X) + c2 r2 (G − X)),   X ← X + V                        (eqs 47, 48)
     χ = 2 / |2 − φ − sqrt(φ² − 4φ)|,   φ = c1 + c2 > 4                                (eqs 49, 50)
 
 r1, r2 ~ U(0, 1) per particle and dimension, P each particle's best position, G the swarm's best; a particle's
 memory P is replaced only by a strictly better position (eq 51, for a cost to minimise). c1 = c2 = 2.05 give
-χ ≈ 0.7298 (the seed prints eq 49 without the absolute value: for φ > 4 the denominator is negative). Positions
+χ ≈ 0.7298 (the paper prints eq 49 without the absolute value: for φ > 4 the denominator is negative). Positions
 are kept in the box (a particle that leaves it is put back on the wall and that velocity component zeroed),
 velocities are clamped to half the box width. The swarm starts uniformly in the box, with ``x0`` (e.g. the seed
 gains) as its first particle, so the result is never worse than ``x0``. The objective is called once per
@@ -44,19 +46,24 @@ class OptimResult:
     evaluations: int
 
 
-def _box(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _box(lo: np.ndarray, hi: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds as flat float arrays, after checking them and the generator (``ValueError`` otherwise)."""
     lo, hi = np.asarray(lo, dtype=np.float64).ravel(), np.asarray(hi, dtype=np.float64).ravel()
     if lo.shape != hi.shape or lo.size == 0 or not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))) or np.any(
             lo >= hi):
         raise ValueError(f"bounds must be finite with lo < hi and the same shape, got lo={lo}, hi={hi}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy Generator (np.random.default_rng(seed)), got {type(rng).__name__}")
     return lo, hi
 
 
 def constriction(c1: float, c2: float) -> float:
-    """Clerc's constriction coefficient χ = 2/|2 − φ − sqrt(φ² − 4φ)|, φ = c1 + c2 > 4 (seed 003 eqs 49, 50)."""
+    """Clerc's constriction coefficient χ = 2/|2 − φ − sqrt(φ² − 4φ)|, φ = c1 + c2 > 4 (the fuzzy-hybrid paper's
+    eqs 49, 50)."""
     phi = c1 + c2
     if not phi > 4.0:
-        raise ValueError(f"the constriction coefficient needs c1 + c2 > 4 (seed 003 eq 50), got {phi}")
+        raise ValueError(f"the constriction coefficient needs c1 + c2 > 4 (the fuzzy-hybrid paper's eq 50), got "
+                         f"{phi}")
     return 2.0 / abs(2.0 - phi - math.sqrt(phi * phi - 4.0 * phi))
 
 
@@ -74,9 +81,7 @@ def pso(f: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray, r
     :param c1: cognitive acceleration. :param c2: social acceleration (c1 + c2 > 4).
     :param progress: called as ``progress(iteration, best_cost)`` after each evaluation of the swarm.
     """
-    lo, hi = _box(lo, hi)
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy Generator (np.random.default_rng(seed)), got {type(rng).__name__}")
+    lo, hi = _box(lo, hi, rng)
     if int(n_particles) < 2 or int(iterations) < 0:
         raise ValueError(f"need n_particles >= 2 and iterations >= 0, got {n_particles}, {iterations}")
     chi = constriction(c1, c2)
@@ -141,9 +146,7 @@ def spsa(f: Callable[[np.ndarray], float], x0: np.ndarray, lo: np.ndarray, hi: n
     The result's ``x`` is the final iterate and ``cost`` the mean of its last two evaluations (an estimate);
     evaluate it again where the exact figure matters.
     """
-    lo, hi = _box(lo, hi)
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy Generator (np.random.default_rng(seed)), got {type(rng).__name__}")
+    lo, hi = _box(lo, hi, rng)
     x = np.clip(np.asarray(x0, dtype=np.float64).ravel(), lo, hi)
     if x.shape != lo.shape:
         raise ValueError(f"x0 has shape {x.shape}, the bounds {lo.shape}")

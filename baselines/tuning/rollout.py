@@ -1,15 +1,15 @@
-"""Evaluating a controller's gains on a scenario: the batched differentiable torch rollout, and the environment's
+"""Evaluating a controller's gains on a tuning task: the batched differentiable torch rollout, and the environment's
 plants (analytic RK4 or PyBullet) with the numpy controller.
 
 Both give the cost of :mod:`armbench.baselines.tuning.cost` per seed, with the same set-up: the controller runs at
-every physics step (dt of the scenario) from the true state, its torque is clipped to ± the joint torque limits
-(a drive's saturation, as :func:`armbench.baselines.policy.attach_as_torque_hook` does), and the scenario's
+every physics step (dt of the task) from the true state, its torque is clipped to ± the joint torque limits
+(a drive's saturation, as :func:`armbench.baselines.policy.attach_controller` does), and the task's
 disturbances are added after the clip.
 
 - :class:`TorchRollout` integrates B = (number of gain vectors) × (number of seeds) arms at once with
   :class:`armbench.envs.backends.TorchBatchedBackend` (float64; semi-implicit Euler by default, RK4 on request),
   the torch law of :mod:`~armbench.baselines.tuning.torch_laws` and the seeds' disturbance sequences drawn in
-  advance (:meth:`Scenario.draw`). The cost is differentiable in the gains. When the plant is the nominal model
+  advance (:meth:`TuningTask.draw`). The cost is differentiable in the gains. When the plant is the nominal model
   (no ``plant_uncertainty``), the plant's M(q) and h(q, q̇) at the start of a step are the ones the law has just
   computed for M̂ and ĥ: they are reused (exact, and it halves the work with Euler).
 - :func:`env_costs` runs :class:`armbench.envs.tracking_env.TrackingEnv` (``backend="analytic"``: the seed model,
@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 import torch
-from armbench.baselines.tuning.cost import CostWeights, episode_cost
-from armbench.baselines.tuning.scenarios import Scenario
+from armbench.baselines.tuning.cost import DIVERGED_PENALTY, CostWeights, episode_cost
+from armbench.baselines.tuning.tasks import TuningTask
 from armbench.baselines.tuning.torch_laws import TorchLaw
 from armbench.envs.backends import TorchBatchedBackend
 from armbench.envs.dynamics import load_model
@@ -80,9 +80,9 @@ class RolloutResult:
 
 
 class TorchRollout:
-    """The scenario's episodes for a set of seeds, in torch.
+    """The task's episodes for a set of seeds, in torch.
 
-    :param scenario: a torch-compatible :class:`Scenario`.
+    :param task: a torch-compatible :class:`TuningTask`.
     :param seeds: the seeds (one arm per seed and gain vector).
     :param law: the controller's torch law.
     :param weights: cost weights.
@@ -90,22 +90,22 @@ class TorchRollout:
     :param threads: torch threads during the rollout (``None``: unchanged).
     """
 
-    def __init__(self, scenario: Scenario, seeds: Sequence[int], law: TorchLaw, weights: CostWeights | None = None,
+    def __init__(self, task: TuningTask, seeds: Sequence[int], law: TorchLaw, weights: CostWeights | None = None,
                  integrator: str = "semi-implicit-euler", threads: int | None = 1):
-        self.scenario = scenario
+        self.task = task
         self.seeds = tuple(int(s) for s in seeds)
         self.law = law
         self.weights = weights or CostWeights()
         self.integrator = integrator
         self.threads = threads
-        self.model = load_model(scenario.robot)
-        if law.model.robot != scenario.robot:
-            raise ValueError(f"the law's model is the {law.model.robot!r}'s but the scenario's robot is "
-                             f"{scenario.robot!r}")
+        self.model = load_model(task.robot)
+        if law.model.robot != task.robot:
+            raise ValueError(f"the law's model is the {law.model.robot!r}'s but the task's robot is "
+                             f"{task.robot!r}")
         dt = torch.float64
-        q_d, qd_d, qdd_d = scenario.reference_arrays()
+        q_d, qd_d, qdd_d = task.reference_arrays()
         self._ref = tuple(torch.as_tensor(a, dtype=dt) for a in (q_d, qd_d, qdd_d))
-        draws = [scenario.draw(s) for s in self.seeds]
+        draws = [task.draw(s) for s in self.seeds]
         self._dist = torch.as_tensor(np.stack([d for d, _ in draws], axis=1), dtype=dt)  # (T, S, n)
         plant = [p for _, p in draws]
         self._plant_params = None if all(p is None for p in plant) else torch.as_tensor(
@@ -113,7 +113,7 @@ class TorchRollout:
         self.tau_max = np.array(self.model.limits.torque, dtype=np.float64)  # a writable copy for torch
         self._tau_max = torch.as_tensor(self.tau_max, dtype=dt)
         self._speed_bound = torch.as_tensor(DIVERGENCE_SPEED_FACTOR * self.model.limits.velocity, dtype=dt)
-        self._q0 = torch.as_tensor(np.asarray(scenario.q_start, dtype=np.float64), dtype=dt)
+        self._q0 = torch.as_tensor(np.asarray(task.q_start, dtype=np.float64), dtype=dt)
 
     @property
     def n_seeds(self) -> int:
@@ -142,7 +142,7 @@ class TorchRollout:
             return self._run(arm_gains, b, params, keep)
 
     def _run(self, gains: dict[str, torch.Tensor], b: int, params: torch.Tensor | None, keep: bool) -> RolloutResult:
-        sc = self.scenario
+        sc = self.task
         backend = _ReusingBackend(self.model, b, dt=sc.dt, integrator=self.integrator, params=params)
         if params is None:
             backend.law = self.law
@@ -188,39 +188,38 @@ class EnvEvaluation:
 
     @property
     def mean(self) -> float:
-        """The scenario's cost: the mean of J over the seeds."""
+        """The task's cost: the mean of J over the seeds."""
         return float(np.mean(self.cost))
 
 
-def env_costs(controller: Callable[[], Any], scenario: Scenario, seeds: Sequence[int], backend: str = "analytic",
+def env_costs(controller: Callable[[], Any], task: TuningTask, seeds: Sequence[int], backend: str = "analytic",
               weights: CostWeights | None = None, env: Any = None) -> EnvEvaluation:
     """Run ``controller()`` (a factory of a fresh :class:`armbench.baselines.Controller`) on the env's plant.
 
     :param controller: zero-argument factory, e.g. ``lambda: make_controller("ctc-pd", model, kp=30, kv=4)``.
-    :param scenario: the scenario.
+    :param task: the tuning task.
     :param seeds: one episode per seed (``env.reset(seed=seed)``).
     :param backend: ``"analytic"`` (seed model, RK4) or ``"pybullet"`` (URDF plant).
     :param weights: cost weights.
-    :param env: a ready env of this scenario and backend (from :func:`make_env`) to reuse; else one is built and
+    :param env: a ready env of this task and backend (from :func:`make_env`) to reuse; else one is built and
         closed.
     """
-    from armbench.baselines.policy import attach_as_torque_hook
-    from armbench.baselines.tuning.cost import DIVERGED_PENALTY
+    from armbench.baselines.policy import attach_controller
 
     weights = weights or CostWeights()
     own = env is None
-    env = make_env(scenario, backend) if own else env
+    env = make_env(task, backend) if own else env
     try:
         base = env.unwrapped
         tau_max = np.asarray(base.limits.torque, dtype=np.float64)
         zero = np.zeros(base.action_space.shape, dtype=np.float32)
         costs, diverged, records, all_terms = [], [], [], []
         for seed in seeds:
-            attach_as_torque_hook(controller(), env, clip=True)
+            attach_controller(controller(), env, clip=True)
             env.reset(seed=int(seed))
             errs, taus, times = [], [], []
             div = False
-            for _ in range(scenario.n_steps):
+            for _ in range(task.n_steps):
                 _, _, terminated, _, info = env.step(zero)
                 errs.append(info["tracking_error"])
                 taus.append(info["commanded_torque"])
@@ -230,12 +229,12 @@ def env_costs(controller: Callable[[], Any], scenario: Scenario, seeds: Sequence
                     break
             e = np.array(errs)[:, None, :]
             tau = np.array(taus)[:, None, :]
-            j, terms = episode_cost(e, tau, tau_max, scenario.dt, weights)
+            j, terms = episode_cost(e, tau, tau_max, task.dt, weights)
             costs.append(float(j[0]) + (DIVERGED_PENALTY if div else 0.0))
             all_terms.append({k: float(v[0]) for k, v in terms.items()})
             diverged.append(div)
             records.append({"t": np.array(times), "e": e[:, 0], "tau": tau[:, 0]})
-        base.torque_hook = None
+        base.set_substep_controller(None)
     finally:
         if own:
             env.close()
@@ -243,13 +242,13 @@ def env_costs(controller: Callable[[], Any], scenario: Scenario, seeds: Sequence
     return EnvEvaluation(np.array(costs), terms, np.array(diverged), records)
 
 
-def make_env(scenario: Scenario, backend: str = "analytic") -> Any:
-    """The :class:`TrackingEnv` of ``scenario`` on ``backend`` (``"analytic"`` or ``"pybullet"``)."""
+def make_env(task: TuningTask, backend: str = "analytic") -> Any:
+    """The :class:`TrackingEnv` of ``task`` on ``backend`` (``"analytic"`` or ``"pybullet"``)."""
     from armbench.envs.tracking_env import TrackingEnv
 
     if backend not in ("analytic", "pybullet"):
         raise ValueError(f"unknown evaluation plant {backend!r}; accepted: ['analytic', 'pybullet']")
-    return TrackingEnv(backend=backend, **scenario.env_kwargs())
+    return TrackingEnv(backend=backend, **task.env_kwargs())
 
 
 __all__ = ["DIVERGENCE_SPEED_FACTOR", "EnvEvaluation", "RolloutResult", "TorchRollout", "env_costs", "make_env",

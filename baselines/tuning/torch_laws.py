@@ -58,10 +58,6 @@ class TorchLaw:
     :param dtype: torch dtype (float64 by default).
     """
 
-    #: the controller's registry names this law implements
-    names: ClassVar[tuple[str, ...]] = ()
-    #: gains that may be tuned (tensors at call time)
-    tunable: ClassVar[tuple[str, ...]] = ()
     #: options read from ``fixed`` with their defaults (as in the numpy classes)
     defaults: ClassVar[dict[str, Any]] = {}
 
@@ -100,6 +96,12 @@ class TorchLaw:
             raise ValueError(f"t = {t} s is earlier than the previous call's {self._t_prev} s: call reset()")
         self._t_prev = t
         return dt
+
+    def integrate(self, e: Tensor, dt: float) -> Tensor | float:
+        """∫e ← ∫e + e·Δt (no update when Δt = 0: the first call after :meth:`reset`); returns ∫e."""
+        if dt > 0.0:
+            self.integral = self.integral + e * dt
+        return self.integral
 
     def gain(self, name: str, gains: Mapping[str, Tensor]) -> Tensor | float:
         """A gain: the tensor in ``gains`` if tuned, else the fixed value (a float or a (n,) tensor)."""
@@ -142,8 +144,6 @@ def _matvec(m: Tensor, v: Tensor) -> Tensor:
 class TorchPID(TorchLaw):
     """``pd`` / ``pid``: τ = Kp e + Kv ė + Ki ∫e (+ Ĝ(q) with ``gravity_compensation``)."""
 
-    names = ("pd", "pid")
-    tunable = ("kp", "kv", "ki")
     defaults = {"ki": 0.0, "gravity_compensation": False}
 
     def __call__(self, t, q, qd, ref, gains):
@@ -151,9 +151,7 @@ class TorchPID(TorchLaw):
         q_d, qd_d, _ = ref
         e = q_d - q
         tau = self.gain("kp", gains) * e + self.gain("kv", gains) * (qd_d - qd)
-        if dt > 0.0:
-            self.integral = self.integral + e * dt
-        tau = tau + self.gain("ki", gains) * self.integral
+        tau = tau + self.gain("ki", gains) * self.integrate(e, dt)
         if self.fixed["gravity_compensation"]:
             tau = tau + self._bias(q, torch.zeros_like(qd), self._p)  # Ĝ(q) = ĥ(q, 0)
         return tau
@@ -162,8 +160,6 @@ class TorchPID(TorchLaw):
 class TorchCTC(TorchLaw):
     """``ctc-pd`` / ``ctc-pid``: τ = M̂(q)(q̈_d + Kv ė + Kp e + Ki ∫e) + ĥ(q, q̇)."""
 
-    names = ("ctc-pd", "ctc-pid")
-    tunable = ("kp", "kv", "ki")
     defaults = {"ki": 0.0}
 
     def __call__(self, t, q, qd, ref, gains):
@@ -171,9 +167,7 @@ class TorchCTC(TorchLaw):
         q_d, qd_d, qdd_d = ref
         e = q_d - q
         v = qdd_d + self.gain("kv", gains) * (qd_d - qd) + self.gain("kp", gains) * e
-        if dt > 0.0:
-            self.integral = self.integral + e * dt
-        v = v + self.gain("ki", gains) * self.integral
+        v = v + self.gain("ki", gains) * self.integrate(e, dt)
         m, h = self.nominal(q, qd)
         return _matvec(m, v) + h
 
@@ -185,8 +179,6 @@ class TorchSMC(TorchLaw):
     (+ (λ/2)² e for ``"pi"``/``"pid"``), as :class:`armbench.baselines.smc.SlidingModeController`.
     """
 
-    names = ("smc", "smc-cf")
-    tunable = ("lam", "k", "ka", "kb", "phi")
     defaults = {"kb": 0.0, "surface": "pd", "switching": "sign", "phi": 0.05}
 
     def __init__(self, model, fixed=None, smooth_eps=None, dtype=torch.float64, switch_gain: str = "k"):
@@ -209,10 +201,8 @@ class TorchSMC(TorchLaw):
             s = lam * e + ed
         else:
             ki = (0.5 * lam) ** 2
-            if dt > 0.0:
-                self.integral = self.integral + e * dt
             qdd_r = qdd_r + ki * e
-            s = lam * e + ki * self.integral
+            s = lam * e + ki * self.integrate(e, dt)
             if surface == "pid":
                 s = s + ed
         m, h = self.nominal(q, qd)
@@ -220,14 +210,14 @@ class TorchSMC(TorchLaw):
         return _matvec(m, qdd_r) + h + self.gain(self.switch_gain, gains) * sw + self.gain("kb", gains) * s
 
 
-#: the torch laws by controller name: (class, constructor extras, tunable gains, values the name fixes)
-TORCH_LAWS: dict[str, tuple[type[TorchLaw], dict[str, Any], tuple[str, ...], dict[str, Any]]] = {
-    "pd": (TorchPID, {}, ("kp", "kv"), {"ki": 0.0}),
-    "pid": (TorchPID, {}, ("kp", "kv", "ki"), {}),
-    "ctc-pd": (TorchCTC, {}, ("kp", "kv"), {"ki": 0.0}),
-    "ctc-pid": (TorchCTC, {}, ("kp", "kv", "ki"), {}),
-    "smc": (TorchSMC, {"switch_gain": "k"}, ("lam", "k", "phi"), {"kb": 0.0}),
-    "smc-cf": (TorchSMC, {"switch_gain": "ka"}, ("lam", "ka", "kb", "phi"), {}),
+#: the torch laws by controller name: (class, constructor extras, values the name fixes)
+TORCH_LAWS: dict[str, tuple[type[TorchLaw], dict[str, Any], dict[str, Any]]] = {
+    "pd": (TorchPID, {}, {"ki": 0.0}),
+    "pid": (TorchPID, {}, {}),
+    "ctc-pd": (TorchCTC, {}, {"ki": 0.0}),
+    "ctc-pid": (TorchCTC, {}, {}),
+    "smc": (TorchSMC, {"switch_gain": "k"}, {"kb": 0.0}),
+    "smc-cf": (TorchSMC, {"switch_gain": "ka"}, {}),
 }
 
 
@@ -241,7 +231,7 @@ def make_torch_law(name: str, model: SymbolicRobotModel, fixed: Mapping[str, Any
     if name not in TORCH_LAWS:
         raise ValueError(f"controller {name!r} has no torch law; torch laws exist for {list(TORCH_LAWS)} "
                          f"(tune other controllers with method 'pso' or 'spsa')")
-    cls, extra, _, name_fixed = TORCH_LAWS[name]
+    cls, extra, name_fixed = TORCH_LAWS[name]
     return cls(model, {**dict(fixed or {}), **name_fixed}, smooth_eps=smooth_eps, dtype=dtype, **extra)
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+from armbench.core.robots import check_robot
 from armbench.envs.backends.analytic import AnalyticBackend
 from armbench.envs.backends.base import Backend, BackendState
 from armbench.envs.backends.pybullet_backend import PyBulletBackend
@@ -43,12 +44,11 @@ def make_backend(name: str, robot: str = "puma560", **options: Any) -> Backend:
         ``model_params`` (a perturbed :class:`ParameterSet`); ``"torch"`` needs ``n_arms``. ``payload_mass``
         (kg) and ``locked_joints`` (0-based joint indices) for ``"pybullet"`` and ``"analytic"`` only.
     """
-    from armbench.envs.dynamics import ROBOTS, load_model
+    from armbench.envs.dynamics import load_model
 
     if name not in BACKENDS:
         raise ValueError(f"unknown backend {name!r}; accepted: {list(BACKENDS)}")
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; accepted: {list(ROBOTS)}")
+    check_robot(robot)
     cls = {"pybullet": PyBulletBackend, "analytic": AnalyticBackend, "torch": TorchBatchedBackend}[name]
     if name == "torch":
         for key, noop in TORCH_UNSUPPORTED.items():

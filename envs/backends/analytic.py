@@ -36,7 +36,14 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from armbench.envs.backends.base import Backend, BackendState, check_array, check_dt
+from armbench.envs.backends.base import (
+    Backend,
+    BackendState,
+    check_array,
+    check_dt,
+    rk4_step,
+    semi_implicit_euler_step,
+)
 from armbench.envs.dynamics.base import RobotModel
 from armbench.envs.dynamics.payload import PayloadModel, check_payload_mass, payload_inertia
 from armbench.envs.robot_view import RobotView
@@ -185,22 +192,10 @@ class AnalyticBackend(Backend):
         return out
 
     def _euler(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        qd1 = qd + self.dt * self._accel(q, qd, tau)
-        return q + self.dt * qd1, qd1
+        return semi_implicit_euler_step(self._accel, q, qd, tau, self.dt)
 
     def _rk4(self, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        h = self.dt
-        f = self._accel
-        a1 = f(q, qd, tau)
-        v2 = qd + 0.5 * h * a1
-        a2 = f(q + 0.5 * h * qd, v2, tau)
-        v3 = qd + 0.5 * h * a2
-        a3 = f(q + 0.5 * h * v2, v3, tau)
-        v4 = qd + h * a3
-        a4 = f(q + h * v3, v4, tau)
-        q1 = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd1 = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q1, qd1
+        return rk4_step(self._accel, q, qd, tau, self.dt)
 
     def step(self, tau: Any) -> None:
         """One step of :attr:`dt` with ``tau`` (N·m, the state's shape, or (n,) broadcast to a batch) held."""

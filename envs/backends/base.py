@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -53,6 +54,26 @@ def check_array(name: str, value: Any, shape: tuple[int, ...], unit: str = "") -
         bad = np.argwhere(~np.isfinite(arr))[:5].tolist()
         raise ValueError(f"{name} must be finite; non-finite entries at {bad}: {arr[~np.isfinite(arr)][:5]}")
     return arr
+
+
+def semi_implicit_euler_step(f: Callable, q: Any, qd: Any, tau: Any, h: float) -> tuple[Any, Any]:
+    """One semi-implicit Euler step of q̈ = f(q, q̇, τ) over ``h`` s (numpy arrays or torch tensors alike)."""
+    qd1 = qd + h * f(q, qd, tau)
+    return q + h * qd1, qd1
+
+
+def rk4_step(f: Callable, q: Any, qd: Any, tau: Any, h: float) -> tuple[Any, Any]:
+    """One classical Runge–Kutta step of q̈ = f(q, q̇, τ) with τ held over ``h`` s (numpy arrays or torch tensors)."""
+    a1 = f(q, qd, tau)
+    v2 = qd + 0.5 * h * a1
+    a2 = f(q + 0.5 * h * qd, v2, tau)
+    v3 = qd + 0.5 * h * a2
+    a3 = f(q + 0.5 * h * v2, v3, tau)
+    v4 = qd + h * a3
+    a4 = f(q + h * v3, v4, tau)
+    q1 = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
+    qd1 = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    return q1, qd1
 
 
 class Backend(ABC):

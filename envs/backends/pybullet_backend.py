@@ -248,7 +248,6 @@ class PyBulletBackend(Backend):
                                     physicsClientId=cid)
 
         self._use_rotor = bool(np.any(im > 0))
-        self._im = im.copy()
         self._im_diag = np.diag(im)
         self._use_damping = bool(np.any(self.joint_damping > 0))
         self._use_friction = bool(np.any(self.joint_friction > 0))
@@ -417,11 +416,6 @@ class PyBulletBackend(Backend):
             axis = r_com @ self._axis_com[j]
             out[self._dof_of[j]] = axis @ (np.cross(point - origin, force) + torque)
         return out
-
-    def _check_tau(self, tau: Any) -> np.ndarray:
-        if type(tau) is np.ndarray and tau.shape == self._shape and tau.dtype == np.float64:
-            return tau
-        return check_array("tau", tau, self._shape, "N·m")
 
     def joint_torque_terms(self, qd: np.ndarray) -> np.ndarray:
         """Damping and friction torque −D q̇ − F tanh(q̇/v_s) at joint speeds ``qd``, N·m."""

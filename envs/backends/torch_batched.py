@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import torch
-from armbench.envs.backends.base import Backend, BackendState, check_dt
+from armbench.envs.backends.base import Backend, BackendState, check_dt, rk4_step, semi_implicit_euler_step
 from armbench.envs.dynamics.seed_model import SymbolicRobotModel
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
@@ -133,22 +133,10 @@ class TorchBatchedBackend(Backend):
         return torch.linalg.solve(m, rhs.unsqueeze(-1)).squeeze(-1)
 
     def _euler(self, q, qd, tau):
-        qd1 = qd + self.dt * self.forward_dynamics(q, qd, tau)
-        return q + self.dt * qd1, qd1
+        return semi_implicit_euler_step(self.forward_dynamics, q, qd, tau, self.dt)
 
     def _rk4(self, q, qd, tau):
-        h = self.dt
-        f = self.forward_dynamics
-        a1 = f(q, qd, tau)
-        v2 = qd + 0.5 * h * a1
-        a2 = f(q + 0.5 * h * qd, v2, tau)
-        v3 = qd + 0.5 * h * a2
-        a3 = f(q + 0.5 * h * v2, v3, tau)
-        v4 = qd + h * a3
-        a4 = f(q + h * v3, v4, tau)
-        q1 = q + (h / 6.0) * (qd + 2.0 * v2 + 2.0 * v3 + v4)
-        qd1 = qd + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return q1, qd1
+        return rk4_step(self.forward_dynamics, q, qd, tau, self.dt)
 
     def step(self, tau: Any, check: bool = True) -> tuple[torch.Tensor, torch.Tensor]:
         """One step of :attr:`dt` with ``tau`` (N·m, (B, n) or (n,)) held; returns the new ``(q, qd)``.

@@ -11,12 +11,11 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from armbench.envs.disturbances.base import DisturbanceContext, Range
-from armbench.envs.disturbances.torque import CheckedDisturbance, Magnitude
+from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, Range, parameter
 
 
 @dataclasses.dataclass
-class TorqueSaturation(CheckedDisturbance):
+class TorqueSaturation(Disturbance):
     """Actuator saturation: the delivered torque is the command clipped to ±limit on every joint.
 
     Give at most one of:
@@ -26,23 +25,20 @@ class TorqueSaturation(CheckedDisturbance):
     :param limit: N·m, > 0, scalar or per joint: an explicit limit (default ``None``).
     """
 
-    fraction: Magnitude | None = None
-    limit: Magnitude | None = None
+    fraction: Magnitude | None = parameter(
+        None, "dimensionless, > 0, scalar or per joint: limit = fraction·torque limit; 1.0 if limit not given",
+        shape="vector", minimum=0.0, strict=True, optional=True)
+    limit: Magnitude | None = parameter(None, "N·m, > 0, scalar or per joint; exclusive with fraction",
+                                        shape="vector", minimum=0.0, strict=True, optional=True)
 
     name: ClassVar[str] = "saturation"
     kind: ClassVar[str] = "command"
-    units: ClassVar[dict[str, str]] = {
-        "fraction": "dimensionless, > 0, scalar or per joint: limit = fraction·torque limit; 1.0 if limit not given",
-        "limit": "N·m, > 0, scalar or per joint; exclusive with fraction",
-    }
 
-    def __post_init__(self) -> None:
+    def _check_combination(self) -> None:
         if self.fraction is not None and self.limit is not None:
             self._fail("limit", "conflicts with 'fraction': give at most one of them")
         if self.limit is None and self.fraction is None:
             self.fraction = 1.0
-        self._check_real("fraction", shape="vector", minimum=0.0, strict=True, optional=True)
-        self._check_real("limit", shape="vector", minimum=0.0, strict=True, optional=True)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
@@ -64,7 +60,7 @@ class TorqueSaturation(CheckedDisturbance):
 
 
 @dataclasses.dataclass
-class InputDelay(CheckedDisturbance):
+class InputDelay(Disturbance):
     """A pure input delay of ``steps`` physics steps: the actuators deliver at step j the torque commanded at step
     j − steps. Before the first command has arrived (steps 0 … steps − 1 of the episode) they deliver **zero**
     torque, the zero initial state of a pure delay e^(−s·T) (as Simulink's Delay / Transport Delay blocks with
@@ -75,14 +71,11 @@ class InputDelay(CheckedDisturbance):
         uniformly in {low, …, high} at each reset.
     """
 
-    steps: int | Range = 1
+    steps: int | Range = parameter(1, "physics steps, integer >= 0 (a Range draws an integer)", minimum=0.0,
+                                   integer=True)
 
     name: ClassVar[str] = "delay"
     kind: ClassVar[str] = "command"
-    units: ClassVar[dict[str, str]] = {"steps": "physics steps, integer >= 0 (a Range draws an integer)"}
-
-    def __post_init__(self) -> None:
-        self._check_real("steps", minimum=0.0, integer=True)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)  # draws a float u in [low, high] for a Range; mapped to an integer below

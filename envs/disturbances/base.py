@@ -14,13 +14,19 @@ Four kinds, applied by :class:`armbench.envs.tracking_env.TrackingEnv` in this o
 Every numeric parameter of every disturbance (not ``joints``) may be given as a :class:`Range` ``(low, high)``:
 it is then drawn again, uniformly, at each episode's reset (domain randomisation). Every random draw comes from
 the generator handed to :meth:`reset` (the environment's seeded ``np_random``), never from a global RNG.
+
+A disturbance class is a dataclass deriving from :class:`Disturbance` whose fields are its parameters, each
+declared with :func:`parameter` (default, unit and meaning, check): the base class checks them at construction,
+draws the Range ones at every reset and reports them (:meth:`Disturbance.episode_parameters`,
+:meth:`Disturbance.describe_parameters`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
-from typing import Any, ClassVar
+import numbers
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar, NoReturn
 
 import numpy as np
 from armbench.envs.dynamics import ParameterSet
@@ -42,9 +48,40 @@ class Range:
             raise ValueError(f"Range needs finite low <= high of the same shape, got low={self.low}, high={self.high}")
 
     def draw(self, rng: np.random.Generator) -> float | np.ndarray:
-        lo, hi = np.asarray(self.low, dtype=np.float64), np.asarray(self.high, dtype=np.float64)
-        value = rng.uniform(lo, hi)
+        """One ``rng.uniform(low, high)`` draw: a float for scalar bounds, an array for per-joint ones."""
+        value = rng.uniform(np.asarray(self.low, dtype=np.float64), np.asarray(self.high, dtype=np.float64))
         return float(value) if np.ndim(value) == 0 else np.asarray(value)
+
+
+Magnitude = float | Sequence[float] | Range
+"""A parameter given as a scalar, a per-joint sequence or a :class:`Range` of either."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Check:
+    """How a numeric parameter (or each end of a :class:`Range` of it) is checked at construction.
+
+    :param shape: ``"scalar"``, ``"vector"`` (a scalar or a flat sequence, one value per joint) or ``"3"``
+        (exactly 3 numbers).
+    :param minimum: lower bound (``strict``: exclusive); ``None``: none.
+    :param integer: only Python/NumPy integers.
+    :param optional: ``None`` is accepted.
+    """
+
+    shape: str = "scalar"
+    minimum: float | None = None
+    strict: bool = False
+    integer: bool = False
+    optional: bool = False
+
+
+def parameter(default: Any, unit: str, *, shape: str | None = "scalar", minimum: float | None = None,
+              strict: bool = False, integer: bool = False, optional: bool = False) -> Any:
+    """The dataclass field of a disturbance parameter: its default, its unit and meaning (listed in error messages
+    by :meth:`Disturbance.describe_parameters`) and its :class:`Check` (the keyword arguments).
+    ``shape=None``: not a number, the class checks it itself (e.g. ``joints``)."""
+    check = None if shape is None else Check(shape, minimum, strict, integer, optional)
+    return dataclasses.field(default=default, metadata={"unit": unit, "check": check})
 
 
 @dataclasses.dataclass
@@ -71,24 +108,109 @@ class DisturbanceContext:
 
 
 class Disturbance:
-    """Base class. Subclasses are dataclasses whose fields are their parameters (any may be a :class:`Range`),
-    set :attr:`name` (the registry key) and :attr:`kind`, and override the method of their kind.
+    """Base class of every disturbance. Subclasses are dataclasses whose fields are their parameters (declared with
+    :func:`parameter`; any numeric one may be a :class:`Range`), set :attr:`name` (the registry key) and
+    :attr:`kind`, and override the method of their kind.
 
-    After :meth:`reset`, :meth:`param` returns a parameter's value for this episode (Ranges drawn).
+    Construction checks the parameters (:meth:`__post_init__`); after :meth:`reset`, :meth:`param` returns a
+    parameter's value for this episode (Ranges drawn).
     """
 
     name: ClassVar[str]
     kind: ClassVar[str]
 
+    # -- construction-time checks -----------------------------------------------------------------------------
+    def __post_init__(self) -> None:
+        """Check the parameters: :meth:`_check_combination`, then every field with a :class:`Check`, in field
+        order. Subclasses extend it."""
+        self._check_combination()
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            check = f.metadata.get("check")
+            if check is not None:
+                self._check_real(f.name, check)
+
+    def _check_combination(self) -> None:
+        """Checks between parameters, and defaults that depend on which ones were given (none by default)."""
+
+    def _vector_length(self) -> int | None:
+        """The length a ``"vector"`` parameter must have, if known before reset (``None``: checked at reset)."""
+        return None
+
+    @classmethod
+    def describe_parameters(cls) -> str:
+        """``name (unit; default …)`` of every parameter, for error messages."""
+        parts = []
+        for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+            unit = f.metadata.get("unit", "")
+            parts.append(f"{f.name} ({unit + '; ' if unit else ''}default {f.default!r})")
+        return ", ".join(parts)
+
+    def _fail(self, field: str, problem: str) -> NoReturn:
+        raise ValueError(
+            f"disturbance {self.name!r}: parameter {field!r} {problem}. "
+            f"Accepted parameters of {self.name!r}: {self.describe_parameters()}"
+        )
+
+    def _check_real(self, field: str, check: Check) -> None:
+        """Check that field ``field`` is a finite real (or a Range of them) as ``check`` says."""
+        value = getattr(self, field)
+        if value is None:
+            if check.optional:
+                return
+            self._fail(field, "must be given (got None)")
+        if isinstance(value, Range):
+            for end in ("low", "high"):
+                self._check_number(field, getattr(value, end), check, f" (the Range's {end})")
+        else:
+            self._check_number(field, value, check, "")
+
+    def _check_number(self, field: str, value: Any, check: Check, where: str) -> None:
+        def bad_type(x):
+            return isinstance(x, (bool, np.bool_, str, bytes)) or not isinstance(x, numbers.Real)
+
+        if isinstance(value, np.ndarray) and value.ndim == 0:
+            value = value.item()
+        items = value if isinstance(value, (list, tuple, np.ndarray)) else None
+        if items is None:
+            if bad_type(value):
+                self._fail(field, f"must be a real number{where}; got {type(value).__name__} {value!r}")
+            if check.shape == "3":
+                self._fail(field, f"must be 3 numbers (x, y, z){where}; got {value!r}")
+        else:
+            arr = np.asarray(value, dtype=object)
+            if arr.ndim != 1 or arr.size == 0 or any(bad_type(x) for x in arr):
+                self._fail(field, f"must be a real number or a flat, non-empty list of real numbers{where}; "
+                                  f"got {value!r}")
+            if check.shape == "scalar":
+                self._fail(field, f"must be a single number, not a sequence{where}; got {value!r}")
+            if check.shape == "3" and arr.size != 3:
+                self._fail(field, f"must be 3 numbers (x, y, z){where}; got {arr.size}: {value!r}")
+            length = self._vector_length()
+            if check.shape == "vector" and length is not None and arr.size != length:
+                self._fail(field, f"lists one value per selected joint: expected {length} values (joints="
+                                  f"{getattr(self, 'joints', None)!r}){where}, got {arr.size}: {value!r}")
+        flat = np.atleast_1d(np.asarray(value, dtype=object))
+        if check.integer and any(not isinstance(x, (numbers.Integral, np.integer)) for x in flat):
+            self._fail(field, f"must be an integer{where}; got {value!r}")
+        num = np.asarray(flat, dtype=np.float64)
+        if not np.all(np.isfinite(num)):
+            self._fail(field, f"must be finite{where}; got {value!r}")
+        if check.minimum is not None:
+            if check.strict and np.any(num <= check.minimum):
+                self._fail(field, f"must be > {check.minimum:g}{where}; got {value!r}")
+            if not check.strict and np.any(num < check.minimum):
+                self._fail(field, f"must be >= {check.minimum:g}{where}; got {value!r}")
+
+    # -- per episode --------------------------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
-        """Draw this episode's parameters and clear internal state. Subclasses extend it (call super first)."""
+        """Draw this episode's parameters (one :meth:`Range.draw` per Range field, in field order), remember
+        ``rng`` and ``ctx``, and clear internal state. Subclasses extend it (call super first)."""
         self._ctx = ctx
         self._rng = rng
-        self._values = {
-            f.name: (getattr(self, f.name).draw(rng) if isinstance(getattr(self, f.name), Range)
-                     else getattr(self, f.name))
-            for f in dataclasses.fields(self)  # type: ignore[arg-type]
-        }
+        self._values = {}
+        for f in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            self._values[f.name] = value.draw(rng) if isinstance(value, Range) else value
 
     def param(self, name: str) -> Any:
         """This episode's value of parameter ``name`` (after :meth:`reset`)."""
@@ -97,6 +219,15 @@ class Disturbance:
     def episode_parameters(self) -> dict[str, Any]:
         """All of this episode's parameter values (reported in the reset info)."""
         return dict(self._values)
+
+    def _vector(self, field: str, n: int, what: str = "joint") -> np.ndarray:
+        """This episode's value of ``field`` broadcast to ``(n,)`` (a 1-D value must have length ``n``)."""
+        v = np.asarray(self.param(field), dtype=np.float64)
+        if v.ndim == 0:
+            return np.full(n, float(v))
+        if v.shape != (n,):
+            self._fail(field, f"lists one value per {what}: expected {n} values, got {v.size}: {v.tolist()}")
+        return v.copy()
 
     # -- one of these, by kind --------------------------------------------------------------------------------
     def command(self, t: float, tau: np.ndarray) -> np.ndarray:

@@ -34,12 +34,11 @@ All random draws are made at :meth:`~armbench.envs.disturbances.base.Disturbance
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
-from armbench.envs.disturbances.base import DisturbanceContext, Range
-from armbench.envs.disturbances.torque import CheckedDisturbance, Magnitude
+from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, Range, parameter
 from armbench.envs.dynamics import ParameterSet
 
 PUMA_INERTIAL = tuple(f"I{i}" for i in range(1, 24))
@@ -87,7 +86,7 @@ def _puma_rotor_tolerances() -> np.ndarray:
 
 
 @dataclasses.dataclass
-class ParameterUncertainty(CheckedDisturbance):
+class ParameterUncertainty(Disturbance):
     """Model-parameter uncertainty, drawn anew at every reset (see the module docstring for what each parameter
     changes on each plant).
 
@@ -102,23 +101,16 @@ class ParameterUncertainty(CheckedDisturbance):
         scalar). Default ``None``: inertias unchanged.
     """
 
-    tolerance_fraction: float | Range | None = None
-    mass_scale: Magnitude | None = None
-    inertia_scale: Magnitude | None = None
+    tolerance_fraction: float | Range | None = parameter(
+        None, "dimensionless, >= 0, factor on the published ± tolerances; None = 1.0 where tolerances exist",
+        minimum=0.0, optional=True)
+    mass_scale: Magnitude | None = parameter(None, "dimensionless factor > 0 (or per link), None = unchanged",
+                                             shape="vector", minimum=0.0, strict=True, optional=True)
+    inertia_scale: Magnitude | None = parameter(None, "dimensionless factor > 0 (or per link), None = unchanged",
+                                                shape="vector", minimum=0.0, strict=True, optional=True)
 
     name: ClassVar[str] = "parameter-uncertainty"
     kind: ClassVar[str] = "plant"
-    units: ClassVar[dict[str, str]] = {
-        "tolerance_fraction": "dimensionless, >= 0, factor on the published ± tolerances; None = 1.0 where "
-                              "tolerances exist",
-        "mass_scale": "dimensionless factor > 0 (or per link), None = unchanged",
-        "inertia_scale": "dimensionless factor > 0 (or per link), None = unchanged",
-    }
-
-    def __post_init__(self) -> None:
-        self._check_real("tolerance_fraction", minimum=0.0, optional=True)
-        self._check_real("mass_scale", shape="vector", minimum=0.0, strict=True, optional=True)
-        self._check_real("inertia_scale", shape="vector", minimum=0.0, strict=True, optional=True)
 
     # -- reset: every draw ------------------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
@@ -129,16 +121,17 @@ class ParameterUncertainty(CheckedDisturbance):
         self._factors: dict[str, float] = {}
         frac_spec = self.tolerance_fraction
         frac = self.param("tolerance_fraction")
+        f = 1.0 if frac is None else float(frac)  # where the plant has published tolerances
         mass, inertia = self.param("mass_scale"), self.param("inertia_scale")
         asks_tolerance = frac_spec is not None and (frac_spec.high > 0 if isinstance(frac_spec, Range)
                                                     else frac_spec > 0)
         n = ctx.n_dof
 
         if case == "puma560-seed":
-            f = 1.0 if frac is None else float(frac)
             self._check_rotor_sign("Im", [nominal[k] for k in PUMA_ROTOR], f * _puma_rotor_tolerances())
             if f > 0:
-                self._offsets = self._tolerance_offsets(rng, nominal, nominal.names, f)
+                self._offsets = self._tolerance_offsets(rng, nominal, {
+                    k: f * nominal.spec(k).tolerance for k in nominal.names if nominal.spec(k).tolerance > 0})
             s_m = self._scalar_factor("mass_scale", mass, "the PUMA 560 seed model's constants mix the links")
             s_i = self._scalar_factor("inertia_scale", inertia, "the PUMA 560 seed model's constants mix the links")
             for k in PUMA_INERTIAL:
@@ -164,14 +157,10 @@ class ParameterUncertainty(CheckedDisturbance):
                                             "a link's mass and inertia together; use mass_scale")
             rotor_names = [f"rotor_{i}" for i in range(1, n + 1)]
             if ctx.robot == "puma560":
-                f = 1.0 if frac is None else float(frac)
                 tol = f * _puma_rotor_tolerances()
                 self._check_rotor_sign("rotor_", [nominal[k] for k in rotor_names], tol)
                 if f > 0:
-                    scaled = ParameterSet(dataclasses.replace(nominal.spec(k), tolerance=float(t))
-                                          for k, t in zip(rotor_names, tol, strict=True))
-                    drawn = scaled.sample_within_tolerance(rng)
-                    self._offsets = {k: drawn[k] - nominal[k] for k in rotor_names}
+                    self._offsets = self._tolerance_offsets(rng, nominal, dict(zip(rotor_names, tol, strict=True)))
             else:
                 if asks_tolerance:
                     self._fail("tolerance_fraction", f"has no meaning on the {ctx.robot!r} URDF plant: it has no "
@@ -199,14 +188,13 @@ class ParameterUncertainty(CheckedDisturbance):
                                              f"drawn negative (a rotor inertia must stay >= 0)")
 
     @staticmethod
-    def _tolerance_offsets(rng: np.random.Generator, nominal: ParameterSet, names: Sequence[str],
-                           fraction: float) -> dict[str, float]:
-        """value − nominal of a draw within ``fraction`` × each constant's tolerance."""
-        scaled = ParameterSet(
-            dataclasses.replace(nominal.spec(k), tolerance=fraction * nominal.spec(k).tolerance) for k in names
-        )
+    def _tolerance_offsets(rng: np.random.Generator, nominal: ParameterSet,
+                           tolerances: Mapping[str, float]) -> dict[str, float]:
+        """value − nominal of one draw of each named constant uniformly within nominal ± the given tolerance (same
+        unit as the value), in the order of ``tolerances``."""
+        scaled = ParameterSet(dataclasses.replace(nominal.spec(k), tolerance=float(t)) for k, t in tolerances.items())
         drawn = scaled.sample_within_tolerance(rng)
-        return {k: drawn[k] - nominal[k] for k in names if nominal.spec(k).tolerance > 0}
+        return {k: drawn[k] - nominal[k] for k in tolerances}
 
     # -- application ------------------------------------------------------------------------------------------
     def plant_params(self, params: ParameterSet) -> ParameterSet:
@@ -223,21 +211,17 @@ class ParameterUncertainty(CheckedDisturbance):
 
 
 @dataclasses.dataclass
-class Payload(CheckedDisturbance):
+class Payload(Disturbance):
     """A payload at the tool flange: asks the backend to attach a point mass (``plant_options``
     ``{"payload_mass": mass}``; the backends define where it sits).
 
     :param mass: kg, >= 0 (default 3.0, the P-Rob's rated payload, seed 002 Section V).
     """
 
-    mass: float | Range = 3.0
+    mass: float | Range = parameter(3.0, "kg, >= 0", minimum=0.0)
 
     name: ClassVar[str] = "payload"
     kind: ClassVar[str] = "plant"
-    units: ClassVar[dict[str, str]] = {"mass": "kg, >= 0"}
-
-    def __post_init__(self) -> None:
-        self._check_real("mass", minimum=0.0)
 
     def plant_options(self) -> dict[str, Any]:
         return {"payload_mass": float(self.param("mass"))}

@@ -14,60 +14,33 @@ listing the disturbance's accepted parameters (with units and defaults) and what
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from armbench.envs.disturbances.actuator import InputDelay, TorqueSaturation
+from armbench.envs.disturbances import actuator, plant, sensor, torque
 from armbench.envs.disturbances.base import Disturbance, Range
-from armbench.envs.disturbances.plant import ParameterUncertainty, Payload
-from armbench.envs.disturbances.sensor import SensorNoise
-from armbench.envs.disturbances.torque import (
-    BandLimitedNoise,
-    CheckedDisturbance,
-    ConstantTorque,
-    EndEffectorWrench,
-    ImpulseTorque,
-    JointFriction,
-    Seed002D2,
-    Seed002D3,
-    SinusoidTorque,
-    StepTorque,
-)
 
 #: every disturbance by its registry name
 DISTURBANCES: dict[str, type[Disturbance]] = {
     cls.name: cls
     for cls in (
-        ConstantTorque,
-        Seed002D2,
-        Seed002D3,
-        StepTorque,
-        ImpulseTorque,
-        SinusoidTorque,
-        BandLimitedNoise,
-        JointFriction,
-        EndEffectorWrench,
-        TorqueSaturation,
-        InputDelay,
-        SensorNoise,
-        ParameterUncertainty,
-        Payload,
+        torque.ConstantTorque,
+        torque.Seed002D2,
+        torque.Seed002D3,
+        torque.StepTorque,
+        torque.ImpulseTorque,
+        torque.SinusoidTorque,
+        torque.BandLimitedNoise,
+        torque.JointFriction,
+        torque.EndEffectorWrench,
+        actuator.TorqueSaturation,
+        actuator.InputDelay,
+        sensor.SensorNoise,
+        plant.ParameterUncertainty,
+        plant.Payload,
     )
 }
-
-
-def _accepted(cls: type[Disturbance]) -> str:
-    if issubclass(cls, CheckedDisturbance):
-        return cls.describe_parameters()
-    import dataclasses
-
-    return ", ".join(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
-
-
-def _field_names(cls: type[Disturbance]) -> list[str]:
-    import dataclasses
-
-    return [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
 
 
 def _to_range(name: str, key: str, value: Any, cls: type[Disturbance]) -> Any:
@@ -76,7 +49,7 @@ def _to_range(name: str, key: str, value: Any, cls: type[Disturbance]) -> Any:
         if set(value) != {"uniform"}:
             raise ValueError(f"disturbance {name!r}: parameter {key!r} is a dict {dict(value)!r}; the only dict "
                              f"accepted is {{'uniform': [low, high]}} (a per-episode uniform draw). "
-                             f"Accepted parameters of {name!r}: {_accepted(cls)}")
+                             f"Accepted parameters of {name!r}: {cls.describe_parameters()}")
         bounds = value["uniform"]
         if isinstance(bounds, (str, bytes)) or not isinstance(bounds, Sequence) or len(bounds) != 2:
             raise ValueError(f"disturbance {name!r}: parameter {key!r}: 'uniform' needs a list [low, high], got "
@@ -106,17 +79,17 @@ def make_disturbance(spec: Disturbance | str | Mapping[str, Any]) -> Disturbance
     if not isinstance(name, str) or name not in DISTURBANCES:
         raise ValueError(f"unknown disturbance {name!r}; accepted names: {sorted(DISTURBANCES)}")
     cls = DISTURBANCES[name]
-    fields = _field_names(cls)
-    unknown = sorted(set(params) - set(fields), key=str)
+    fields = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(params) - fields, key=str)
     if unknown:
         raise ValueError(f"disturbance {name!r}: unknown parameter(s) {unknown}. "
-                         f"Accepted parameters of {name!r}: {_accepted(cls)}")
+                         f"Accepted parameters of {name!r}: {cls.describe_parameters()}")
     kwargs = {k: _to_range(name, k, v, cls) for k, v in params.items()}
     try:
         return cls(**kwargs)
     except TypeError as exc:  # e.g. a value numpy cannot compare
         raise ValueError(f"disturbance {name!r}: bad parameters {params!r} ({exc}). "
-                         f"Accepted parameters of {name!r}: {_accepted(cls)}") from None
+                         f"Accepted parameters of {name!r}: {cls.describe_parameters()}") from None
 
 
 def make_disturbances(spec: Any) -> list[Disturbance]:

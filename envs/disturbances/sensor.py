@@ -6,12 +6,11 @@ import dataclasses
 from typing import ClassVar
 
 import numpy as np
-from armbench.envs.disturbances.base import DisturbanceContext
-from armbench.envs.disturbances.torque import CheckedDisturbance, Magnitude
+from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, parameter
 
 
 @dataclasses.dataclass
-class SensorNoise(CheckedDisturbance):
+class SensorNoise(Disturbance):
     """Additive zero-mean Gaussian measurement noise on the joint positions and speeds, drawn afresh (independently
     per joint and per quantity) at every measurement. The true state the plant integrates is not touched.
 
@@ -19,17 +18,11 @@ class SensorNoise(CheckedDisturbance):
     :param qd_std: rad/s, >= 0, scalar or per joint (default 0.01).
     """
 
-    q_std: Magnitude = 1e-3
-    qd_std: Magnitude = 1e-2
+    q_std: Magnitude = parameter(1e-3, "rad, >= 0, scalar or per joint", shape="vector", minimum=0.0)
+    qd_std: Magnitude = parameter(1e-2, "rad/s, >= 0, scalar or per joint", shape="vector", minimum=0.0)
 
     name: ClassVar[str] = "sensor-noise"
     kind: ClassVar[str] = "sensor"
-    units: ClassVar[dict[str, str]] = {"q_std": "rad, >= 0, scalar or per joint",
-                                       "qd_std": "rad/s, >= 0, scalar or per joint"}
-
-    def __post_init__(self) -> None:
-        self._check_real("q_std", shape="vector", minimum=0.0)
-        self._check_real("qd_std", shape="vector", minimum=0.0)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)

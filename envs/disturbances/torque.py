@@ -1,4 +1,4 @@
-"""Additive joint-torque disturbances (kind ``"torque"``), and the parameter checks every disturbance shares.
+"""Additive joint-torque disturbances (kind ``"torque"``).
 
 Every class here adds a joint torque (N·m, shape ``(n,)``) during each physics step, evaluated at the time ``t``
 of the step's start (so a continuous d(t) is applied zero-order held over the step). Every magnitude is a
@@ -45,167 +45,42 @@ import dataclasses
 import math
 import numbers
 from collections.abc import Sequence
-from typing import Any, ClassVar, NoReturn
+from typing import Any, ClassVar
 
 import numpy as np
-from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Range
+from armbench.core.scenarios import NOISE_LEVEL
+from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, Range, parameter
 
 #: times within this many seconds of a switching time count as having reached it (float time steps)
 TIME_EPS = 1e-9
-#: default noise level of :class:`BandLimitedNoise` (the seeds' "40%")
-DEFAULT_NOISE_LEVEL = 0.4
 
 Scalar = float | int
-Magnitude = float | Sequence[float] | Range
-"""A parameter given as a scalar, a per-joint sequence or a :class:`Range` of either."""
+Joints = int | Sequence[int] | None
+"""``None`` (all joints) or 0-based joint indices."""
 
 
-# -------------------------------------------------------------------------------------------------------------
-# parameter checks shared by all disturbances
-# -------------------------------------------------------------------------------------------------------------
-class CheckedDisturbance(Disturbance):
-    """A :class:`Disturbance` with the parameter checks the armbench classes share.
-
-    Subclasses list a unit/meaning for every field in :attr:`units` (used in error messages and by the registry)
-    and the fields that may not be a :class:`Range` in :attr:`fixed_fields`.
-    """
-
-    units: ClassVar[dict[str, str]] = {}
-    fixed_fields: ClassVar[tuple[str, ...]] = ()
-
-    # -- messages ---------------------------------------------------------------------------------------------
-    @classmethod
-    def describe_parameters(cls) -> str:
-        """``name (unit; default …)`` of every parameter, for error messages."""
-        parts = []
-        for f in dataclasses.fields(cls):  # type: ignore[arg-type]
-            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
-            unit = cls.units.get(f.name, "")
-            parts.append(f"{f.name} ({unit + '; ' if unit else ''}default {default!r})")
-        return ", ".join(parts)
-
-    def _fail(self, field: str, problem: str) -> NoReturn:
-        raise ValueError(
-            f"disturbance {self.name!r}: parameter {field!r} {problem}. "
-            f"Accepted parameters of {self.name!r}: {self.describe_parameters()}"
-        )
-
-    # -- construction-time checks -----------------------------------------------------------------------------
-    def _check_fixed(self) -> None:
-        for fname in self.fixed_fields:
-            if isinstance(getattr(self, fname), Range):
-                self._fail(fname, "cannot be a Range (it is not drawn per episode)")
-
-    def _check_real(
-        self,
-        field: str,
-        *,
-        shape: str = "scalar",
-        length: int | None = None,
-        minimum: float | None = None,
-        strict: bool = False,
-        integer: bool = False,
-        optional: bool = False,
-    ) -> None:
-        """Check that field ``field`` is a finite real (or a Range of them) of the given kind.
-
-        :param shape: ``"scalar"``, ``"vector"`` (scalar or 1-D sequence) or ``"3"`` (exactly 3 numbers).
-        :param length: required length of a 1-D value (``None``: checked at reset).
-        :param minimum: lower bound (``strict``: exclusive).
-        :param integer: only Python/NumPy integers.
-        :param optional: ``None`` is accepted.
-        """
-        value = getattr(self, field)
-        if value is None:
-            if optional:
-                return
-            self._fail(field, "must be given (got None)")
-        if isinstance(value, Range):
-            if field in self.fixed_fields:
-                self._fail(field, "cannot be a Range")
-            for end in ("low", "high"):
-                self._check_number(field, getattr(value, end), shape, length, minimum, strict, integer,
-                                   f" (the Range's {end})")
-        else:
-            self._check_number(field, value, shape, length, minimum, strict, integer, "")
-
-    def _check_number(self, field, value, shape, length, minimum, strict, integer, where) -> None:
-        def bad_type(x):
-            return isinstance(x, (bool, np.bool_, str, bytes)) or not isinstance(x, numbers.Real)
-
-        if isinstance(value, np.ndarray) and value.ndim == 0:
-            value = value.item()
-        items = value if isinstance(value, (list, tuple, np.ndarray)) else None
-        if items is None:
-            if bad_type(value):
-                self._fail(field, f"must be a real number{where}; got {type(value).__name__} {value!r}")
-            if shape == "3":
-                self._fail(field, f"must be 3 numbers (x, y, z){where}; got {value!r}")
-        else:
-            arr = np.asarray(value, dtype=object)
-            if arr.ndim != 1 or arr.size == 0 or any(bad_type(x) for x in arr):
-                self._fail(field, f"must be a real number or a flat, non-empty list of real numbers{where}; "
-                                  f"got {value!r}")
-            if shape == "scalar":
-                self._fail(field, f"must be a single number, not a sequence{where}; got {value!r}")
-            if shape == "3" and arr.size != 3:
-                self._fail(field, f"must be 3 numbers (x, y, z){where}; got {arr.size}: {value!r}")
-            if shape == "vector" and length is not None and arr.size != length:
-                self._fail(field, f"lists one value per selected joint: expected {length} values (joints="
-                                  f"{getattr(self, 'joints', None)!r}){where}, got {arr.size}: {value!r}")
-        flat = np.atleast_1d(np.asarray(value, dtype=object))
-        if integer and any(not isinstance(x, (numbers.Integral, np.integer)) for x in flat):
-            self._fail(field, f"must be an integer{where}; got {value!r}")
-        num = np.asarray(flat, dtype=np.float64)
-        if not np.all(np.isfinite(num)):
-            self._fail(field, f"must be finite{where}; got {value!r}")
-        if minimum is not None:
-            if strict and np.any(num <= minimum):
-                self._fail(field, f"must be > {minimum:g}{where}; got {value!r}")
-            if not strict and np.any(num < minimum):
-                self._fail(field, f"must be >= {minimum:g}{where}; got {value!r}")
-
-    # -- reset-time helpers -----------------------------------------------------------------------------------
-    def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
-        """Draw this episode's parameters (as :meth:`Disturbance.reset`: one ``rng.uniform(low, high)`` per Range
-        field, in field order) and remember ``rng`` and ``ctx``.
-
-        Re-implemented rather than inherited: the base's ``Range.draw`` fails on scalar bounds
-        (``rng.uniform`` of two 0-d arrays returns a Python float, which has no ``ndim``). The draws are the
-        same numbers the base would draw.
-        """
-        self._ctx = ctx
-        self._rng = rng
-        self._values = {f.name: _draw(getattr(self, f.name), rng)
-                        for f in dataclasses.fields(self)}  # type: ignore[arg-type]
-
-    def _vector(self, field: str, n: int, what: str = "joint") -> np.ndarray:
-        """This episode's value of ``field`` broadcast to ``(n,)`` (a 1-D value must have length ``n``)."""
-        v = np.asarray(self.param(field), dtype=np.float64)
-        if v.ndim == 0:
-            return np.full(n, float(v))
-        if v.shape != (n,):
-            self._fail(field, f"lists one value per {what}: expected {n} values, got {v.size}: {v.tolist()}")
-        return v.copy()
+def joints_parameter() -> Any:
+    """The ``joints`` field, declared last by every joint-torque disturbance (checked by
+    :meth:`JointTorqueDisturbance._check_joints`; never a Range)."""
+    return parameter(None, "None = all, else 0-based joint indices", shape=None)
 
 
-def _draw(value: Any, rng: np.random.Generator) -> Any:
-    """A Range drawn uniformly (float for scalar bounds, array for per-joint ones); anything else unchanged."""
-    if not isinstance(value, Range):
-        return value
-    drawn = rng.uniform(np.asarray(value.low, dtype=np.float64), np.asarray(value.high, dtype=np.float64))
-    return float(drawn) if np.ndim(drawn) == 0 else np.asarray(drawn)
+def _switch_times(t_start: float, duration: float) -> tuple[float, float]:
+    """``(on, off)``: the physics step starting at t lies in [t_start, t_start + duration), s, iff on <= t < off
+    (shifted by :data:`TIME_EPS`, so a duration of k physics steps hits exactly k steps)."""
+    return float(t_start) - TIME_EPS, float(t_start) + float(duration) - TIME_EPS
 
 
-class JointTorqueDisturbance(CheckedDisturbance):
+class JointTorqueDisturbance(Disturbance):
     """Base of the additive joint-torque disturbances: handles ``joints`` (see the module docstring)."""
 
     kind: ClassVar[str] = "torque"
-    fixed_fields: ClassVar[tuple[str, ...]] = ("joints",)
-    #: fields that are per-joint magnitudes (scalar or one value per selected joint)
-    per_joint_fields: ClassVar[tuple[str, ...]] = ()
 
-    joints: Any  # declared as the last field of every subclass
+    joints: Any  # declared last by every subclass, with joints_parameter()
+
+    def __post_init__(self) -> None:
+        self._check_joints()
+        super().__post_init__()
 
     def _check_joints(self) -> None:
         j = self.joints
@@ -222,13 +97,7 @@ class JointTorqueDisturbance(CheckedDisturbance):
             self._fail("joints", f"must list distinct non-negative (0-based) joint indices; got {j!r}")
         self.joints = tuple(int(x) for x in j)
 
-    def _check_common(self) -> None:
-        """Check ``joints`` and the per-joint magnitudes' lengths (when ``joints`` fixes them)."""
-        self._check_joints()
-        self._check_fixed()
-
-    @property
-    def _n_selected(self) -> int | None:
+    def _vector_length(self) -> int | None:
         return None if self.joints is None else len(self.joints)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
@@ -238,14 +107,20 @@ class JointTorqueDisturbance(CheckedDisturbance):
             self._fail("joints", f"has index {max(self.joints)} but the robot has {n} joints (0…{n - 1})")
         self._n = n
         self._idx = np.arange(n) if self.joints is None else np.asarray(self.joints, dtype=np.intp)
-        self._mask = np.zeros(n)
-        self._mask[self._idx] = 1.0
+
+    def _per_selected(self, field: str) -> np.ndarray:
+        """This episode's per-joint ``field``, one value per selected joint."""
+        return self._vector(field, len(self._idx), "selected joint")
+
+    def _spread(self, values: Any) -> np.ndarray:
+        """An ``(n,)`` array: ``values`` on the selected joints, 0 elsewhere."""
+        out = np.zeros(self._n)
+        out[self._idx] = values
+        return out
 
     def _selected(self, field: str) -> np.ndarray:
         """This episode's per-joint ``field`` as an ``(n,)`` array: the values on the selected joints, 0 elsewhere."""
-        out = np.zeros(self._n)
-        out[self._idx] = self._vector(field, len(self._idx), "selected joint")
-        return out
+        return self._spread(self._per_selected(field))
 
     def _zero(self) -> np.ndarray:
         return np.zeros(self._n)
@@ -262,16 +137,10 @@ class ConstantTorque(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based joint indices.
     """
 
-    value: Magnitude = 3.0
-    joints: int | Sequence[int] | None = None
+    value: Magnitude = parameter(3.0, "N·m, scalar or per selected joint", shape="vector")
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "constant"
-    units: ClassVar[dict[str, str]] = {"value": "N·m, scalar or per selected joint",
-                                       "joints": "None = all, else 0-based joint indices"}
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        self._check_real("value", shape="vector", length=self._n_selected)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
@@ -291,14 +160,9 @@ class Seed002TimeVarying(JointTorqueDisturbance):
     :param joints: ``None`` (all joints, as in the seed) or 0-based joint indices.
     """
 
-    offset: Magnitude = 3.0
-    gain: Magnitude = 1.0
-    joints: int | Sequence[int] | None = None
-
-    name: ClassVar[str] = "seed002-time-varying"
-    units: ClassVar[dict[str, str]] = {"offset": "N·m, scalar or per selected joint",
-                                       "gain": "N·m, scalar or per selected joint",
-                                       "joints": "None = all, else 0-based joint indices"}
+    offset: Magnitude = parameter(3.0, "N·m, scalar or per selected joint", shape="vector")
+    gain: Magnitude = parameter(1.0, "N·m, scalar or per selected joint", shape="vector")
+    joints: Joints = joints_parameter()
 
     @staticmethod
     def shape(t: float) -> float:
@@ -309,9 +173,7 @@ class Seed002TimeVarying(JointTorqueDisturbance):
         if type(self) is Seed002TimeVarying:
             raise TypeError("Seed002TimeVarying is a base class: use Seed002D2 ('seed002-d2') or Seed002D3 "
                             "('seed002-d3')")
-        self._check_common()
-        self._check_real("offset", shape="vector", length=self._n_selected)
-        self._check_real("gain", shape="vector", length=self._n_selected)
+        super().__post_init__()
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
@@ -365,26 +227,19 @@ class StepTorque(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based joint indices.
     """
 
-    value: Magnitude = 3.0
-    t_start: Scalar | Range = 1.0
-    joints: int | Sequence[int] | None = None
+    value: Magnitude = parameter(3.0, "N·m, scalar or per selected joint", shape="vector")
+    t_start: Scalar | Range = parameter(1.0, "s, >= 0", minimum=0.0)
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "step"
-    units: ClassVar[dict[str, str]] = {"value": "N·m, scalar or per selected joint", "t_start": "s, >= 0",
-                                       "joints": "None = all, else 0-based joint indices"}
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        self._check_real("value", shape="vector", length=self._n_selected)
-        self._check_real("t_start", minimum=0.0)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
         self._tau = self._selected("value")
-        self._t_on = float(self.param("t_start")) - TIME_EPS
+        self._t_on, self._t_off = _switch_times(self.param("t_start"), math.inf)
 
     def torque(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        return self._tau.copy() if t >= self._t_on else self._zero()
+        return self._tau.copy() if self._t_on <= t < self._t_off else self._zero()
 
 
 @dataclasses.dataclass
@@ -399,28 +254,20 @@ class ImpulseTorque(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based joint indices.
     """
 
-    value: Magnitude = 3.0
-    t_start: Scalar | Range = 1.0
-    duration: Scalar | Range | None = None
-    joints: int | Sequence[int] | None = None
+    value: Magnitude = parameter(3.0, "N·m, scalar or per selected joint", shape="vector")
+    t_start: Scalar | Range = parameter(1.0, "s, >= 0", minimum=0.0)
+    duration: Scalar | Range | None = parameter(None, "s, > 0; None = one physics step", minimum=0.0, strict=True,
+                                                optional=True)
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "impulse"
-    units: ClassVar[dict[str, str]] = {"value": "N·m, scalar or per selected joint", "t_start": "s, >= 0",
-                                       "duration": "s, > 0; None = one physics step",
-                                       "joints": "None = all, else 0-based joint indices"}
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        self._check_real("value", shape="vector", length=self._n_selected)
-        self._check_real("t_start", minimum=0.0)
-        self._check_real("duration", minimum=0.0, strict=True, optional=True)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
         self._tau = self._selected("value")
-        duration = ctx.physics_dt if self.param("duration") is None else float(self.param("duration"))
-        t0 = float(self.param("t_start"))
-        self._t_on, self._t_off = t0 - TIME_EPS, t0 + duration - TIME_EPS
+        duration = self.param("duration")
+        self._t_on, self._t_off = _switch_times(self.param("t_start"), ctx.physics_dt if duration is None
+                                                else duration)
 
     def torque(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return self._tau.copy() if self._t_on <= t < self._t_off else self._zero()
@@ -437,26 +284,13 @@ class SinusoidTorque(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based joint indices.
     """
 
-    amplitude: Magnitude = 3.0
-    frequency: Magnitude = 0.5
-    phase: Magnitude = 0.0
-    offset: Magnitude = 0.0
-    joints: int | Sequence[int] | None = None
+    amplitude: Magnitude = parameter(3.0, "N·m, >= 0, scalar or per selected joint", shape="vector", minimum=0.0)
+    frequency: Magnitude = parameter(0.5, "Hz, >= 0, scalar or per selected joint", shape="vector", minimum=0.0)
+    phase: Magnitude = parameter(0.0, "rad, scalar or per selected joint", shape="vector")
+    offset: Magnitude = parameter(0.0, "N·m, scalar or per selected joint", shape="vector")
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "sinusoid"
-    units: ClassVar[dict[str, str]] = {"amplitude": "N·m, >= 0, scalar or per selected joint",
-                                       "frequency": "Hz, >= 0, scalar or per selected joint",
-                                       "phase": "rad, scalar or per selected joint",
-                                       "offset": "N·m, scalar or per selected joint",
-                                       "joints": "None = all, else 0-based joint indices"}
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        n = self._n_selected
-        self._check_real("amplitude", shape="vector", length=n, minimum=0.0)
-        self._check_real("frequency", shape="vector", length=n, minimum=0.0)
-        self._check_real("phase", shape="vector", length=n)
-        self._check_real("offset", shape="vector", length=n)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
@@ -496,51 +330,43 @@ class BandLimitedNoise(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based joint indices.
     """
 
-    std: Magnitude | None = None
-    power: Magnitude | None = None
-    level: Magnitude | None = None
-    amplitude: Magnitude | None = None
-    sample_time: Scalar | Range = 0.1
-    joints: int | Sequence[int] | None = None
+    std: Magnitude | None = parameter(
+        None, "N·m, >= 0, scalar or per selected joint; one of std/power/level",
+        shape="vector", minimum=0.0, optional=True)
+    power: Magnitude | None = parameter(
+        None, "N²·m²·s (Simulink noise power, sample variance = power/sample_time); one of std/power/level",
+        shape="vector", minimum=0.0, optional=True)
+    level: Magnitude | None = parameter(
+        None, "dimensionless, std = level·amplitude; one of std/power/level, 0.4 if none is given",
+        shape="vector", minimum=0.0, optional=True)
+    amplitude: Magnitude | None = parameter(
+        None, "N·m, only with level; None = each joint's torque limit", shape="vector", minimum=0.0, optional=True)
+    sample_time: Scalar | Range = parameter(0.1, "s, > 0", minimum=0.0, strict=True)
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "band-limited-noise"
-    units: ClassVar[dict[str, str]] = {
-        "std": "N·m, >= 0, scalar or per selected joint; one of std/power/level",
-        "power": "N²·m²·s (Simulink noise power, sample variance = power/sample_time); one of std/power/level",
-        "level": "dimensionless, std = level·amplitude; one of std/power/level, 0.4 if none is given",
-        "amplitude": "N·m, only with level; None = each joint's torque limit",
-        "sample_time": "s, > 0",
-        "joints": "None = all, else 0-based joint indices",
-    }
 
-    def __post_init__(self) -> None:
-        self._check_common()
+    def _check_combination(self) -> None:
         given = [f for f in ("std", "power", "level") if getattr(self, f) is not None]
         if len(given) > 1:
             self._fail(given[1], f"conflicts with {given[0]!r}: give exactly one of 'std', 'power', 'level'")
         if self.amplitude is not None and given and given[0] != "level":
             self._fail("amplitude", f"goes only with 'level' (std = level·amplitude), not with {given[0]!r}")
         if not given:
-            self.level = DEFAULT_NOISE_LEVEL
-        n = self._n_selected
-        for f in ("std", "power", "level", "amplitude"):
-            self._check_real(f, shape="vector", length=n, minimum=0.0, optional=True)
-        self._check_real("sample_time", minimum=0.0, strict=True)
+            self.level = NOISE_LEVEL
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
         ts = float(self.param("sample_time"))
-        k = len(self._idx)
         if self.param("std") is not None:
-            sigma = self._vector("std", k, "selected joint")
+            sigma = self._per_selected("std")
         elif self.param("power") is not None:
-            sigma = np.sqrt(self._vector("power", k, "selected joint") / ts)
+            sigma = np.sqrt(self._per_selected("power") / ts)
         else:
             amp = (np.asarray(ctx.torque_limit, dtype=np.float64)[self._idx] if self.param("amplitude") is None
-                   else self._vector("amplitude", k, "selected joint"))
-            sigma = self._vector("level", k, "selected joint") * amp
-        self.sigma = np.zeros(self._n)
-        self.sigma[self._idx] = sigma
+                   else self._per_selected("amplitude"))
+            sigma = self._per_selected("level") * amp
+        self.sigma = self._spread(sigma)
         self._sigma_sel = sigma
         self._inv_ts = 1.0 / ts
         self._hold_index = -1
@@ -555,8 +381,7 @@ class BandLimitedNoise(JointTorqueDisturbance):
         k = math.floor(t * self._inv_ts + 1e-6)  # index of the hold interval containing t
         if k != self._hold_index:
             self._hold_index = k
-            self._hold = np.zeros(self._n)
-            self._hold[self._idx] = self._sigma_sel * self._rng.standard_normal(len(self._idx))
+            self._hold = self._spread(self._sigma_sel * self._rng.standard_normal(len(self._idx)))
         return self._hold.copy()
 
 
@@ -575,31 +400,20 @@ class JointFriction(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based joint indices.
     """
 
-    viscous: Magnitude = 0.5
-    coulomb: Magnitude = 1.0
-    velocity_scale: Magnitude = 0.01
-    joints: int | Sequence[int] | None = None
+    viscous: Magnitude = parameter(0.5, "N·m·s/rad, >= 0, scalar or per selected joint", shape="vector",
+                                   minimum=0.0)
+    coulomb: Magnitude = parameter(1.0, "N·m, >= 0, scalar or per selected joint", shape="vector", minimum=0.0)
+    velocity_scale: Magnitude = parameter(0.01, "rad/s, > 0, scalar or per selected joint", shape="vector",
+                                          minimum=0.0, strict=True)
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "friction"
-    units: ClassVar[dict[str, str]] = {"viscous": "N·m·s/rad, >= 0, scalar or per selected joint",
-                                       "coulomb": "N·m, >= 0, scalar or per selected joint",
-                                       "velocity_scale": "rad/s, > 0, scalar or per selected joint",
-                                       "joints": "None = all, else 0-based joint indices"}
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        n = self._n_selected
-        self._check_real("viscous", shape="vector", length=n, minimum=0.0)
-        self._check_real("coulomb", shape="vector", length=n, minimum=0.0)
-        self._check_real("velocity_scale", shape="vector", length=n, minimum=0.0, strict=True)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
         self._b = self._selected("viscous")
         self._c = self._selected("coulomb")
-        inv = np.zeros(self._n)
-        inv[self._idx] = 1.0 / self._vector("velocity_scale", len(self._idx), "selected joint")
-        self._inv_vs = inv
+        self._inv_vs = self._spread(1.0 / self._per_selected("velocity_scale"))
 
     def torque(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
         return -self._b * qd - self._c * np.tanh(qd * self._inv_vs)
@@ -621,32 +435,22 @@ class EndEffectorWrench(JointTorqueDisturbance):
     :param joints: ``None`` (all joints) or 0-based indices of the joints that feel the wrench.
     """
 
-    force: Sequence[float] | Range = (0.0, 0.0, -10.0)
-    moment: Sequence[float] | Range = (0.0, 0.0, 0.0)
-    t_start: Scalar | Range = 0.0
-    duration: Scalar | Range | None = None
-    joints: int | Sequence[int] | None = None
+    force: Sequence[float] | Range = parameter((0.0, 0.0, -10.0), "N, (x, y, z) in world axes", shape="3")
+    moment: Sequence[float] | Range = parameter((0.0, 0.0, 0.0), "N·m, (x, y, z) in world axes", shape="3")
+    t_start: Scalar | Range = parameter(0.0, "s, >= 0", minimum=0.0)
+    duration: Scalar | Range | None = parameter(None, "s, > 0; None = until the end", minimum=0.0, strict=True,
+                                                optional=True)
+    joints: Joints = joints_parameter()
 
     name: ClassVar[str] = "ee-wrench"
-    units: ClassVar[dict[str, str]] = {"force": "N, (x, y, z) in world axes", "moment": "N·m, (x, y, z) in world axes",
-                                       "t_start": "s, >= 0", "duration": "s, > 0; None = until the end",
-                                       "joints": "None = all, else 0-based joint indices"}
-
-    def __post_init__(self) -> None:
-        self._check_common()
-        self._check_real("force", shape="3")
-        self._check_real("moment", shape="3")
-        self._check_real("t_start", minimum=0.0)
-        self._check_real("duration", minimum=0.0, strict=True, optional=True)
 
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
         self._wrench = np.concatenate([np.asarray(self.param("force"), dtype=np.float64).reshape(3),
                                        np.asarray(self.param("moment"), dtype=np.float64).reshape(3)])
-        t0 = float(self.param("t_start"))
-        d = self.param("duration")
-        self._t_on = t0 - TIME_EPS
-        self._t_off = math.inf if d is None else t0 + float(d) - TIME_EPS
+        duration = self.param("duration")
+        self._t_on, self._t_off = _switch_times(self.param("t_start"), math.inf if duration is None else duration)
+        self._mask = self._spread(1.0)
         self._jac_shape = (6, ctx.n_dof)
 
     def torque(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from armbench.core.robots import check_robot
 from armbench.envs.dynamics.base import JointLimits, Parameter, ParameterSet, RobotModel
 
-ROBOTS = ("puma560", "prob")
 SOURCES = ("seed", "urdf")
 
 
@@ -17,8 +17,7 @@ def load_model(robot: str, source: str = "seed", params: ParameterSet | None = N
         rotor inertia the PyBullet plant applies.
     :param params: a perturbed :class:`ParameterSet` (default: the nominal one of that robot and source).
     """
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; accepted: {list(ROBOTS)}")
+    check_robot(robot)
     if source not in SOURCES:
         raise ValueError(f"unknown model source {source!r}; accepted: {list(SOURCES)}")
     if source == "urdf":
@@ -36,4 +35,4 @@ def load_model(robot: str, source: str = "seed", params: ParameterSet | None = N
     return SymbolicRobotModel(robot, gen, params or mod.default_parameters(), mod.default_limits())
 
 
-__all__ = ["JointLimits", "Parameter", "ParameterSet", "RobotModel", "ROBOTS", "SOURCES", "load_model"]
+__all__ = ["JointLimits", "Parameter", "ParameterSet", "RobotModel", "SOURCES", "load_model"]

@@ -10,9 +10,8 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
+from armbench.core.files import write_text_atomically
 from armbench.envs.dynamics.symbolic import derive, generate_module
-
-from armbench.files import write_text_atomically
 
 #: robot name -> module (inside armbench.envs.dynamics) that defines build_spec()
 SPEC_MODULES = {"puma560": "puma560_seed", "prob": "prob_seed"}

@@ -39,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from armbench.core.robots import check_robot
 from armbench.envs.dynamics.base import JointLimits, Parameter, ParameterSet, RobotModel
 
 #: gravitational acceleration per robot, m/s², when the robot's yaml does not give ``gravity``
@@ -54,10 +55,7 @@ _VELOCITY_KEYS = ("velocity_limit", "velocity_limits", "max_velocity", "velocity
 
 def robot_files(robot: str) -> tuple[Path, Path]:
     """``(urdf, yaml)`` paths of a packaged robot (``armbench/envs/robots/<robot>.urdf`` and ``.yaml``)."""
-    from armbench.envs.dynamics import ROBOTS
-
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; accepted: {list(ROBOTS)}")
+    check_robot(robot)
     base = importlib.resources.files("armbench.envs") / "robots"
     urdf, meta = Path(str(base / f"{robot}.urdf")), Path(str(base / f"{robot}.yaml"))
     if not urdf.is_file():

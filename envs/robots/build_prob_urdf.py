@@ -63,10 +63,9 @@ import math
 from pathlib import Path
 
 import numpy as np
+from armbench.core.files import write_text_atomically
 from armbench.envs.dynamics import prob_seed
 from armbench.envs.dynamics.base import ParameterSet
-
-from armbench.files import write_text_atomically
 
 #: the small moments that the seed leaves out, as a fraction of the link's seed moment
 YAW_FRACTION = 0.01

@@ -43,9 +43,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from armbench.core.files import write_text_atomically
 from scipy.optimize import least_squares
-
-from armbench.files import write_text_atomically
 
 if TYPE_CHECKING:
     from armbench.envs.dynamics.base import JointLimits

@@ -1,29 +1,30 @@
-"""``armbench reproduce seed000|seed001|seed002|seed003|all``: the seeds' experiments re-run, "paper vs ours".
+"""``armbench reproduce fpga-smc|ctc-matlab|prob-dob-ismc|fuzzy-gdo|all``: the papers' experiments re-run, "paper vs
+ours".
 
-Each reproduction (one module per seed) writes into its run folder (default ``runs/reproduce/<seed>/``):
-``report.md`` (the markdown tables "paper vs ours", the set-up and every choice the paper leaves open, where ours
-differ and why, what was not run), ``results.json`` (every comparison as plain data) and its plots (PNG), each
-file written atomically. It runs on the analytic backend with the seed model (the papers' set-up: plant =
-controller model) and on PyBullet (the URDF plant, same controller).
+Each reproduction (one module per paper; the papers are listed in docs/references.md) writes into its run folder
+(default ``runs/reproduce/<name>/``): ``report.md`` (the markdown tables "paper vs ours", the set-up and every
+choice the paper leaves open, where ours differ and why, what was not run), ``results.json`` (every comparison as
+plain data) and its plots (PNG), each file written atomically. It runs on the analytic backend with the seed model
+(the papers' set-up: plant = controller model) and on PyBullet (the URDF plant, same controller).
 
-| seed | paper | module |
-|---|---|---|
-| seed000 | FPGA chattering-free SMC, PUMA 560 | :mod:`~armbench.experiments.reproduce.seed000` |
-| seed001 | PD / PID computed torque, PUMA 560, Tables 3–6 | :mod:`~armbench.experiments.reproduce.seed001` |
-| seed002 | DOB + integral SMC, P-Rob, Table 1 | :mod:`~armbench.experiments.reproduce.seed002` |
-| seed003 | GDO-tuned fuzzy hybrid controller, PUMA 560 | :mod:`~armbench.experiments.reproduce.seed003` |
+| name | paper | what is re-run | module |
+|---|---|---|---|
+| fpga-smc | the FPGA SMC paper | chattering-free SMC vs SMC, PUMA 560 | :mod:`.fpga_smc` |
+| ctc-matlab | the CTC paper | PD / PID computed torque, PUMA 560, Tables 3–6 | :mod:`.ctc_matlab` |
+| prob-dob-ismc | the P-Rob paper | DOB + integral SMC, P-Rob, Table 1 | :mod:`.prob_dob_ismc` |
+| fuzzy-gdo | the fuzzy-hybrid paper | GDO-tuned fuzzy hybrid controller, PUMA 560 | :mod:`.fuzzy_gdo` |
 
-The papers' numbers are transcribed in each module (``TABLES``, ``QUOTES``, ``PAPER``, ``CLAIMS``) with the
+The papers' numbers are transcribed in each module (``TABLES``, ``QUOTES``, ``TABLE1``, ``CLAIMS``) with the
 table or section they come from. Nothing is tuned toward a printed number. Every random draw comes from the
 env's seeded generator (``reset(seed=s)``), so the same budget gives the same tables.
 
-The seeds' "40% noise" (seeds 001, 003: "band limited white noise with a predefined 40% of relative to the input
-signal amplitude"): the reproductions read the input signal as the plant's input, the control torque, and set
-the noise's σ on each joint to 0.4 × the RMS of that joint's torque in the same controller's noise-free run on
-the same plant (:func:`~armbench.experiments.reproduce.common.input_rms`).
+The "40% noise" of the CTC and fuzzy-hybrid papers ("band limited white noise with a predefined 40% of relative to
+the input signal amplitude"): the reproductions read the input signal as the plant's input, the control torque,
+and set the noise's σ on each joint to 0.4 × the RMS of that joint's torque in the same controller's noise-free
+run on the same plant (:func:`~armbench.experiments.reproduce.common.input_rms`).
 
     from armbench.experiments.reproduce import run_reproductions
-    run_reproductions(["seed001"], out_root="runs/reproduce")
+    run_reproductions(["ctc-matlab"], out_root="runs/reproduce")
 """
 
 from __future__ import annotations
@@ -36,8 +37,8 @@ from typing import Any
 
 from armbench.experiments.reproduce.common import FULL, TINY, Budget, Options
 
-#: the reproductions by name
-NAMES = ("seed000", "seed001", "seed002", "seed003")
+#: the reproductions by name (each is the module ``name.replace("-", "_")`` of this package)
+NAMES = ("fpga-smc", "ctc-matlab", "prob-dob-ismc", "fuzzy-gdo")
 #: default root of the run folders
 DEFAULT_OUT = "runs/reproduce"
 
@@ -48,7 +49,7 @@ def module(name: str) -> ModuleType:
 
     if name not in NAMES:
         raise ValueError(f"unknown reproduction {name!r}; accepted: {list(NAMES)} or 'all'")
-    return importlib.import_module(f"armbench.experiments.reproduce.{name}")
+    return importlib.import_module(f"armbench.experiments.reproduce.{name.replace('-', '_')}")
 
 
 def expand(names: Sequence[str] | str) -> list[str]:
@@ -104,31 +105,4 @@ def run_reproductions(
     return written
 
 
-def run_reproduce_command(args: Any) -> int:
-    """The ``armbench reproduce`` command (``args`` from :func:`armbench.cli.build_parser`)."""
-    import dataclasses
-
-    tiny = bool(getattr(args, "tiny", False))
-    budget = TINY if tiny else FULL
-    argv = ["armbench", "reproduce", "{name}"]
-    if getattr(args, "seeds", None) is not None:
-        budget = dataclasses.replace(budget, n_seeds=int(args.seeds))
-        argv += ["--seeds", str(args.seeds)]
-    if getattr(args, "backends", None):
-        budget = dataclasses.replace(budget, backends=tuple(args.backends))
-        argv += ["--backends", *args.backends]
-    if getattr(args, "tuned_gains", None):
-        argv += ["--tuned-gains", str(args.tuned_gains)]
-    if tiny:
-        argv.append("--tiny")
-    out_root = Path(args.out) if getattr(args, "out", None) else Path(DEFAULT_OUT)
-    if getattr(args, "out", None):
-        argv += ["--out", str(args.out)]
-    quiet = bool(getattr(args, "quiet", False))
-    options = Options(tuned_gains=getattr(args, "tuned_gains", None), progress=not quiet)
-    run_reproductions(expand(args.name), out_root, budget, options, progress=not quiet, command=" ".join(argv))
-    return 0
-
-
-__all__ = ["DEFAULT_OUT", "FULL", "NAMES", "TINY", "Budget", "Options", "expand", "module", "run_reproduce_command",
-           "run_reproductions"]
+__all__ = ["DEFAULT_OUT", "FULL", "NAMES", "TINY", "Budget", "Options", "expand", "module", "run_reproductions"]

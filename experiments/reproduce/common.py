@@ -1,10 +1,10 @@
 """What every reproduction shares: the run budget, one closed-loop episode recorded at every physics step, the
-seeds' "40% noise" amplitude rule, and a few small metrics the seeds define themselves.
+papers' "40% noise" amplitude rule, and a few small metrics the papers define themselves.
 
 An episode (:func:`run_episode`) is ``gym.make("armbench/Puma560-v0" | "armbench/PRob-v0", backend=..., ...)`` with
-the controller attached as the env's torque hook (:func:`armbench.baselines.attach_as_torque_hook`): the
+the controller attached as the env's torque hook (:func:`armbench.baselines.attach_controller`): the
 controller runs at every physics step (1 ms) from the measured state and the env's reference, the agent's action
-is zero; :func:`armbench.experiments.episodes.record_episode` records every physics step: its start time t_k, the
+is zero; :func:`armbench.core.episodes.record_episode` records every physics step: its start time t_k, the
 state q(t_k), the reference q_d(t_k) and the controller's torque τ_k (held over the step). Nothing else differs
 from any other use of the environments.
 """
@@ -17,11 +17,12 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from armbench.envs.scenarios import ENV_IDS
-from armbench.experiments.episodes import EpisodeRecord, record_episode
-from armbench.experiments.metrics import last_exit_time
+from armbench.core.episodes import EpisodeRecord, record_episode
+from armbench.core.metrics import last_exit_time
+from armbench.core.robots import robot_spec
+from armbench.core.scenarios import NOISE_LEVEL, NOISE_SAMPLE_TIME
 
-#: the two plants every reproduction runs on: the seeds' own closed-form model, and the URDF arm in PyBullet
+#: the two plants every reproduction runs on: the papers' own closed-form model, and the URDF arm in PyBullet
 BACKENDS = ("analytic", "pybullet")
 #: what each backend is, for the tables
 BACKEND_LABELS = {"analytic": "analytic (seed model)", "pybullet": "PyBullet (URDF)"}
@@ -38,8 +39,8 @@ class Budget:
     :param name: label printed in the report.
     :param seconds_factor: factor on every episode length (1: the lengths each module documents).
     :param n_seeds: random seeds of every noisy or uncertain case (seeds 0 … n_seeds − 1).
-    :param max_rows: at most this many gain rows per seed table (``None``: all).
-    :param tune_iterations: iterations of seed 003's tuner (``None``: the module's default).
+    :param max_rows: at most this many gain rows per paper table (``None``: all).
+    :param tune_iterations: iterations of the fuzzy-hybrid reproduction's tuner (``None``: the module's default).
     :param backends: the plants to run on.
     """
 
@@ -85,7 +86,7 @@ TINY = Budget(name="tiny", seconds_factor=0.06, n_seeds=2, max_rows=1, tune_iter
 class Options:
     """Options of a reproduction other than the budget.
 
-    :param tuned_gains: seed 003: a gains file written by ``armbench tune`` (``gains.yaml``) to use as the tuned
+    :param tuned_gains: fuzzy-gdo: a gains file written by ``armbench tune`` (``gains.yaml``) to use as the tuned
         gains instead of running the tuner.
     :param progress: show the tuner's own progress bars.
     """
@@ -112,40 +113,35 @@ def run_episode(
     :param controller: an :class:`armbench.baselines.Controller` (reset here).
     :param episode_seconds: episode length, s (a whole number of :data:`CONTROL_DT`).
     :param seed: the env's reset seed (every random draw of the episode comes from it).
-    :param clip: clip the torque to the drives' limits (``attach_as_torque_hook``'s ``clip``).
+    :param clip: clip the torque to the drives' limits (``attach_controller``'s ``clip``).
     :param extra: ``controller -> {name: (n,) array}`` read after every call (e.g. an observer's estimate).
     :param env_kwargs: further arguments of the env (reference, q_final, active_joints, disturbance, ...).
     """
     import gymnasium as gym  # the armbench envs are registered on ``import armbench`` (a parent of this package)
-    from armbench.baselines import attach_as_torque_hook
+    from armbench.baselines import attach_controller
 
-    if robot not in ENV_IDS:
-        raise ValueError(f"unknown robot {robot!r}; accepted: {list(ENV_IDS)}")
-    env = gym.make(ENV_IDS[robot], backend=backend, episode_seconds=episode_seconds, physics_dt=PHYSICS_DT,
+    env = gym.make(robot_spec(robot).env_id, backend=backend, episode_seconds=episode_seconds, physics_dt=PHYSICS_DT,
                    control_dt=CONTROL_DT, disable_env_checker=True, **env_kwargs)
     try:
-        attach_as_torque_hook(controller, env, clip=clip)
+        attach_controller(controller, env, clip=clip)
         return record_episode(env, None, seed=seed, extra=None if extra is None else (lambda: extra(controller)))
     finally:
         env.close()
 
 
 # ------------------------------------------------------------------------------------------ the 40% noise
-#: seeds 001/003's noise level: "band limited white noise with a predefined 40% of relative to the input signal"
-NOISE_LEVEL = 0.4
-#: seed 001's noise sample time, s ("the sample time is equal to 0.1")
-NOISE_SAMPLE_TIME = 0.1
 
 
 def input_rms(record: EpisodeRecord, joints: Sequence[int]) -> np.ndarray:
-    """RMS of the controller torque of a run on ``joints``, N·m: the "input signal" of the seeds' 40% noise."""
+    """RMS of the controller torque of a run on ``joints``, N·m: the "input signal" of the papers' 40% noise."""
     tau = record.tau[:, list(joints)]
     return np.sqrt(np.mean(tau**2, axis=0))
 
 
 def noise_spec(amplitude: np.ndarray, joints: Sequence[int]) -> dict[str, Any]:
-    """The env's ``band-limited-noise`` spec with σ = 40% of ``amplitude`` (N·m, one per joint of ``joints``),
-    held 0.1 s."""
+    """The env's ``band-limited-noise`` spec with σ = 40% of ``amplitude`` (N·m, one per joint of ``joints``; the
+    reproductions' reading: the controller's own torque RMS, :data:`armbench.core.scenarios.NOISE_LEVEL`), held
+    0.1 s."""
     return {"name": "band-limited-noise", "level": NOISE_LEVEL, "amplitude": [float(a) for a in amplitude],
             "sample_time": NOISE_SAMPLE_TIME, "joints": [int(j) for j in joints]}
 
@@ -184,6 +180,6 @@ def unique_jobs(jobs: Sequence[Job]) -> list[Job]:
     return out
 
 
-__all__ = ["BACKENDS", "BACKEND_LABELS", "Budget", "CONTROL_DT", "ENV_IDS", "EpisodeRecord", "FULL", "Job",
+__all__ = ["BACKENDS", "BACKEND_LABELS", "Budget", "CONTROL_DT", "EpisodeRecord", "FULL", "Job",
            "NOISE_LEVEL", "NOISE_SAMPLE_TIME", "Options", "PHYSICS_DT", "TINY", "input_rms", "last_exit_time",
            "mean_std", "noise_spec", "run_episode", "unique_jobs"]

@@ -1,6 +1,6 @@
 """The reproductions' shared report: markdown tables "paper vs ours", notes, plots, all written atomically.
 
-A :class:`Report` is one seed's result: its set-up, its tables (:class:`Table`: a title, a source, columns,
+A :class:`Report` is one reproduction's result: its set-up, its tables (:class:`Table`: a title, a source, columns,
 rows of already formatted cells, notes) and the machine-readable comparisons (:class:`Comparison`: one paper
 number and our numbers for it). :func:`write_report` writes into the run folder
 
@@ -21,7 +21,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from armbench.files import save_figure_atomically, to_plain, write_text_atomically  # noqa: F401 (re-exported)
+from armbench.core.files import to_plain, write_text_atomically
 
 #: what a missing number looks like in a table
 MISSING = "—"
@@ -68,7 +68,7 @@ class Table:
     :param title: heading.
     :param columns: column headers.
     :param rows: formatted cells, one list per row (same length as ``columns``).
-    :param source: where the paper's numbers come from (seed, section, table/page).
+    :param source: where the paper's numbers come from (paper, section, table/page).
     :param notes: bullets printed under the table.
     """
 
@@ -121,11 +121,11 @@ class Comparison:
 
 @dataclasses.dataclass
 class Report:
-    """One seed's reproduction (see the module docstring).
+    """One paper's reproduction (see the module docstring).
 
-    :param seed: ``"seed000"`` … ``"seed003"``.
-    :param title: the paper's subject, one line.
-    :param paper_file: the seed text the numbers were transcribed from.
+    :param name: the reproduction's name (``"fpga-smc"``, ``"ctc-matlab"``, ``"prob-dob-ismc"``, ``"fuzzy-gdo"``).
+    :param title: the reproduction's subject, one line.
+    :param paper: the paper the numbers were transcribed from: its title (docs/references.md lists the papers).
     :param setup: bullets: what we ran and every choice the paper leaves open.
     :param tables: the tables.
     :param differences: bullets: where ours differ from the paper's and why.
@@ -135,9 +135,9 @@ class Report:
     :param budget: the budget's name.
     """
 
-    seed: str
+    name: str
     title: str
-    paper_file: str
+    paper: str
     setup: list[str] = dataclasses.field(default_factory=list)
     tables: list[Table] = dataclasses.field(default_factory=list)
     differences: list[str] = dataclasses.field(default_factory=list)
@@ -148,10 +148,10 @@ class Report:
 
     def to_markdown(self, command: str | None = None) -> str:
         """The whole report as markdown."""
-        lines = [f"## {self.seed}: {self.title}", ""]
+        lines = [f"## {self.name}: {self.title}", ""]
         if command:
             lines += ["```", command, "```", ""]
-        lines += [f"Paper: `{self.paper_file}`. Budget: {self.budget}.", ""]
+        lines += [f"Paper: \"{self.paper}\" (docs/references.md). Budget: {self.budget}.", ""]
         if self.setup:
             lines += ["**Set-up**", ""] + [f"- {s}" for s in self.setup] + [""]
         for table in self.tables:
@@ -167,19 +167,9 @@ class Report:
 
     def to_json(self) -> dict[str, Any]:
         """The comparisons and the set-up as plain data."""
-        return {"seed": self.seed, "title": self.title, "paper_file": self.paper_file, "budget": self.budget,
+        return {"name": self.name, "title": self.title, "paper": self.paper, "budget": self.budget,
                 "setup": self.setup, "differences": self.differences, "not_run": self.not_run,
                 "comparisons": [to_plain(dataclasses.asdict(c)) for c in self.comparisons]}
-
-
-def pyplot() -> Any:
-    """matplotlib's pyplot on the Agg backend (no display needed)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def write_report(report: Report, out: str | Path, command: str | None = None) -> dict[str, Path]:
@@ -197,4 +187,4 @@ def write_report(report: Report, out: str | Path, command: str | None = None) ->
 
 
 __all__ = ["Comparison", "MISSING", "Report", "Table", "fmt", "fmt_joints", "fmt_paper", "fmt_paper_joints",
-           "fmt_pm", "pyplot", "save_figure_atomically", "write_report", "write_text_atomically"]
+           "fmt_pm", "write_report"]

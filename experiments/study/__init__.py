@@ -1,4 +1,4 @@
-"""The classical-versus-learned study (issue 6): ``armbench study --profile quick|full``.
+"""The classical-versus-learned study: ``armbench study --profile quick|full``.
 
 Across both robots and the named disturbance scenarios (:mod:`armbench.envs.scenarios`), every cell — robot ×
 controller × scenario × evaluation seed — is one 3 s episode on the PyBullet plant: the seeds' controllers with
@@ -87,7 +87,7 @@ def _log_invocation(out: Path, summary: RunSummary, command: str | None) -> None
     """Append this invocation (UTC end time, wall time, cells and jobs run) to ``out/invocations.json``."""
     import datetime
 
-    from armbench.experiments.study.cells import read_json, write_json_atomically
+    from armbench.core.files import read_json, write_json_atomically
 
     path = out / "invocations.json"
     log = read_json(path) if path.is_file() else []

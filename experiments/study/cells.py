@@ -4,7 +4,7 @@ Every function here is plain: it takes plain data, returns a JSON-able dict and 
 atomically (:func:`write_json_atomically`), so the runner can run it as a Ray task or in-process alike.
 
 A cell's row (:func:`metrics_row`, one row of results.csv; units in :data:`COLUMNS`): the episode's metrics from
-:func:`armbench.experiments.metrics.summarize` — rms_overall and per-joint rms, max |e|, |steady-state error|,
+:func:`armbench.core.metrics.summarize` — rms_overall and per-joint rms, max |e|, |steady-state error|,
 ITAE, effort, chattering — plus the peak torque ratio, the divergence flag and, for the disturbance observer of
 dob-ismc in scenarios whose disturbances are all joint torques, the observer's RMS error against the true
 disturbance d = τ_applied − τ_commanded.
@@ -13,19 +13,19 @@ disturbance d = τ_applied − τ_commanded.
 from __future__ import annotations
 
 import functools
-import json
 import time
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from armbench.files import write_atomically, write_json_atomically  # noqa: F401 (write_json_atomically: re-exported)
+from armbench.core.files import write_atomically, write_json_atomically
+from armbench.experiments.study.plan import Cell, ReproduceJob, TrainJob, TuneJob
 
 #: results.csv columns besides the identifiers: name -> (unit, meaning). ``_jK`` columns are per joint K (1-based).
 COLUMNS: dict[str, tuple[str, str]] = {
     "rms_overall": ("rad", "sqrt(mean over samples and joints of e²), e = q_d − q"),
+    "rms_tracking": ("rad", "the same over t ≥ 1 s, after the start transient (armbench.core.metrics)"),
     "rms_jK": ("rad", "sqrt(mean_k e_K²) of joint K"),
     "max_abs": ("rad", "max over samples and joints of |e|"),
     "max_abs_jK": ("rad", "max_k |e_K| of joint K"),
@@ -46,10 +46,6 @@ COLUMNS: dict[str, tuple[str, str]] = {
 ID_COLUMNS = ("robot", "controller", "kind", "base", "algo", "scenario", "seed", "seed_index")
 
 
-def read_json(path: str | Path) -> Any:
-    return json.loads(Path(path).read_text(encoding="utf-8"))
-
-
 def _save_npz_atomically(path: Path, **arrays: np.ndarray) -> None:
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a path
@@ -68,12 +64,12 @@ def torque_only(robot: str, scenario: str) -> bool:
 
 
 def metrics_row(rec: Any, d_hat: np.ndarray | None = None) -> dict[str, Any]:
-    """The metric columns (:data:`COLUMNS`) of one :class:`~armbench.experiments.episodes.EpisodeRecord`.
+    """The metric columns (:data:`COLUMNS`) of one :class:`~armbench.core.episodes.EpisodeRecord`.
 
     A diverged episode is measured over its finite steps (and flagged); ``d_hat`` (T, n): the observer's estimate,
     compared with d = τ_applied − τ.
     """
-    from armbench.experiments.metrics import summarize
+    from armbench.core.metrics import summarize
 
     finite = np.all(np.isfinite(rec.q), axis=1) & np.all(np.isfinite(rec.tau), axis=1)
     stop = int(np.argmin(finite)) if not finite.all() else len(finite)
@@ -85,6 +81,8 @@ def metrics_row(rec: Any, d_hat: np.ndarray | None = None) -> dict[str, Any]:
         kw = dict(d_hat=d_hat[:stop], d=(rec.tau_applied - rec.tau)[:stop])
     m = summarize(t, e, tau, **kw)
     row: dict[str, Any] = {"rms_overall": float(m["rms_overall"])}
+    if "rms_tracking" in m:
+        row["rms_tracking"] = float(m["rms_tracking"])
     n = e.shape[1]
     for k in range(n):
         row[f"rms_j{k + 1}"] = float(m["rms"][k])
@@ -117,7 +115,7 @@ def describe_run(run: str | Path) -> dict[str, str]:
     try:
         from armbench.agents import load_agent
     except ImportError as exc:
-        raise ValueError(f"--agents needs armbench.agents (issue 5): {exc}") from None
+        raise ValueError(f"--agents needs armbench.agents: {exc}") from None
     try:
         agent = load_agent(path)
     except Exception as exc:  # noqa: BLE001  (any failure to load means: not a usable run)
@@ -149,87 +147,87 @@ def _baseline_env(robot: str, scenario: str, backend: str, control_dt: float) ->
 
 
 # -------------------------------------------------------------------------------------------------- one cell
-def run_cell(cell: Mapping[str, Any], out: str | Path, gains: Mapping[str, Any] | None = None,
+def run_cell(cell: Cell, out: str | Path, gains: Mapping[str, Any] | None = None,
              run: str | None = None) -> dict[str, Any]:
-    """Run one cell and write ``out/cells/<key>.json`` (and ``out/traces/<key>.npz`` if ``cell["trace"]``).
+    """Run one cell and write ``out/cells/<key>.json`` (and ``out/traces/<key>.npz`` if ``cell.trace``).
 
-    :param cell: plain data: key, robot, label, kind, name (baseline law), algo, scenario, seed, index, trace,
-        backend, control_dt.
+    :param cell: the cell (robot, controller entry, scenario, seed, plant).
     :param gains: the tuned gains (kind "tuned"). :param run: the agent's run folder (kinds "residual", "rl").
     :returns: the row (identifiers + :data:`COLUMNS`).
     """
-    from armbench.experiments.episodes import record_episode
+    from armbench.core.episodes import record_episode
 
     t0 = time.perf_counter()
-    robot, scenario, seed, kind = cell["robot"], cell["scenario"], int(cell["seed"]), cell["kind"]
+    entry = cell.entry
+    robot, scenario, seed, kind = cell.robot, cell.scenario, cell.seed, entry.kind
     d_hat = None
     if kind in ("baseline", "tuned"):
-        from armbench.baselines import attach_as_torque_hook, make_controller
+        from armbench.baselines import attach_controller, make_controller
         from armbench.envs.dynamics import load_model
 
         if kind == "tuned" and not gains:
-            raise ValueError(f"cell {cell['key']}: a tuned controller needs its tuned gains")
-        ctrl = make_controller(cell["name"], load_model(robot), **dict(gains or {}))
-        env = _baseline_env(robot, scenario, cell["backend"], float(cell["control_dt"]))
-        attach_as_torque_hook(ctrl, env)
-        observe = cell["name"] == "dob-ismc" and torque_only(robot, scenario)
+            raise ValueError(f"cell {cell.key}: a tuned controller needs its tuned gains")
+        ctrl = make_controller(entry.name, load_model(robot), **dict(gains or {}))
+        env = _baseline_env(robot, scenario, cell.backend, cell.control_dt)
+        attach_controller(ctrl, env)
+        observe = "d_hat" in ctrl.signals and torque_only(robot, scenario)
         try:
             rec = record_episode(env, None, seed=seed,
                                  extra=(lambda: {"d_hat": ctrl.d_hat}) if observe else None)
         finally:
-            env.unwrapped.torque_hook = None
+            env.unwrapped.set_substep_controller(None)
         d_hat = rec.extra.get("d_hat") if observe else None
     elif kind in ("residual", "rl"):
         if not run:
-            raise ValueError(f"cell {cell['key']}: an agent cell needs its run folder")
+            raise ValueError(f"cell {cell.key}: an agent cell needs its run folder")
         agent = _agent(str(run))
-        env = agent.make_env(scenario=scenario, backend=cell["backend"])
+        env = agent.make_env(scenario=scenario, backend=cell.backend)
         try:
             rec = record_episode(env, agent, seed=seed)
         finally:
             env.close()
     else:
         raise ValueError(f"unknown kind {kind!r}; accepted: baseline, tuned, residual, rl")
-    row = {"robot": robot, "controller": cell["label"], "kind": kind, "base": cell.get("name") or "none",
-           "algo": cell.get("algo") or "", "scenario": scenario, "seed": seed, "seed_index": int(cell["index"])}
+    row = {"robot": robot, "controller": entry.label, "kind": kind, "base": entry.base, "algo": entry.algo or "",
+           "scenario": scenario, "seed": seed, "seed_index": cell.index}
     row.update(metrics_row(rec, d_hat))
     row["wall_s"] = time.perf_counter() - t0
-    if cell.get("trace"):
+    if cell.trace:
         arrays = dict(t=rec.t, q=rec.q, q_ref=rec.q_ref, tau=rec.tau)
         if d_hat is not None:
             arrays.update(d_hat=d_hat, d=rec.tau_applied - rec.tau)
-        _save_npz_atomically(Path(out) / "traces" / f"{cell['key']}.npz", **arrays)
-    write_json_atomically(Path(out) / "cells" / f"{cell['key']}.json", {"row": row, "gains": gains, "run": run})
+        _save_npz_atomically(Path(out) / "traces" / f"{cell.key}.npz", **arrays)
+    write_json_atomically(Path(out) / "cells" / f"{cell.key}.json", {"row": row, "gains": gains, "run": run})
     return row
 
 
 # --------------------------------------------------------------------------------------------------- the jobs
-def run_tune_job(job: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
-    """Tune ``job["controller"]`` on ``job["robot"]`` (gd with a torch law, else spsa on the env's plant); write
-    ``out/jobs/<key>.json`` with the tuned gains and the tuner's costs (seed vs tuned gains, tuning and held-out
-    seeds, evaluated with the exact controller on the study's plant ``job["backend"]``)."""
+def run_tune_job(job: TuneJob, out: str | Path) -> dict[str, Any]:
+    """Tune ``job.controller`` on ``job.robot``; write ``out/jobs/<key>.json`` with the tuned gains and the tuner's
+    costs (seed vs tuned gains, tuning and held-out seeds, evaluated with the exact controller on the study's
+    plant ``job.backend``)."""
     import torch
-    from armbench.baselines.tuning import TORCH_LAWS, tune
+    from armbench.baselines.tuning import TuneSettings, tune
     from armbench.experiments.study.plan import tuning_scenario
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    method = job["method"] if job["controller"] in TORCH_LAWS else "spsa"
-    res = tune(job["controller"], tuning_scenario(job["robot"]), method=method, iterations=int(job["iterations"]),
-               tune_seeds=job["tune_seeds"], held_out_seeds=job["held_out_seeds"], plant=job["backend"],
-               eval_plant=job["backend"], progress=False)
-    result = {"key": job["key"], "robot": job["robot"], "controller": job["controller"], "method": method,
-              "scenario": res.scenario.name, "description": res.scenario.description,
+    settings = TuneSettings(method=job.method, iterations=job.iterations, tune_seeds=job.tune_seeds,
+                            held_out_seeds=job.held_out_seeds, plant=job.backend, eval_plant=job.backend,
+                            progress=False)
+    res = tune(job.controller, tuning_scenario(job.robot), settings)
+    result = {"key": job.key, "robot": job.robot, "controller": job.controller, "method": job.method,
+              "task": res.task.name, "description": res.task.description,
               "gains": res.tuned_gains, "seed_gains": res.seed_gains,
               "cost": {f"{w}/{s}": res.cost(w, s) for w in ("seed", "tuned") for s in ("tune", "held_out")},
               "tune_seeds": list(res.tune_seeds), "held_out_seeds": list(res.held_out_seeds),
-              "eval_plant": res.eval_plant, "iterations": int(job["iterations"]),
+              "eval_plant": res.eval_plant, "iterations": job.iterations,
               "wall_s": time.perf_counter() - t0}
-    write_json_atomically(Path(out) / "jobs" / f"{job['key']}.json", result)
+    write_json_atomically(Path(out) / "jobs" / f"{job.key}.json", result)
     return result
 
 
-def run_train_job(job: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
+def run_train_job(job: TrainJob, out: str | Path) -> dict[str, Any]:
     """Train the agent of ``job`` (resumable: ``armbench.agents.train(..., resume=True)``) into
     ``out/agents/<key>/`` and write ``out/jobs/<key>.json`` with its run folder."""
     import torch
@@ -237,34 +235,33 @@ def run_train_job(job: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    tr = job["train"]
-    cfg = TrainConfig(robot=job["robot"], base=job["base"], algo=job["algo"], scenario=tr.get("scenario", "realistic"),
-                      timesteps=tr.get("timesteps"), seed=int(tr.get("seed", 0)), n_envs=int(tr.get("n_envs", 1)),
-                      profile=tr.get("profile", "quick"), backend=job["backend"], gains=None, alpha=None)
-    run_dir = train(cfg, out=Path(out) / "agents" / job["key"], resume=True, progress=False)
-    result = {"key": job["key"], "robot": job["robot"], "base": job["base"], "algo": job["algo"],
+    tr = job.train
+    cfg = TrainConfig(robot=job.robot, base=job.base, algo=job.algo, scenario=tr.scenario, timesteps=tr.timesteps,
+                      seed=tr.seed, n_envs=tr.n_envs, profile=tr.profile, backend=job.backend, gains=None, alpha=None)
+    run_dir = train(cfg, out=Path(out) / "agents" / job.key, resume=True, progress=False)
+    result = {"key": job.key, "robot": job.robot, "base": job.base, "algo": job.algo,
               "scenario": cfg.scenario, "timesteps": cfg.timesteps, "run": str(run_dir),
               "wall_s": time.perf_counter() - t0}
-    write_json_atomically(Path(out) / "jobs" / f"{job['key']}.json", result)
+    write_json_atomically(Path(out) / "jobs" / f"{job.key}.json", result)
     return result
 
 
-def run_reproduce_job(job: Mapping[str, Any], out: str | Path) -> dict[str, Any]:
-    """Run every seed reproduction at ``job["budget"]`` into ``out/reproduce/`` and write ``out/jobs/<key>.json``."""
+def run_reproduce_job(job: ReproduceJob, out: str | Path) -> dict[str, Any]:
+    """Run every paper reproduction at ``job.budget`` into ``out/reproduce/`` and write ``out/jobs/<key>.json``."""
     from armbench.experiments.reproduce import NAMES, TINY, run_reproductions
     from armbench.experiments.reproduce.common import FULL
 
     t0 = time.perf_counter()
-    budget = TINY if job["budget"] == "tiny" else FULL
+    budget = TINY if job.budget == "tiny" else FULL
     root = Path(out) / "reproduce"
     written = run_reproductions(list(NAMES), out_root=root, budget=budget, progress=False, echo=None,
-                                command="armbench reproduce {name}" + (" --tiny" if job["budget"] == "tiny" else ""))
-    result = {"key": job["key"], "budget": job["budget"], "root": str(root),
+                                command="armbench reproduce {name}" + (" --tiny" if job.budget == "tiny" else ""))
+    result = {"key": job.key, "budget": job.budget, "root": str(root),
               "reports": {n: str(p.get("report", root / n / "report.md")) for n, p in written.items()},
               "wall_s": time.perf_counter() - t0}
-    write_json_atomically(Path(out) / "jobs" / f"{job['key']}.json", result)
+    write_json_atomically(Path(out) / "jobs" / f"{job.key}.json", result)
     return result
 
 
-__all__ = ["COLUMNS", "ID_COLUMNS", "describe_run", "metrics_row", "read_json", "run_cell", "run_reproduce_job",
-           "run_train_job", "run_tune_job", "torque_only", "write_json_atomically"]
+__all__ = ["COLUMNS", "ID_COLUMNS", "describe_run", "metrics_row", "run_cell", "run_reproduce_job", "run_train_job",
+           "run_tune_job", "torque_only"]

@@ -2,7 +2,7 @@
 
 A *cell* is one episode: robot × controller × scenario × evaluation seed. A *job* is work some cells need first:
 tuning a controller's gains on a robot (:class:`TuneJob`), training an agent (:class:`TrainJob`), running the
-seed reproductions (:class:`ReproduceJob`). Every cell and job has a file-system-safe ``key``; the runner writes
+paper reproductions (:class:`ReproduceJob`). Every cell and job has a file-system-safe ``key``; the runner writes
 one JSON per key into the run folder and skips keys whose JSON exists.
 
 Controllers (:class:`Entry`), by their label in results.csv:
@@ -15,10 +15,9 @@ Controllers (:class:`Entry`), by their label in results.csv:
 | ``sac`` | rl | a pure SB3 agent (base ``none``) |
 
 Seeds (disjoint ranges, so no controller is evaluated on a seed it was tuned or trained on):
-evaluation :data:`EVAL_SEED0` + i (100000, 100001, ...) — the same seeds for every controller of a scenario, so
-the comparisons are paired; tuning :data:`TUNE_SEED0` + i; the tuner's own held-out report :data:`TUNE_HELD_OUT0`
-+ i; agent training uses the agents package's own seeds (its training seed ``train.seed`` and its EVAL_SEEDS),
-checked disjoint from the evaluation seeds at plan time when the agents package is importable.
+the seed plan of :mod:`armbench.core.seeds`: evaluation 100000 + i — the same seeds for every controller of a
+scenario, so the comparisons are paired; tuning 200000 + i; the tuner's own held-out report 300000 + i; agent
+training [0, 80000) and its best-model selection 90000–90009.
 """
 
 from __future__ import annotations
@@ -30,21 +29,17 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from armbench.core.robots import ROBOTS, robot_spec
+from armbench.core.seeds import (
+    AGENT_EVAL_SEEDS,
+    STUDY_EVAL_SEED0,
+    STUDY_TUNE_HELD_OUT0,
+    STUDY_TUNE_SEED0,
+    TRAIN_SEED_END,
+)
+
 #: the profiles file
 PROFILES_FILE = Path(__file__).with_name("profiles.yaml")
-#: first evaluation seed (seed i of a cell is EVAL_SEED0 + i)
-EVAL_SEED0 = 100_000
-#: first tuning seed and first held-out seed of the tuner's own report
-TUNE_SEED0 = 200_000
-TUNE_HELD_OUT0 = 300_000
-#: the robots a study accepts
-ROBOTS = ("puma560", "prob")
-#: the default task of each robot as the tuning Scenario needs it (the env's default reference, see TrackingEnv)
-TASKS: dict[str, dict[str, Any]] = {
-    "puma560": dict(reference="quintic", q_start=(0.0,) * 6, q_final=(0.5, -0.5, 0.5, 0.3, 0.3, 0.3),
-                    move_seconds=2.0),
-    "prob": dict(reference="sine", q_start=(0.5,) * 6, q_final=None, move_seconds=2.0),
-}
 #: disturbance names the tuning scenario takes from the study's scenarios (time-only: the torch rollout can draw
 #: them in advance); on the PUMA the plant's constants are also drawn within tolerance (plant_uncertainty)
 TUNING_SCENARIOS = ("constant", "noise40")
@@ -70,7 +65,8 @@ class Entry:
 
 @dataclasses.dataclass(frozen=True)
 class Cell:
-    """One episode: ``robot`` × ``entry`` × ``scenario`` × evaluation ``seed`` (``index``: its rank 0..N−1)."""
+    """One episode: ``robot`` × ``entry`` × ``scenario`` × evaluation ``seed`` (``index``: its rank 0..N−1), on the
+    plant ``backend`` with the agents' action period ``control_dt`` (s); ``trace`` keeps its time series."""
 
     robot: str
     entry: Entry
@@ -78,6 +74,8 @@ class Cell:
     seed: int
     index: int
     trace: bool = False
+    backend: str = "pybullet"
+    control_dt: float = 0.01
 
     @property
     def key(self) -> str:
@@ -85,11 +83,58 @@ class Cell:
 
 
 @dataclasses.dataclass(frozen=True)
+class TuningSettings:
+    """The profile's ``tuned`` block: which controllers the study tunes, and how (profiles.yaml)."""
+
+    controllers: tuple[str, ...] = ()
+    method: str = "gd"
+    iterations: int = 10
+    tune_seeds: int = 4
+    held_out_seeds: int = 2
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainingSettings:
+    """The profile's ``train`` block: how the study trains its agents (profiles.yaml; ``timesteps`` ``None``: the
+    agents' profile's budget)."""
+
+    scenario: str = "realistic"
+    timesteps: int | None = None
+    n_envs: int = 1
+    profile: str = "quick"
+    seed: int = 0
+
+
+def _settings(cls: type, raw: Any, what: str) -> Any:
+    """``raw`` (a mapping from profiles.yaml, or an instance) as a ``cls``; ``ValueError`` naming an unknown key."""
+    if isinstance(raw, cls):
+        return raw
+    if raw is None:
+        return cls()
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"profile key {what!r} must be a mapping, got {type(raw).__name__}")
+    fields = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(raw) - set(fields))
+    if unknown:
+        raise ValueError(f"profile key {what!r}: unknown key(s) {unknown}; accepted: {fields}")
+    values = dict(raw)
+    if "controllers" in values:
+        values["controllers"] = tuple(values["controllers"] or ())
+    return cls(**values)
+
+
+@dataclasses.dataclass(frozen=True)
 class TuneJob:
-    """Tune ``controller``'s gains on ``robot`` (the study's tuning scenario)."""
+    """Tune ``controller``'s gains on ``robot`` (the study's tuning task) with ``method`` for ``iterations``, on
+    the tuning and held-out seeds given, reporting on the plant ``backend``."""
 
     robot: str
     controller: str
+    method: str = "gd"
+    iterations: int = 10
+    tune_seeds: tuple[int, ...] = ()
+    held_out_seeds: tuple[int, ...] = ()
+    backend: str = "pybullet"
 
     @property
     def key(self) -> str:
@@ -98,11 +143,13 @@ class TuneJob:
 
 @dataclasses.dataclass(frozen=True)
 class TrainJob:
-    """Train ``algo`` on ``base`` (``"none"``: pure RL) for ``robot``."""
+    """Train ``algo`` on ``base`` (``"none"``: pure RL) for ``robot`` as ``train`` says, on the plant ``backend``."""
 
     robot: str
     base: str
     algo: str
+    train: TrainingSettings = TrainingSettings()
+    backend: str = "pybullet"
 
     @property
     def key(self) -> str:
@@ -111,7 +158,7 @@ class TrainJob:
 
 @dataclasses.dataclass(frozen=True)
 class ReproduceJob:
-    """The seed reproductions at ``budget`` (``"tiny"`` or ``"full"``)."""
+    """The paper reproductions (``armbench reproduce all``) at ``budget`` (``"tiny"`` or ``"full"``)."""
 
     budget: str
 
@@ -131,28 +178,31 @@ class Profile:
     seeds: int
     backend: str = "pybullet"
     control_dt: float = 0.01
-    tuned: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    tuned: TuningSettings = TuningSettings()
     agents: tuple[Mapping[str, Any], ...] = ()
-    train: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    train: TrainingSettings = TrainingSettings()
     trace_scenarios: tuple[str, ...] = ()
     reproduce: str = "none"
 
+    def __post_init__(self) -> None:  # the blocks of profiles.yaml arrive as mappings
+        object.__setattr__(self, "tuned", _settings(TuningSettings, self.tuned, "tuned"))
+        object.__setattr__(self, "train", _settings(TrainingSettings, self.train, "train"))
+
     @property
     def eval_seeds(self) -> tuple[int, ...]:
-        return tuple(EVAL_SEED0 + i for i in range(self.seeds))
+        return tuple(STUDY_EVAL_SEED0 + i for i in range(self.seeds))
 
     @property
     def tune_seeds(self) -> tuple[int, ...]:
-        return tuple(TUNE_SEED0 + i for i in range(int(self.tuned.get("tune_seeds", 4))))
+        return tuple(STUDY_TUNE_SEED0 + i for i in range(self.tuned.tune_seeds))
 
     @property
     def tune_held_out(self) -> tuple[int, ...]:
-        return tuple(TUNE_HELD_OUT0 + i for i in range(int(self.tuned.get("held_out_seeds", 2))))
+        return tuple(STUDY_TUNE_HELD_OUT0 + i for i in range(self.tuned.held_out_seeds))
 
     def to_dict(self) -> dict[str, Any]:
         out = dataclasses.asdict(self)
         out["agents"] = [dict(a) for a in self.agents]
-        out["tuned"], out["train"] = dict(self.tuned), dict(self.train)
         return out
 
 
@@ -223,8 +273,8 @@ def default_entries(profile: Profile) -> list[Entry]:
 
     base = _check_subset("controller", profile.controllers, list(CONTROLLERS))
     out = [Entry(n, "baseline", n) for n in base]
-    tuned = _check_subset("tuned controller", profile.tuned.get("controllers", ()) or (), list(CONTROLLERS)) \
-        if profile.tuned.get("controllers") else ()
+    tuned = _check_subset("tuned controller", profile.tuned.controllers, list(CONTROLLERS)) \
+        if profile.tuned.controllers else ()
     out += [Entry(f"{n}:tuned", "tuned", n) for n in tuned]
     for spec in profile.agents:
         algo, b = str(spec.get("algo", "sac")), str(spec.get("base", "none"))
@@ -274,7 +324,7 @@ def build_plan(
         prof = dataclasses.replace(prof, seeds=seeds)
     if prof.seeds < 2:
         raise ValueError(f"profile {prof.name!r}: seeds must be >= 2, got {prof.seeds}")
-    prof = dataclasses.replace(prof, robots=_check_subset("robot", robots or prof.robots, ROBOTS))
+    prof = dataclasses.replace(prof, robots=_check_subset("robot", robots or prof.robots, list(ROBOTS)))
     for s in scenarios or prof.scenarios:
         scenario_names(s)  # ValueError naming the unknown part
     prof = dataclasses.replace(prof, scenarios=tuple(dict.fromkeys(scenarios or prof.scenarios)))
@@ -300,12 +350,13 @@ def build_plan(
     for r in prof.robots:
         for e in per_robot[r]:
             if e.kind == "tuned":
-                tune_jobs.append(TuneJob(r, e.name or ""))
+                tune_jobs.append(tune_job(prof, r, e.name or ""))
             elif e.kind in ("residual", "rl") and e.run is None:
-                train_jobs.append(TrainJob(r, e.base, e.algo or "sac"))
+                train_jobs.append(TrainJob(r, e.base, e.algo or "sac", prof.train, prof.backend))
             for sc in prof.scenarios:
                 for i, s in enumerate(prof.eval_seeds):
-                    cells.append(Cell(r, e, sc, s, i, trace=(i == 0 and sc in prof.trace_scenarios)))
+                    cells.append(Cell(r, e, sc, s, i, trace=(i == 0 and sc in prof.trace_scenarios),
+                                      backend=prof.backend, control_dt=prof.control_dt))
     all_entries = tuple(dict.fromkeys(e for es in per_robot.values() for e in es))
     _check_agent_seeds(prof, bool(train_jobs or any(e.kind in ("residual", "rl") for e in all_entries)))
 
@@ -318,10 +369,20 @@ def build_plan(
         path = Path(choice)
         if not path.is_dir() or not any((path / n / "report.md").is_file() for n in _reproduce_names()):
             raise ValueError(f"reproduce must be 'tiny', 'full', 'none' or a folder written by `armbench reproduce` "
-                             f"(with <seed>/report.md), got {choice!r}")
+                             f"(with <name>/report.md), got {choice!r}")
         link = str(path)
     return Plan(prof, all_entries, tuple(dict.fromkeys(tune_jobs)), tuple(dict.fromkeys(train_jobs)), job,
                 tuple(cells), link)
+
+
+def tune_job(prof: Profile, robot: str, controller: str) -> TuneJob:
+    """The study's tuning job of ``controller`` on ``robot``: the profile's method (spsa on the plant for a
+    controller without a torch law), iterations and seeds."""
+    from armbench.baselines.tuning import TORCH_LAWS
+
+    method = prof.tuned.method if controller in TORCH_LAWS else "spsa"
+    return TuneJob(robot, controller, method, prof.tuned.iterations, prof.tune_seeds, prof.tune_held_out,
+                   prof.backend)
 
 
 def _reproduce_names() -> tuple[str, ...]:
@@ -334,34 +395,37 @@ def _check_agent_seeds(prof: Profile, has_agents: bool) -> None:
     """The evaluation seeds must not be seeds the agents package evaluates (or trains) on."""
     if not has_agents:
         return
-    try:
-        from armbench.agents import EVAL_SEEDS, TRAIN_SEED_END
-    except ImportError:
-        return
-    clash = sorted(set(prof.eval_seeds) & {int(s) for s in EVAL_SEEDS})
+    clash = sorted(set(prof.eval_seeds) & set(AGENT_EVAL_SEEDS))
     if clash:
-        raise ValueError(f"study evaluation seeds {clash} are also the agents' EVAL_SEEDS; move EVAL_SEED0")
-    if min(prof.eval_seeds) < int(TRAIN_SEED_END):
+        raise ValueError(f"study evaluation seeds {clash} are also the agents' AGENT_EVAL_SEEDS; move "
+                         "STUDY_EVAL_SEED0")
+    if min(prof.eval_seeds) < TRAIN_SEED_END:
         raise ValueError(f"study evaluation seeds start at {min(prof.eval_seeds)}, inside the agents' training "
-                         f"seeds [0, {TRAIN_SEED_END}); move EVAL_SEED0")
+                         f"seeds [0, {TRAIN_SEED_END}); move STUDY_EVAL_SEED0")
 
 
 def tuning_scenario(robot: str) -> Any:
-    """The tuning :class:`~armbench.baselines.tuning.Scenario` of the study on ``robot``: the robot's default task
+    """The :class:`~armbench.baselines.tuning.TuningTask` of the study on ``robot``: the robot's default task
     (3 s at 1 ms), the time-only disturbances of the study's ``constant`` and ``noise40`` scenarios, and (PUMA,
     whose constants have published tolerances) the plant's constants drawn within tolerance per seed."""
-    from armbench.baselines.tuning import Scenario
+    from armbench.baselines.tuning import TuningTask
     from armbench.envs.scenarios import EPISODE_SECONDS, PHYSICS_DT, scenario_disturbances
 
     dists = [d for s in TUNING_SCENARIOS for d in scenario_disturbances(robot, s)]
-    return Scenario(f"study-{robot}", robot, episode_seconds=EPISODE_SECONDS, dt=PHYSICS_DT,
-                    disturbances=tuple(dists), plant_uncertainty=(robot == "puma560"),
-                    description=f"the study's {robot} task with {' + '.join(TUNING_SCENARIOS)}"
-                                + (" + plant constants within tolerance" if robot == "puma560" else ""),
-                    **TASKS[robot])
+    return TuningTask(f"study-{robot}", robot, episode_seconds=EPISODE_SECONDS, dt=PHYSICS_DT,
+                      disturbances=tuple(dists), plant_uncertainty=(robot == "puma560"),
+                      description=f"the study's {robot} task with {' + '.join(TUNING_SCENARIOS)}"
+                                  + (" + plant constants within tolerance" if robot == "puma560" else ""),
+                      **_standard_task(robot))
 
 
-__all__ = ["EVAL_SEED0", "KINDS", "PROFILES_FILE", "ROBOTS", "TASKS", "TUNE_HELD_OUT0", "TUNE_SEED0",
-           "TUNING_SCENARIOS", "Cell", "Entry", "Plan", "Profile", "ReproduceJob", "TrainJob", "TuneJob",
-           "agent_entries", "build_plan", "default_entries", "load_profile", "profile_names", "safe_key",
-           "tuning_scenario"]
+def _standard_task(robot: str) -> dict[str, Any]:
+    """The robot's standard task (:mod:`armbench.core.robots`) in the tuning task's terms."""
+    spec = robot_spec(robot)
+    return dict(reference=spec.reference, q_start=spec.q_home, q_final=spec.q_final,
+                move_seconds=spec.move_seconds)
+
+
+__all__ = ["KINDS", "PROFILES_FILE", "TUNING_SCENARIOS", "Cell", "Entry", "Plan", "Profile", "ReproduceJob",
+           "TrainJob", "TrainingSettings", "TuneJob", "TuningSettings", "agent_entries", "build_plan",
+           "default_entries", "load_profile", "profile_names", "safe_key", "tune_job", "tuning_scenario"]

@@ -26,13 +26,13 @@ _KIND_MARKERS = {"baseline": "o", "tuned": "s", "residual": "^", "rl": "v"}
 
 
 def _plt() -> Any:
-    from armbench.experiments.reproduce.report import pyplot
+    from armbench.core.files import pyplot
 
     return pyplot()
 
 
 def _save(fig: Any, path: Path) -> None:
-    from armbench.experiments.reproduce.report import save_figure_atomically
+    from armbench.core.files import save_figure_atomically
 
     save_figure_atomically(fig, path)
     _plt().close(fig)

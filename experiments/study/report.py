@@ -25,12 +25,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.experiments.study.cells import COLUMNS, ID_COLUMNS, read_json, write_json_atomically
+from armbench.core.files import read_json, write_json_atomically
+from armbench.experiments.study.cells import COLUMNS, ID_COLUMNS
 from armbench.experiments.study.statistics import ALPHA, PairedResult, mean_ci, paired_test, with_holm
 
 #: the metrics of the report's tables: (column, header, factor to the displayed unit)
 TABLE_METRICS: tuple[tuple[str, str, float], ...] = (
     ("rms_overall", "RMS e (mrad)", 1e3),
+    ("rms_tracking", "RMS e, t ≥ 1 s (mrad)", 1e3),
     ("max_abs", "max \\|e\\| (mrad)", 1e3),
     ("steady_state_abs", "\\|e_ss\\| (mrad)", 1e3),
     ("itae", "ITAE (rad·s²)", 1.0),
@@ -354,7 +356,7 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
         ", 3 s episodes sampled at 1 ms.",
         f"- Evaluation seeds: {seeds[0]}…{seeds[-1]} ({len(set(r['seed_index'] for r in rows))} per cell), the same "
         "for every controller of a scenario (paired comparisons); disjoint from the tuning seeds (200000…), the "
-        "tuner's held-out seeds (300000…) and the agents' training and EVAL_SEEDS.",
+        "tuner's held-out seeds (300000…) and the agents' training and AGENT_EVAL_SEEDS.",
         "- Baselines run as the env's torque hook at every 1 ms physics step with the default gains of "
         "`baselines/gains.yaml`; `NAME:tuned` = the same law with gains tuned by the study (below); `ALGO+BASE` = a "
         "residual agent whose action adds to BASE's torque; `ALGO` alone = pure RL.",
@@ -366,7 +368,7 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
                      "controllers are not trained at all).")
     parts += ["- Table cells: mean ± half-width of the 95% t interval over the seeds; **bold**: lowest mean of the "
               "column among the controllers that never diverged in the scenario (lower is better everywhere). "
-              "Metric definitions and units: `armbench.experiments.metrics` "
+              "Metric definitions and units: `armbench.core.metrics` "
               "and docs/study.md. DOB RMS: dob-ismc's observer estimate against the true disturbance "
               "τ_applied − τ, only in scenarios whose disturbances are all joint torques.", ""]
 
@@ -463,7 +465,7 @@ def _fmt_gains(g: Mapping[str, Any]) -> str:
 
 
 def _reproductions(out: Path, plan: Mapping[str, Any] | None) -> list[str]:
-    """The seed reproductions' reports, their headings shifted under one section."""
+    """The paper reproductions' reports, their headings shifted under one section."""
     job = next(iter(_jobs(out, "reproduce")), None)
     link = (plan or {}).get("reproduce_link")
     root = Path(job["root"]) if job else (Path(link) if link else None)
@@ -471,7 +473,7 @@ def _reproductions(out: Path, plan: Mapping[str, Any] | None) -> list[str]:
         return []
     from armbench.experiments.reproduce import NAMES
 
-    parts = ["## Seed reproductions", "",
+    parts = ["## Paper reproductions", "",
              f"From `{root}`" + (f" ({job['budget']} budget, run by this study)" if job else " (linked run)") + ".", ""]
     for name in NAMES:
         path = root / name / "report.md"
@@ -480,7 +482,7 @@ def _reproductions(out: Path, plan: Mapping[str, Any] | None) -> list[str]:
         text = path.read_text(encoding="utf-8")
         rel = path.parent.resolve()
         for line in text.splitlines():
-            if line.startswith("#"):  # one level down, under "## Seed reproductions"
+            if line.startswith("#"):  # one level down, under "## Paper reproductions"
                 line = "#" + line
             line = line.replace("](", f"]({rel}/") if "](" in line and "](http" not in line else line
             parts.append(line)

@@ -27,14 +27,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from armbench.experiments.study.cells import (
-    read_json,
-    run_cell,
-    run_reproduce_job,
-    run_train_job,
-    run_tune_job,
-    write_json_atomically,
-)
+from armbench.core.files import read_json, write_json_atomically
+from armbench.experiments.study.cells import run_cell, run_reproduce_job, run_train_job, run_tune_job
 from armbench.experiments.study.plan import Cell, Plan
 
 EXECUTORS = ("ray", "serial")
@@ -52,38 +46,23 @@ class RunSummary:
     seconds: float = 0.0
 
 
-def cell_data(cell: Cell, plan: Plan) -> dict[str, Any]:
-    """The plain data :func:`~armbench.experiments.study.cells.run_cell` takes."""
-    e = cell.entry
-    return {"key": cell.key, "robot": cell.robot, "label": e.label, "kind": e.kind, "name": e.name, "algo": e.algo,
-            "scenario": cell.scenario, "seed": cell.seed, "index": cell.index, "trace": cell.trace,
-            "backend": plan.profile.backend, "control_dt": plan.profile.control_dt, "run": e.run}
-
-
-def run_cell_with_jobs(cell: dict[str, Any], out: str, tune_result: dict[str, Any] | None = None,
+def run_cell_with_jobs(cell: Cell, out: str, tune_result: dict[str, Any] | None = None,
                        train_result: dict[str, Any] | None = None) -> dict[str, Any]:
     """A cell whose inputs come from its job's result (a Ray task resolves the references before calling)."""
     gains = tune_result["gains"] if tune_result else None
-    run = train_result["run"] if train_result else cell.get("run")
+    run = train_result["run"] if train_result else cell.entry.run
     return run_cell(cell, out, gains=gains, run=run)
 
 
-def job_data(plan: Plan) -> dict[str, tuple[Callable[..., dict[str, Any]], dict[str, Any]]]:
-    """Every job of ``plan`` by key: ``(function, plain data)``."""
-    prof = plan.profile
-    jobs: dict[str, tuple[Callable[..., dict[str, Any]], dict[str, Any]]] = {}
+def job_data(plan: Plan) -> dict[str, tuple[Callable[..., dict[str, Any]], Any]]:
+    """Every job of ``plan`` by key: ``(function, job)``."""
+    jobs: dict[str, tuple[Callable[..., dict[str, Any]], Any]] = {}
     for j in plan.train_jobs:
-        jobs[j.key] = (run_train_job, {"key": j.key, "robot": j.robot, "base": j.base, "algo": j.algo,
-                                       "train": dict(prof.train), "backend": prof.backend})
+        jobs[j.key] = (run_train_job, j)
     for j in plan.tune_jobs:
-        jobs[j.key] = (run_tune_job, {"key": j.key, "robot": j.robot, "controller": j.controller,
-                                      "method": prof.tuned.get("method", "gd"),
-                                      "iterations": int(prof.tuned.get("iterations", 10)),
-                                      "tune_seeds": list(prof.tune_seeds), "held_out_seeds": list(prof.tune_held_out),
-                                      "backend": prof.backend})
+        jobs[j.key] = (run_tune_job, j)
     if plan.reproduce_job is not None:
-        jobs[plan.reproduce_job.key] = (run_reproduce_job, {"key": plan.reproduce_job.key,
-                                                            "budget": plan.reproduce_job.budget})
+        jobs[plan.reproduce_job.key] = (run_reproduce_job, plan.reproduce_job)
     return jobs
 
 
@@ -164,7 +143,7 @@ def _run_serial(plan: Plan, out: Path, jobs: dict, done_jobs: dict, todo_jobs: l
             summary.failures[cell.key] = f"job {missing[0]} failed"
         else:
             try:
-                run_cell_with_jobs(cell_data(cell, plan), str(out), done_jobs.get(tk) if tk else None,
+                run_cell_with_jobs(cell, str(out), done_jobs.get(tk) if tk else None,
                                    done_jobs.get(rk) if rk else None)
                 summary.cells_run += 1
             except Exception as exc:  # noqa: BLE001
@@ -208,7 +187,7 @@ def _run_ray(plan: Plan, out: Path, jobs: dict, done_jobs: dict, todo_jobs: list
             tk, rk = _job_key_of(cell)
             tune_arg = job_refs.get(tk, done_jobs.get(tk)) if tk else None
             train_arg = job_refs.get(rk, done_jobs.get(rk)) if rk else None
-            ref = remote_cell.remote(cell_data(cell, plan), str(out), tune_arg, train_arg)
+            ref = remote_cell.remote(cell, str(out), tune_arg, train_arg)
             refs[ref] = cell.key
         pending = list(refs)
         while pending:
@@ -232,5 +211,5 @@ def _run_ray(plan: Plan, out: Path, jobs: dict, done_jobs: dict, todo_jobs: list
             ray.shutdown()
 
 
-__all__ = ["EXECUTORS", "RunSummary", "cell_data", "init_ray", "job_data", "run_cell_with_jobs", "run_plan",
+__all__ = ["EXECUTORS", "RunSummary", "init_ray", "job_data", "run_cell_with_jobs", "run_plan",
            "write_plan"]

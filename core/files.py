@@ -1,8 +1,9 @@
-"""Writing result files safely: every file appears whole or not at all (a temporary file in the same folder, then
-a rename), and values made plain for JSON/YAML."""
+"""Result files: every file written appears whole or not at all (a temporary file in the same folder, then a
+rename); values made plain for JSON/YAML; JSON read back; matplotlib figures saved without a display."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import tempfile
@@ -33,9 +34,24 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
+def read_json(path: str | Path) -> Any:
+    """The JSON value in the file ``path`` (UTF-8)."""
+    return json.loads(Path(path).read_text(encoding="utf-8"))
+
+
 def write_text_atomically(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
     write_atomically(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+
+
+def pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend (no display needed), for figures saved as files."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def save_figure_atomically(fig: Any, path: str | Path, dpi: int = 110) -> None:
@@ -74,10 +90,9 @@ def _json_default(x: Any) -> Any:
 def write_json_atomically(path: str | Path, data: Any, indent: int = 1) -> Path:
     """Write ``data`` as JSON to ``path`` atomically (numpy arrays and scalars, paths allowed; NaN stays NaN);
     returns the path."""
-    import json
-
     write_text_atomically(Path(path), json.dumps(data, indent=indent, default=_json_default))
     return Path(path)
 
 
-__all__ = ["save_figure_atomically", "to_plain", "write_atomically", "write_json_atomically", "write_text_atomically"]
+__all__ = ["pyplot", "read_json", "save_figure_atomically", "to_plain", "write_atomically", "write_json_atomically",
+           "write_text_atomically"]

@@ -1,6 +1,6 @@
-"""Seed 002 ("P-Rob Six-Degree-of-Freedom Robot Manipulator Dynamics Modeling and Anti-Disturbance Control"):
-Table 1, the tracking of joint 1 under three disturbances with the disturbance observer + integral sliding mode
-controller ("dob-ismc").
+"""The P-Rob paper ("P-Rob Six-Degree-of-Freedom Robot Manipulator Dynamics Modeling and Anti-Disturbance
+Control"; docs/references.md): Table 1, the tracking of joint 1 under three disturbances with the disturbance
+observer + integral sliding mode controller ("dob-ismc").
 
 Set-up (Section IV): every joint starts at rest at θ0 = 0.5 rad and tracks θd = sin(πt); the controller is
 dob-ismc with the paper's μ = 10, c = 8, k = 5, ζ = 6 (``gains.yaml``; the observer matrix X, which the paper
@@ -24,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.experiments import metrics
+from armbench.core import metrics
+from armbench.core.files import pyplot, save_figure_atomically
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
     Budget,
@@ -40,11 +41,12 @@ from armbench.experiments.reproduce.report import (
     Table,
     fmt,
     fmt_paper,
-    pyplot,
-    save_figure_atomically,
 )
 
-PAPER_FILE = "shared/seeds/002_56677889f2eaf4db.txt"
+#: the reproduction's name (``armbench reproduce prob-dob-ismc``, run folder, report id)
+NAME = "prob-dob-ismc"
+#: the paper's title (docs/references.md)
+PAPER = "P-Rob Six-Degree-of-Freedom Robot Manipulator Dynamics Modeling and Anti-Disturbance Control"
 ROBOT = "prob"
 CONTROLLER = "dob-ismc"
 #: run length, s
@@ -71,8 +73,8 @@ TABLE1: dict[str, dict[str, float]] = {
     "d2": {"e": 0.0625, "t": 1.96},
     "d3": {"e": 0.0750, "t": 3.13},
 }
-TABLE1_SOURCE = "seed 002, Section IV (Analysis of simulation results), Table 1 \"Tracking analysis under different " \
-                "disturbances\" (joint 1; d1 = 3, d2 = 3 + sin t/(1 + t), d3 = 3 + t/(1 + t))"
+TABLE1_SOURCE = "P-Rob paper, Section IV (Analysis of simulation results), Table 1 \"Tracking analysis under " \
+                "different disturbances\" (joint 1; d1 = 3, d2 = 3 + sin t/(1 + t), d3 = 3 + t/(1 + t))"
 #: the paper's gains (Section IV): μ = diag(10, …), c = diag(8, …), k = diag(5, …), ξ (= ζ) = diag(6, …)
 GAINS = {"mu": 10.0, "c": 8.0, "k": 5.0, "zeta": 6.0}
 
@@ -90,7 +92,7 @@ def disturbance_value(name: str, t: np.ndarray) -> np.ndarray:
 
 
 def _key(dist: str, backend: str) -> str:
-    return f"seed002/{CONTROLLER}/{dist}/{backend}"
+    return f"{NAME}/{CONTROLLER}/{dist}/{backend}"
 
 
 def _episode(dist: str, backend: str, seconds: float) -> EpisodeRecord:
@@ -129,10 +131,10 @@ def _summary(rec: EpisodeRecord, dist: str) -> dict[str, Any]:
 
 
 def build_report(results: dict[str, Any], budget: Budget, options: Options | None = None) -> Report:
-    """The seed-002 report from the results of :func:`plan`'s jobs."""
+    """The P-Rob paper's report from the results of :func:`plan`'s jobs."""
     seconds = budget.seconds(EPISODE_SECONDS)
     backends = list(budget.backends)
-    rep = Report("seed002", "disturbance observer + integral sliding mode on the P-Rob (Table 1)", PAPER_FILE,
+    rep = Report(NAME, "disturbance observer + integral sliding mode on the P-Rob (Table 1)", PAPER,
                  budget=budget.name)
     rep.setup = [
         "Plant: P-Rob, all six joints; analytic backend = the seed model (the paper's Simulink model; RK4, 1 ms) and "
@@ -237,5 +239,5 @@ def _plot(results: dict[str, Any], budget: Budget, path: Path) -> None:
     plt.close(fig)
 
 
-__all__ = ["BAND", "DISTURBANCES", "EPISODE_SECONDS", "GAINS", "PAPER_FILE", "TABLE1", "build_report",
+__all__ = ["BAND", "DISTURBANCES", "EPISODE_SECONDS", "GAINS", "NAME", "PAPER", "TABLE1", "build_report",
            "disturbance_value", "plan"]

@@ -1,5 +1,6 @@
-"""Seed 001 (Piltan et al., "PUMA-560 Robot Manipulator Position Computed Torque Control Methods Using
-MATLAB/SIMULINK"): Tables 3–6 and the overshoot / rise-time figures quoted in Section 4.
+"""The CTC paper ("PUMA-560 Robot Manipulator Position Computed Torque Control Methods Using MATLAB/SIMULINK and
+Their Integration into Graduate Nonlinear Control and MATLAB Courses"; docs/references.md): Tables 3–6 and the
+overshoot / rise-time figures quoted in Section 4.
 
 What runs: PD-CTC ("ctc-pd", eq 56) and PID-CTC ("ctc-pid") on the PUMA 560 with joints 1–3 active and the wrist
 locked at home (``active_joints=(0, 1, 2)``: "the second three axes are locked", Section 2), on the analytic
@@ -31,7 +32,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.experiments import metrics
+from armbench.core import metrics
+from armbench.core.files import pyplot, save_figure_atomically
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
     NOISE_LEVEL,
@@ -56,11 +58,13 @@ from armbench.experiments.reproduce.report import (
     fmt_paper,
     fmt_paper_joints,
     fmt_pm,
-    pyplot,
-    save_figure_atomically,
 )
 
-PAPER_FILE = "shared/seeds/001_b7493a777c0e5543.txt"
+#: the reproduction's name (``armbench reproduce ctc-matlab``, run folder, report id)
+NAME = "ctc-matlab"
+#: the paper's title (docs/references.md)
+PAPER = ("PUMA-560 Robot Manipulator Position Computed Torque Control Methods Using MATLAB/SIMULINK and Their "
+         "Integration into Graduate Nonlinear Control and MATLAB Courses")
 ROBOT = "puma560"
 #: joints 1–3 active (0-based), the wrist locked at home
 ACTIVE = (0, 1, 2)
@@ -105,7 +109,7 @@ class PaperTable:
 
     @property
     def source(self) -> str:
-        return f"seed 001, Section 4 (Results), Table {self.number}: \"{self.caption}\""
+        return f"CTC paper, Section 4 (Results), Table {self.number}: \"{self.caption}\""
 
 
 def _r(row: int, kp: float, kv: float, ki: float | None, rms: float, ss: Sequence[float]) -> PaperRow:
@@ -151,13 +155,13 @@ OPTIMAL = {"ctc-pid": (70.0, 15.0, 75.0), "ctc-pd": (30.0, 4.0, None)}
 #: the figures quoted in the text of Section 4 for the step with the optimal gains
 QUOTES: dict[str, dict[str, Any]] = {
     "noise-free": {
-        "source": "seed 001, Section 4, \"Trajectory Performance\" (the paragraph after Figure 8)",
+        "source": "CTC paper, Section 4, \"Trajectory Performance\" (the paragraph after Figure 8)",
         "ctc-pid": {"overshoot": 1.32, "rise_time": 0.5, "steady_state": 0.0, "rms": 0.0},
         # printed "Steady State error ≅ −3^{-5}" (read −3e-5) and "RMS error = −1.6×10^{-5}"
         "ctc-pd": {"overshoot": 6.44, "rise_time": 0.403, "steady_state": -3e-5, "rms": -1.6e-5},
     },
     "noise": {
-        "source": "seed 001, Section 4, \"Disturbance Rejection\" and \"Errors in the model\" (Figures 9–12)",
+        "source": "CTC paper, Section 4, \"Disturbance Rejection\" and \"Errors in the model\" (Figures 9–12)",
         "ctc-pid": {"overshoot": 1.8, "rise_time": 0.5, "steady_state": -0.0019, "rms": 0.0025},
         "ctc-pd": {"overshoot": 8.0, "rise_time": 0.41, "steady_state": 0.005, "rms": 0.0042},
     },
@@ -175,7 +179,7 @@ def _key(controller: str, gains: tuple[float, float, float | None], reference: s
          noise_seed: int | None = None) -> str:
     kp, kv, ki = gains
     g = f"kp={kp:g},kv={kv:g}" + ("" if ki is None else f",ki={ki:g}")
-    return f"seed001/{controller}/{g}/{reference}/{backend}/" + ("nominal" if noise_seed is None
+    return f"{NAME}/{controller}/{g}/{reference}/{backend}/" + ("nominal" if noise_seed is None
                                                                   else f"noise{noise_seed}")
 
 
@@ -278,11 +282,10 @@ def _zeta_for_overshoot(percent: float) -> float:
 
 # ---------------------------------------------------------------------------------------------- report
 def build_report(results: dict[str, Any], budget: Budget, options: Options | None = None) -> Report:
-    """The seed-001 report from the results of :func:`plan`'s jobs."""
+    """The CTC paper's report from the results of :func:`plan`'s jobs."""
     seconds = budget.seconds(EPISODE_SECONDS)
     backends = list(budget.backends)
-    rep = Report("seed001", "PD / PID computed-torque control of the PUMA 560 (Tables 3–6)", PAPER_FILE,
-                 budget=budget.name)
+    rep = Report(NAME, "PD / PID computed-torque control of the PUMA 560 (Tables 3–6)", PAPER, budget=budget.name)
     rep.setup = [
         "Plant: PUMA 560, joints 1–3 active, joints 4–6 locked at home (`active_joints=(0, 1, 2)`); analytic backend "
         "= the seed model (RK4, 1 ms; the controller's model is the plant: the paper's set-up) and PyBullet (URDF "
@@ -369,7 +372,7 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
                    *[fmt(rms_increase[controller][b]) for b in backends], "—"])
         rep.comparisons.append(Comparison("quotes", f"increase {controller}", "RMS error increase (%)",
                                           QUOTES["increase_percent"], rms_increase[controller],
-                                          "seed 001, Section 4, last paragraph"))
+                                          "CTC paper, Section 4, last paragraph"))
         ss_increase = {}
         for b in backends:
             base = _scalar(_summary(results[_key(controller, gains, "step", b)], True), "steady_state")
@@ -380,7 +383,7 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
                    *[fmt(ss_increase[b]) for b in backends], "—"])
         rep.comparisons.append(Comparison("quotes", f"increase {controller}", "SS error increase (%)",
                                           QUOTES["increase_percent"], ss_increase,
-                                          "seed 001, Section 4, last paragraph"))
+                                          "CTC paper, Section 4, last paragraph"))
     sigma = {b: {c: NOISE_LEVEL * input_rms(results[_key(c, g, "step", b)], ACTIVE) for c, g in OPTIMAL.items()}
              for b in backends}
     quote.notes += [
@@ -487,11 +490,11 @@ def _plot_steps(results: dict[str, Any], budget: Budget, path: Path) -> None:
     for j in ACTIVE:
         axes[1, j].set_xlabel("t (s)")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle("seed 001: step PID-CTC (70/15/75) vs PD-CTC (30/4), joints 1–3 (Figures 7 and 9 of the paper)")
+    fig.suptitle("CTC paper: step PID-CTC (70/15/75) vs PD-CTC (30/4), joints 1–3 (Figures 7 and 9 of the paper)")
     fig.tight_layout()
     save_figure_atomically(fig, path)
     plt.close(fig)
 
 
-__all__ = ["ACTIVE", "EPISODE_SECONDS", "OPTIMAL", "PAPER_FILE", "PaperRow", "PaperTable", "QUOTES", "Q_FINAL",
+__all__ = ["ACTIVE", "EPISODE_SECONDS", "NAME", "OPTIMAL", "PAPER", "PaperRow", "PaperTable", "QUOTES", "Q_FINAL",
            "RAMP_SECONDS", "TABLES", "build_report", "linear_response", "plan"]

@@ -1,6 +1,6 @@
-"""Seed 000 (Piltan et al., "Design FPGA-Based Chattering-free Sliding Mode Controller for PUMA Robot
-Manipulator"): conventional SMC vs the chattering-free "PD plus PD partly" SMC, all six joints, tracking error and
-chattering, nominal and with parameter uncertainty (Section 4, Figures 23–24).
+"""The FPGA SMC paper (Piltan, Kazerouni and Rafie, "Design FPGA-Based Chattering-free Sliding Mode Controller for
+PUMA Robot Manipulator"; docs/references.md): conventional SMC vs the chattering-free "PD plus PD partly" SMC, all
+six joints, tracking error and chattering, nominal and with parameter uncertainty (Section 4, Figures 23–24).
 
 The paper prints no numbers for this comparison, only claims (transcribed in :data:`CLAIMS` with their figure);
 our table gives the numbers behind each claim.
@@ -10,7 +10,7 @@ Set-up (choices the paper leaves open):
 - reference: a step from home to 50° on every joint (−50° on joint 2, whose upper limit is 45°), the one
   position the paper gives ("the desired position is 50 degrees", Section 4, Figure 27) — the text speaks of
   overshoot, undershoot and rise time, i.e. a step response; run length 5 s;
-- controllers (``gains.yaml``, seed 000's FPGA gains K_p = 250, K_v = 60 → λ = K_p/K_v, K_b = 60): ``smc``
+- controllers (``gains.yaml``, the paper's FPGA gains K_p = 250, K_v = 60 → λ = K_p/K_v, K_b = 60): ``smc``
   (τ_eq + K sgn(S), eqs 98–118), ``smc-cf`` with the boundary-layer "sgn" of the FPGA design (eq 136, sat(S/φ)),
   and ``smc-cf`` with the literal sign of eqs 125–130 (to separate the effect of K_b·S from that of the
   boundary layer); PD sliding surface S = λe + ė (eq 124);
@@ -29,7 +29,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.experiments import metrics
+from armbench.core import metrics
+from armbench.core.files import pyplot, save_figure_atomically
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
     Budget,
@@ -45,11 +46,12 @@ from armbench.experiments.reproduce.report import (
     Table,
     fmt,
     fmt_pm,
-    pyplot,
-    save_figure_atomically,
 )
 
-PAPER_FILE = "shared/seeds/000_df55b28a95ce20ee.txt"
+#: the reproduction's name (``armbench reproduce fpga-smc``, run folder, report id)
+NAME = "fpga-smc"
+#: the paper's title (docs/references.md)
+PAPER = "Design FPGA-Based Chattering-free Sliding Mode Controller for PUMA Robot Manipulator"
 ROBOT = "puma560"
 #: step target, rad: 50° on every joint, −50° on joint 2
 Q_FINAL = tuple(float(np.deg2rad(x)) for x in (50.0, -50.0, 50.0, 50.0, 50.0, 50.0))
@@ -70,23 +72,23 @@ CLAIMS: dict[str, dict[str, str]] = {
         "SMC": "high-frequency oscillation (chattering) in certain condition",
         "proposed SMC": "reduces/eliminates chattering, overshoot and undershoot; slower rise time, "
                         "especially joint 1",
-        "source": "seed 000, Section 4, text of Figure 23 (Trajectory Following: SMC and Proposed SMC)",
+        "source": "FPGA SMC paper, Section 4, text of Figure 23 (Trajectory Following: SMC and Proposed SMC)",
     },
     "uncertain": {
         "SMC": "chattering in presence of uncertainty",
         "proposed SMC": "eliminates the chattering, but \"in uncertainty, it has some challenge (in-stability)\"",
-        "source": "seed 000, Section 4, text of Figure 24 (Disturbance Rejection: SMC and Proposed SMC)",
+        "source": "FPGA SMC paper, Section 4, text of Figure 24 (Disturbance Rejection: SMC and Proposed SMC)",
     },
 }
 #: numbers the paper does print, from its FPGA timing simulation (not comparable; listed under "not run")
 FPGA_NUMBERS = {
     "desired position (deg)": 50.0, "error after 150 ns (deg)": 7.0, "error after 250 ns (deg)": 0.1,
-    "source": "seed 000, Section 4, Figures 26–30 (FPGA-based controller timing report)",
+    "source": "FPGA SMC paper, Section 4, Figures 26–30 (FPGA-based controller timing report)",
 }
 
 
 def _key(label: str, backend: str, seed: int | None) -> str:
-    return f"seed000/{label}/{backend}/" + ("nominal" if seed is None else f"uncertain{seed}")
+    return f"{NAME}/{label}/{backend}/" + ("nominal" if seed is None else f"uncertain{seed}")
 
 
 def _episode(label: str, backend: str, seconds: float, seed: int | None) -> EpisodeRecord:
@@ -132,18 +134,17 @@ QUANTITIES = (("rms", "RMS e (rad)"), ("ss", "mean |e_ss| (rad)"), ("overshoot",
 
 
 def build_report(results: dict[str, Any], budget: Budget, options: Options | None = None) -> Report:
-    """The seed-000 report from the results of :func:`plan`'s jobs."""
+    """The FPGA SMC paper's report from the results of :func:`plan`'s jobs."""
     seconds = budget.seconds(EPISODE_SECONDS)
     backends = list(budget.backends)
     seeds = budget.seeds
-    rep = Report("seed000", "SMC vs chattering-free SMC on the PUMA 560, all six joints", PAPER_FILE,
-                 budget=budget.name)
+    rep = Report(NAME, "SMC vs chattering-free SMC on the PUMA 560, all six joints", PAPER, budget=budget.name)
     rep.setup = [
         "Plant: PUMA 560, all six joints; analytic backend = the seed model (RK4, 1 ms) and PyBullet (URDF plant); "
         "controllers on the nominal seed model, at every 1 ms physics step; no torque clipping.",
         f"Reference: step from home to 50° on every joint (−50° on joint 2, upper limit 45°) at t = 0; run length "
         f"{seconds:g} s. The paper gives only the FPGA test's 50° and speaks of overshoot and rise time.",
-        "Controllers (gains.yaml; seed 000's FPGA K_p = 250, K_v = 60 → λ = 4.17 1/s, K_b = 60): smc = τ_eq + "
+        "Controllers (gains.yaml; the paper's FPGA K_p = 250, K_v = 60 → λ = 4.17 1/s, K_b = 60): smc = τ_eq + "
         "K sgn(S); smc-cf = τ_eq + K_a sw(S) + K_b S with sw = sat(S/φ), φ = 0.05 rad/s (the FPGA's \"sgn\", eq 136) "
         "or the literal sgn (eq 125); S = λe + ė.",
         f"Uncertainty: `parameter-uncertainty` (seed model: every AKB constant within its published ± tolerance; "
@@ -151,7 +152,7 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
         "Chattering: `metrics.chattering_rate` (Σ|Δτ|/T, N·m/s) and `metrics.chattering_hf_fraction` (power above "
         "20 Hz / total), mean over the six joints; RMS e over the run and the six joints.",
     ]
-    summaries = {k: _summary(v) for k, v in results.items() if k.startswith("seed000/")}
+    summaries = {k: _summary(v) for k, v in results.items() if k.startswith(f"{NAME}/")}
     for case in ("nominal", "uncertain"):
         claims = CLAIMS[case]
         tab = Table(f"{case}: tracking error and chattering", ["controller", "plant", "paper (claim)",
@@ -168,14 +169,14 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
                     cells.append(fmt(m) if case == "nominal" else fmt_pm(m, sd, len(vals)))
                 claim = claims[PAPER_NAME[label]]
                 tab.add([label, BACKEND_LABELS[b], claim, *cells])
-                rep.comparisons.append(Comparison(f"seed 000 {case}", f"{label} {b}", "tracking and chattering",
+                rep.comparisons.append(Comparison(f"{NAME} {case}", f"{label} {b}", "tracking and chattering",
                                                   claim, ours, claims["source"]))
                 if any(summaries[k]["diverged"] for k in keys):
                     tab.notes.append(f"{label} on {b}: diverged on some seeds")
         rep.tables.append(tab)
 
-    ratio = Table("chattering-free SMC relative to SMC (ratio of means; the issue's acceptance: chattering ≤ 1/5 at "
-                  "RMS within 20%)", ["case", "controller", "plant", "paper (claim)", "ours: chattering rate ratio",
+    ratio = Table("chattering-free SMC relative to SMC (ratio of means; target: chattering ≤ 1/5 at RMS within "
+                  "20%)", ["case", "controller", "plant", "paper (claim)", "ours: chattering rate ratio",
                                       "ours: HF fraction ratio", "ours: RMS e ratio"])
     for case in ("nominal", "uncertain"):
         for label in list(CONTROLLERS)[1:]:
@@ -190,7 +191,7 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
                      for q in ("chattering", "hf", "rms")}
                 ratio.add([case, label, BACKEND_LABELS[b], CLAIMS[case]["proposed SMC"], fmt(r["chattering"]),
                            fmt(r["hf"]), fmt(r["rms"])])
-                rep.comparisons.append(Comparison("seed 000 ratios", f"{case} {label} {b}", "ratio to smc",
+                rep.comparisons.append(Comparison(f"{NAME} ratios", f"{case} {label} {b}", "ratio to smc",
                                                   CLAIMS[case]["proposed SMC"], r, CLAIMS[case]["source"]))
     rep.tables.append(ratio)
 
@@ -228,8 +229,8 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
     ]
     rep.not_run = [
         "The FPGA timing figures (63.6 MHz, 15.7 ns delay, the 50° step simulated over 1000 ns with the error "
-        "7° → 0.1° → 0°; Section 4, Figures 25–30): a hardware-timing simulation, the subject of the HDL issue, "
-        "not a closed-loop experiment this command can compare.",
+        "7° → 0.1° → 0°; Section 4, Figures 25–30): a hardware-timing simulation, which `armbench export-hdl` "
+        "addresses (docs/hdl.md), not a closed-loop experiment this command can compare.",
     ]
     rep.plots.append(("torques.png", lambda path: _plot(results, budget, path)))
     return rep
@@ -254,12 +255,12 @@ def _plot(results: dict[str, Any], budget: Budget, path: Path) -> None:
         for ax in axes[:, j]:
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"seed 000: SMC vs chattering-free SMC, nominal, {BACKEND_LABELS[b]} (joints 1–3; torques: "
+    fig.suptitle(f"FPGA SMC paper: SMC vs chattering-free SMC, nominal, {BACKEND_LABELS[b]} (joints 1–3; torques: "
                  "first second)")
     fig.tight_layout()
     save_figure_atomically(fig, path)
     plt.close(fig)
 
 
-__all__ = ["CLAIMS", "CONTROLLERS", "EPISODE_SECONDS", "FPGA_NUMBERS", "PAPER_FILE", "Q_FINAL", "build_report",
+__all__ = ["CLAIMS", "CONTROLLERS", "EPISODE_SECONDS", "FPGA_NUMBERS", "NAME", "PAPER", "Q_FINAL", "build_report",
            "plan"]

@@ -30,6 +30,7 @@ __all__ = [
     "METRICS",
     "MIN_MOVE",
     "MetricInfo",
+    "TRACKING_WINDOW_START",
     "UNITS",
     "chattering_hf_fraction",
     "chattering_rate",
@@ -42,6 +43,7 @@ __all__ = [
     "overshoot",
     "rise_time",
     "rms_error",
+    "rms_error_after",
     "rms_error_overall",
     "settling_time",
     "steady_state_error",
@@ -177,6 +179,22 @@ def rms_error_overall(e) -> float:
     """
     e = _as_signal(e, "e")
     return float(np.sqrt(np.mean(e**2)))
+
+
+#: start of the tracking window, s from t[0]: what follows the transient of the scenarios' tasks (the P-Rob's
+#: 0.5 rad start offset, the PUMA's move start), see :func:`rms_error_after`
+TRACKING_WINDOW_START = 1.0
+
+
+def rms_error_after(t, e, start: float = TRACKING_WINDOW_START) -> float:
+    """Overall RMS error (rad) over the samples with t − t[0] ≥ ``start`` (s): the tracking error once the start
+    transient is over (:data:`TRACKING_WINDOW_START`). ``ValueError`` if no sample is that late."""
+    t = _as_time(t)
+    e = _as_signal(e, "e", t.size)
+    late = (t - t[0]) >= float(start) - 1e-12
+    if not np.any(late):
+        raise ValueError(f"no sample at or after {start} s (the run lasts {t[-1] - t[0]:.6g} s)")
+    return float(np.sqrt(np.mean(e[late] ** 2)))
 
 
 def max_abs_error(e) -> np.ndarray:
@@ -388,6 +406,7 @@ class MetricInfo:
 METRICS: dict[str, MetricInfo] = {
     "rms": MetricInfo("rad", True, "sqrt(mean_k e²)"),
     "rms_overall": MetricInfo("rad", False, "sqrt(mean_{k,j} e²)"),
+    "rms_tracking": MetricInfo("rad", False, "sqrt(mean_{k,j} e²) over t − t0 ≥ 1 s (after the transient)"),
     "max_abs": MetricInfo("rad", True, "max_k |e|"),
     "steady_state": MetricInfo("rad", True, "mean of e over the last window (default last 10% of the run)"),
     "itae": MetricInfo("rad·s²", True, "∫ (t − t0)|e| dt"),
@@ -412,11 +431,11 @@ def summarize(
     """All metrics of one run, as a dict keyed like ``METRICS`` (units in ``UNITS``).
 
     Always: rms, rms_overall, max_abs, steady_state (``window``), itae, effort, chattering_rate,
-    chattering_hf_fraction (``cutoff``). With ``q_ref`` — a step or point-to-point reference, (T, n) or a
-    constant (n,); q = q_ref − e — also overshoot, rise_time and settling_time (``band``, ``min_move``): pass it
-    only for such responses, those metrics mean nothing on a tracking run. With both ``d_hat`` and ``d``: dob_rms
-    and dob_convergence_time (``dob_tol``; meaningful for a constant disturbance). Per-joint values are arrays
-    of shape (n,).
+    chattering_hf_fraction (``cutoff``); rms_tracking for a run that lasts :data:`TRACKING_WINDOW_START` or more.
+    With ``q_ref`` — a step or point-to-point reference, (T, n) or a constant (n,); q = q_ref − e — also
+    overshoot, rise_time and settling_time (``band``, ``min_move``): pass it only for such responses, those
+    metrics mean nothing on a tracking run. With both ``d_hat`` and ``d``: dob_rms and dob_convergence_time
+    (``dob_tol``; meaningful for a constant disturbance). Per-joint values are arrays of shape (n,).
     """
     t = _as_time(t)
     e = _as_signal(e, "e", t.size)
@@ -432,6 +451,8 @@ def summarize(
         "chattering_rate": chattering_rate(t, tau),
         "chattering_hf_fraction": chattering_hf_fraction(t, tau, cutoff),
     }
+    if t[-1] - t[0] >= TRACKING_WINDOW_START:
+        out["rms_tracking"] = rms_error_after(t, e)
     if q_ref is not None:
         q_ref = _as_signal_or_constant(q_ref, "q_ref", t.size, n)
         q = q_ref - e

@@ -1,6 +1,6 @@
-"""Seed 003 (Piltan et al., "Design Modified Fuzzy Hybrid Technique: Tuning By GDO"): the fuzzy hybrid controller
-("fuzzy-hybrid", eqs 62–68) with gradient-descent-tuned gains vs its manual gains, and vs the sliding-mode
-controller the paper compares it with; steady-state error without and with the 40% band-limited noise.
+"""The fuzzy-hybrid paper ("Design Modified Fuzzy Hybrid Technique: Tuning By GDO"; docs/references.md): the fuzzy
+hybrid controller ("fuzzy-hybrid", eqs 62–68) with gradient-descent-tuned gains vs its manual gains, and vs the
+sliding-mode controller the paper compares it with; steady-state error without and with the 40% band-limited noise.
 
 The paper prints no numbers, only claims (:data:`CLAIMS`). Tuned gains (the paper's "GDO": its sliding surface
 slope λ and gain updating factors, tuned off line):
@@ -8,16 +8,17 @@ slope λ and gain updating factors, tuned off line):
 - from a gains file written by ``armbench tune`` (``Options.tuned_gains``, the ``--tuned-gains`` option) if given;
 - else from :func:`armbench.baselines.tuning.tune` run here: fuzzy-hybrid has no torch law, so the tuner's
   gradient method for it is SPSA (simultaneous-perturbation gradient descent) on the analytic seed-model plant,
-  on the tuner's noise-free ``puma-step`` scenario (the seed 001 step to (1, −1, 1) rad), tuning λ, K_D and W
+  on the tuner's noise-free ``puma-step`` tuning task (the CTC paper's step to (1, −1, 1) rad), tuning λ, K_D and W
   (the tuner's defaults for this controller) from the manual gains, seed 0. The noisy runs below are seeds the
   tuner never saw.
 
 If the tuner is missing or fails, the tuned rows are marked "not run" with the reason; no number is invented.
 
-Evaluation: the seed-001 set-up — PUMA 560, joints 1–3 active (wrist locked: "the first, second, and third
-joints are moved from home to final position"), step home → (1, −1, 1) rad, 5 s, no torque clipping; the 40%
-noise as in seed 001 (σ_j = 0.4 × RMS of joint j's torque in the same controller's noise-free run, held 0.1 s,
-joints 1–3), several seeds. SS error: signed mean of e over the last 10% of the run.
+Evaluation: the set-up of the CTC paper's reproduction (:mod:`~armbench.experiments.reproduce.ctc_matlab`) —
+PUMA 560, joints 1–3 active (wrist locked: "the first, second, and third joints are moved from home to final
+position"), step home → (1, −1, 1) rad, 5 s, no torque clipping; the 40% noise as there (σ_j = 0.4 × RMS of
+joint j's torque in the same controller's noise-free run, held 0.1 s, joints 1–3), several seeds. SS error:
+signed mean of e over the last 10% of the run.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.experiments import metrics
+from armbench.core import metrics
+from armbench.core.files import pyplot, save_figure_atomically
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
     NOISE_LEVEL,
@@ -47,13 +49,14 @@ from armbench.experiments.reproduce.report import (
     fmt,
     fmt_joints,
     fmt_pm,
-    pyplot,
-    save_figure_atomically,
 )
 
-PAPER_FILE = "shared/seeds/003_e209d8383e5b6513.txt"
-# seed 003 re-uses seed 001's step task (robot, active joints, final position, episode length)
-from armbench.experiments.reproduce.seed001 import ACTIVE, EPISODE_SECONDS, Q_FINAL, ROBOT  # noqa: E402
+#: the reproduction's name (``armbench reproduce fuzzy-gdo``, run folder, report id)
+NAME = "fuzzy-gdo"
+#: the paper's title (docs/references.md)
+PAPER = "Design Modified Fuzzy Hybrid Technique: Tuning By GDO"
+# the fuzzy-hybrid reproduction re-uses the CTC one's step task (robot, active joints, final position, episode length)
+from armbench.experiments.reproduce.ctc_matlab import ACTIVE, EPISODE_SECONDS, Q_FINAL, ROBOT  # noqa: E402
 
 #: the paper's proposed controller and its comparison
 CONTROLLER = "fuzzy-hybrid"
@@ -62,7 +65,7 @@ BASELINE = "smc"
 TUNE_SCENARIO = "puma-step"
 TUNE_METHOD = "spsa"
 TUNE_ITERATIONS = 30
-TUNE_KEY = "seed003/tune"
+TUNE_KEY = f"{NAME}/tune"
 
 #: what the paper says (Section IV, Results and discussion; no numbers are printed)
 CLAIMS: dict[str, str] = {
@@ -72,7 +75,7 @@ CLAIMS: dict[str, str] = {
     "noise_tracking": "40% band-limited white noise: \"fairly fluctuations in trajectory responses\" (Figure 5)",
     "tuning": "λ and the gain updating factors computed by gradient descent (Figures 2–3); the abstract compares "
               "manual tuning with gradient-descent tuning",
-    "source": "seed 003, Section IV (Results and discussion), Figures 2–7 and the last sentence before the "
+    "source": "fuzzy-hybrid paper, Section IV (Results and discussion), Figures 2–7 and the last sentence before the "
               "conclusion",
 }
 
@@ -87,11 +90,11 @@ def load_gains_file(path: str | Path) -> dict[str, Any]:
     if not isinstance(doc, dict) or "gains" not in doc or "controller" not in doc:
         raise ValueError(f"{path}: not a gains file of `armbench tune` (needs 'controller' and 'gains')")
     if doc.get("robot", ROBOT) != ROBOT:
-        raise ValueError(f"{path}: tuned for robot {doc.get('robot')!r}, seed 003 runs on {ROBOT!r}")
+        raise ValueError(f"{path}: tuned for robot {doc.get('robot')!r}, {NAME} runs on {ROBOT!r}")
     method = doc.get("method", "?")
-    scenario = (doc.get("scenario") or {}).get("name", "?")
+    task = (doc.get("task") or doc.get("scenario") or {}).get("name", "?")  # "scenario": files of older versions
     return {"controller": str(doc["controller"]), "gains": dict(doc["gains"]), "tuned": list(doc.get("tuned", [])),
-            "source": f"gains file {path} (method {method}, scenario {scenario})", "summary": [],
+            "source": f"gains file {path} (method {method}, tuning task {task})", "summary": [],
             "cost": doc.get("cost")}
 
 
@@ -103,24 +106,25 @@ def _tune(budget: Budget, options: Options) -> dict[str, Any]:
         except (OSError, ValueError) as exc:
             return {"error": f"cannot use --tuned-gains {options.tuned_gains}: {exc}"}
     try:
-        from armbench.baselines.tuning import get_scenario, tune
+        from armbench.baselines.tuning import TuneSettings, get_task, tune
     except ImportError as exc:
         return {"error": f"armbench.baselines.tuning is not importable ({exc})"}
     iterations = budget.tune_iterations or TUNE_ITERATIONS
     try:
-        scenario = get_scenario(TUNE_SCENARIO)
+        task = get_task(TUNE_SCENARIO)
         if budget.seconds_factor != 1.0:
-            scenario = dataclasses.replace(scenario, name=f"{scenario.name}-short",
-                                           episode_seconds=budget.seconds(scenario.episode_seconds))
-        result = tune(CONTROLLER, scenario, method=TUNE_METHOD, plant="analytic", tune_seeds=(0,),
-                      held_out_seeds=(1,), iterations=iterations, seed=0, progress=options.progress)
-    except Exception as exc:  # noqa: BLE001 - any failure of another engineer's tuner is reported, not raised
+            task = dataclasses.replace(task, name=f"{task.name}-short",
+                                       episode_seconds=budget.seconds(task.episode_seconds))
+        result = tune(CONTROLLER, task, TuneSettings(method=TUNE_METHOD, plant="analytic", tune_seeds=(0,),
+                                                     held_out_seeds=(1,), iterations=iterations, seed=0,
+                                                     progress=options.progress))
+    except Exception as exc:  # noqa: BLE001 - any failure of the tuner is reported, not raised
         return {"error": f"the tuner failed: {type(exc).__name__}: {exc}"}
     gains = {**{k: v for k, v in result.fixed.items()}, **result.tuned_gains}
     return {"controller": CONTROLLER, "gains": gains, "tuned": list(result.space.names),
-            "source": f"armbench.baselines.tuning.tune({CONTROLLER!r}, {scenario.name!r}, method={TUNE_METHOD!r}, "
-                      f"plant='analytic', iterations={iterations}, seed=0)",
-            "summary": result.summary_lines(), "result": result, "scenario_seconds": scenario.episode_seconds,
+            "source": f"armbench.baselines.tuning.tune({CONTROLLER!r}, {task.name!r}, TuneSettings("
+                      f"method={TUNE_METHOD!r}, plant='analytic', iterations={iterations}, seed=0))",
+            "summary": result.summary_lines(), "result": result, "scenario_seconds": task.episode_seconds,
             "cost": {"seed_gains": result.cost("seed", "tune"), "tuned_gains": result.cost("tuned", "tune"),
                      "reduction_percent": result.reduction("tune")}}
 
@@ -143,7 +147,7 @@ def _variant(label: str, results: dict[str, Any]) -> tuple[str, dict[str, Any]] 
 
 
 def _key(label: str, backend: str, seed: int | None) -> str:
-    return f"seed003/{label}/{backend}/" + ("nominal" if seed is None else f"noise{seed}")
+    return f"{NAME}/{label}/{backend}/" + ("nominal" if seed is None else f"noise{seed}")
 
 
 def _episode(label: str, backend: str, seconds: float, seed: int | None, results: dict[str, Any]) -> Any:
@@ -193,7 +197,7 @@ def _fmt_gains(gains: dict[str, Any], names: list[str]) -> str:
 
 
 def build_report(results: dict[str, Any], budget: Budget, options: Options | None = None) -> Report:
-    """The seed-003 report from the results of :func:`plan`'s jobs."""
+    """The fuzzy-hybrid paper's report from the results of :func:`plan`'s jobs."""
     from armbench.baselines import default_gains
 
     seconds = budget.seconds(EPISODE_SECONDS)
@@ -203,13 +207,13 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
     controller = tuned.get("controller", CONTROLLER)
     names = tuned.get("tuned") or ["lam", "kd", "w"]
     manual = default_gains(ROBOT, controller)
-    rep = Report("seed003", "GDO-tuned vs manual gains of the fuzzy hybrid controller (PUMA 560)", PAPER_FILE,
+    rep = Report(NAME, "GDO-tuned vs manual gains of the fuzzy hybrid controller (PUMA 560)", PAPER,
                  budget=budget.name)
     rep.setup = [
         "Plant: PUMA 560, joints 1–3 active, wrist locked at home; analytic backend = the seed model (RK4, 1 ms) and "
         "PyBullet (URDF plant); controllers on the nominal seed model at every 1 ms physics step; no clipping. (The "
-        "paper's plant is a \"continuum robot\" whose model it does not give; the issue runs it on the PUMA.)",
-        f"Step home → (1, −1, 1) rad on joints 1–3 at t = 0 (as seed 001); run length {seconds:g} s. SS error: "
+        "paper's plant is a \"continuum robot\" whose model it does not give; armbench runs it on the PUMA.)",
+        f"Step home → (1, −1, 1) rad on joints 1–3 at t = 0 (as in the CTC paper); run length {seconds:g} s. SS error: "
         "signed mean of e = q_d − q over the last 10% of the run, joints 1 / 2 / 3 (rad); mean |e_ss| over the "
         "three; RMS over the run; chattering rate Σ|Δτ|/T (N·m/s), mean over joints 1–3.",
         f"40% noise: band-limited white noise on joints 1–3, σ_j = 0.4 × RMS of joint j's torque in the same "
@@ -248,7 +252,7 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
             tab.add([display[label], gains_cell, BACKEND_LABELS[b], paper_cell[label], fmt_joints(nom["ss"]),
                      fmt(nom["ss_abs"]), fmt_pm(ss_m, ss_s, len(seeds)), fmt(nom["rms"]),
                      fmt_pm(rms_m, rms_s, len(seeds)), fmt(nom["chattering"]), fmt_pm(ch_m, ch_s, len(seeds))])
-            rep.comparisons.append(Comparison("seed 003", f"{display[label]} {b}", "steady-state error (rad)",
+            rep.comparisons.append(Comparison(NAME, f"{display[label]} {b}", "steady-state error (rad)",
                                               paper_cell[label],
                                               {"noise_free": nom["ss"], "noise_free_abs_mean": nom["ss_abs"],
                                                "noise_abs_mean_per_seed": [x["ss_abs"] for x in noisy],
@@ -304,7 +308,7 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
         "a gradient-descent method with a two-evaluation gradient estimate (fuzzy-hybrid has no differentiable "
         "torch law for the tuner's exact-gradient method), on the PUMA seed model.",
         "40% noise: the paper's reading is unknown (\"40% relative to the input signal amplitude\", \"40% the power "
-        "of input signal\"); ours is σ = 0.4 × RMS of the noise-free torque (see seed 001).",
+        "of input signal\"); ours is σ = 0.4 × RMS of the noise-free torque (see the CTC paper's reproduction).",
     ]
     if "error" in tuned:
         rep.not_run.append(f"The GDO-tuned rows: {tuned['error']}. Only the manual gains were run.")
@@ -340,11 +344,12 @@ def _plot(results: dict[str, Any], budget: Budget, path: Path) -> None:
     for j in ACTIVE:
         axes[1, j].set_xlabel("t (s)")
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(f"seed 003: fuzzy hybrid manual vs GDO-tuned vs SMC, step, {BACKEND_LABELS[b]} (zoom ±0.1 rad)")
+    fig.suptitle(f"fuzzy-hybrid paper: fuzzy hybrid manual vs GDO-tuned vs SMC, step, {BACKEND_LABELS[b]} "
+                 "(zoom ±0.1 rad)")
     fig.tight_layout()
     save_figure_atomically(fig, path)
     plt.close(fig)
 
 
-__all__ = ["CLAIMS", "CONTROLLER", "EPISODE_SECONDS", "PAPER_FILE", "Q_FINAL", "TUNE_ITERATIONS", "VARIANTS",
+__all__ = ["CLAIMS", "CONTROLLER", "EPISODE_SECONDS", "NAME", "PAPER", "Q_FINAL", "TUNE_ITERATIONS", "VARIANTS",
            "build_report", "load_gains_file", "plan"]
