@@ -39,7 +39,7 @@ def run_agent(robot: str, name: str, out: str, timesteps: int | None, episodes: 
     from armbench.agents import TrainConfig, load_agent, train
     from armbench.agents.evaluation import evaluate, plot_episode
     from armbench.agents.training import latest_checkpoint
-    from armbench.experiments.reproduce.report import write_text_atomically
+    from armbench.core.files import write_text_atomically
 
     cfg = TrainConfig(robot=robot, base=AGENTS[name], algo="sac", scenario=SCENARIO, timesteps=timesteps, seed=0,
                       profile="quick", backend="pybullet")

@@ -1,4 +1,4 @@
-"""Fixed-point VHDL export of controllers and policies, verified in GHDL and synthesised with open tools (issue 7).
+"""Fixed-point VHDL export of controllers and policies, verified in GHDL and synthesised with open tools.
 
 Modules: :mod:`.dag` (float dataflow graph), :mod:`.fixed` (formats, saturating quantisation), :mod:`.ranges`
 (range analysis → formats), :mod:`.golden` (bit-accurate integer model), :mod:`.vhdl` (VHDL-2008 emitter, the

@@ -43,9 +43,9 @@ from fractions import Fraction
 
 import numpy as np
 
+from .dag import node_label
 from .fixed import FixedFormat, rescale
 from .golden import QuantisedDag
-from .ranges import node_label
 from .vhdl import VhdlDesign, architecture_end, bit_string, entity_declaration, port_names, vhdl_name
 
 GENERATOR = "armbench.hdl.carry_save"

@@ -201,4 +201,14 @@ class Dag:
         return {name: values[i] for name, i in self._outputs.items()}
 
 
-__all__ = ["BINARY", "OPS", "UNARY", "Dag", "Node"]
+def node_label(dag: Dag, i: int) -> str:
+    """The readable name of node ``i``: its label, input/output name, or ``n<i>_<op>``."""
+    node = dag.nodes[i]
+    if i in dag.labels:
+        return dag.labels[i]
+    if node.op in ("input", "output"):
+        return str(node.param)
+    return f"n{i}_{node.op}"
+
+
+__all__ = ["BINARY", "OPS", "UNARY", "Dag", "Node", "node_label"]

@@ -2,8 +2,8 @@
 
 Steps (each reported through ``progress``):
 
-1. front end: the controller as a float :class:`~armbench.hdl.dag.Dag` ("smc-cf" here; "smc-full" and "policy"
-   from :mod:`armbench.hdl.frontends.smc_full` / ``.policy`` when present);
+1. front end: the controller as a float :class:`~armbench.hdl.dag.Dag` (:mod:`armbench.hdl.frontends`); a policy
+   goes through the layer-structured MLP path instead (:func:`export_policy`, :mod:`armbench.hdl.mlp`);
 2. ranges: the float graph controls the analytic plant in the scenario (:func:`~armbench.hdl.ranges.log_closed_loop`),
    min/max of every node → formats (:func:`~armbench.hdl.ranges.assign_formats`);
 3. golden model and quantisation report (bits per signal, SQNR of the outputs, overflows on the log);
@@ -21,12 +21,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from armbench.core.files import write_text_atomically
 
-from .dag import Dag
+from .dag import Dag, node_label
 from .fixed import FixedFormat
 from .frontends.shift_add import is_shift_add
 from .golden import FloatStepper, QuantisedDag, sqnr_db
-from .ranges import assign_formats, log_closed_loop, node_label, node_ranges
+from .ranges import assign_formats, log_closed_loop, node_ranges
 from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
@@ -85,9 +86,9 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         from .frontends import smc_cf
 
         dag = smc_cf.build_dag(cfg.robot, gains, joints=cfg.joints, gain_digits=cfg.gain_digits)
-        g = smc_cf.smc_cf_gains(cfg.robot, gains, joints=cfg.joints)
-        params = {"controller": "smc-cf (seed 000 model-free part)", "robot": cfg.robot, "joints": cfg.joints,
-                  **{k: np.round(v, 6).tolist() for k, v in g.items()}, "Ts": smc_cf.SAMPLE_TIME}
+        params = {**_gain_parameters("smc-cf (seed 000 model-free part)", cfg,
+                                     smc_cf.smc_cf_gains(cfg.robot, gains, joints=cfg.joints)),
+                  "Ts": smc_cf.SAMPLE_TIME}
         if cfg.gain_digits is not None:
             folded = smc_cf.folded_gains(cfg.robot, gains, joints=cfg.joints, gain_digits=cfg.gain_digits)
             worst = max(abs(v) for row in folded for k, v in row.items() if k.endswith("_rel_error"))
@@ -101,28 +102,26 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         from .frontends import pd
 
         dag = pd.build_dag(cfg.robot, gains, joints=cfg.joints, gain_digits=cfg.gain_digits)
-        g = pd.pd_gains(cfg.robot, gains, joints=cfg.joints)
-        params = {"controller": "pd (independent-joint)", "robot": cfg.robot, "joints": cfg.joints,
-                  **{k: np.round(v, 6).tolist() for k, v in g.items()}}
+        params = _gain_parameters("pd (independent-joint)", cfg, pd.pd_gains(cfg.robot, gains, joints=cfg.joints))
         if cfg.gain_digits is not None:
             params["gain_digits"] = f"{cfg.gain_digits} signed powers of two per gain (shift-add, no multipliers)"
         return dag, pd.format_overrides(dag, cfg.output_width), params
-    if spec == "ctc-pd":
+    if spec in ("ctc-pd", "smc-full"):
         from .frontends import smc_full
 
-        dag = smc_full.build_ctc_dag(cfg.robot, gains, joints=cfg.joints)
-        return dag, {}, {"controller": "ctc-pd", "robot": cfg.robot, "joints": cfg.joints}
-    if spec == "smc-full":
-        try:
-            from .frontends import smc_full
-        except ImportError as exc:
-            raise ValueError(f"controller 'smc-full' is not available in this checkout ({exc})") from exc
-        dag = smc_full.build_dag(cfg.robot, gains, joints=cfg.joints)
-        return dag, {}, {"controller": "smc-full", "robot": cfg.robot, "joints": cfg.joints}
+        build = smc_full.build_ctc_dag if spec == "ctc-pd" else smc_full.build_dag
+        dag = build(cfg.robot, gains, joints=cfg.joints)
+        return dag, {}, {"controller": spec, "robot": cfg.robot, "joints": cfg.joints}
     if spec.startswith("policy:"):
         raise ValueError("policies go through the layer-structured MLP path: use export(), which calls "
                          "export_policy() for 'policy:PATH'")
     raise ValueError(f"unknown controller {cfg.controller!r}; accepted: {', '.join(CONTROLLERS)}")
+
+
+def _gain_parameters(controller: str, cfg: ExportConfig, gains: Mapping[str, Any]) -> dict[str, Any]:
+    """The header's parameters of a per-joint law: its name, robot, joints and gains (rounded to 6 decimals)."""
+    return {"controller": controller, "robot": cfg.robot, "joints": cfg.joints,
+            **{k: np.round(v, 6).tolist() for k, v in gains.items()}}
 
 
 def architecture_of(cfg: ExportConfig) -> str:
@@ -347,8 +346,6 @@ def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path
 
 def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[str, Any]:
     """Run every step for ``cfg``; writes ``OUT/<entity>.vhd``, ``OUT/report.json`` and ``OUT/report.md``."""
-    from armbench.experiments.reproduce.report import write_text_atomically
-
     from .report import markdown_report
 
     out = Path(cfg.out)
@@ -376,9 +373,9 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     vhdl_path = out / f"{design.entity}.vhd"
     write_text_atomically(vhdl_path, design.text)
     progress(f"      {vhdl_path}: latency {design.latency} cycles, {design.multipliers} multipliers")
-    report: dict[str, Any] = {"config": {k: v for k, v in dataclasses.asdict(cfg).items()},
-                              "entity": design.entity, "vhdl": str(vhdl_path), "latency_cycles": design.latency,
-                              "multipliers": design.multipliers, "rounding": qdag.rounding, "quantisation": qrep}
+    report: dict[str, Any] = {"config": dataclasses.asdict(cfg), "entity": design.entity, "vhdl": str(vhdl_path),
+                              "latency_cycles": design.latency, "multipliers": design.multipliers,
+                              "rounding": qdag.rounding, "quantisation": qrep}
     if cfg.simulate:
         progress(f"[5/6] GHDL: bit-exact on {cfg.vectors} vectors")
         report["bit_exact"] = simulate_bit_exact(qdag, design, vhdl_path, out / "sim", cfg.vectors, cfg.seed, log)
@@ -393,34 +390,21 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     else:
         progress("[5/6] simulation skipped")
     if cfg.synth:
-        from .synth import synthesise
-
         progress("[6/6] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        syn = synthesise([vhdl_path], design.entity, out / "synth", target_mhz=cfg.clock_mhz,
-                         nodsp=nodsp_of(qdag, cfg), placer=placer_of(cfg))
-        report["synthesis"] = syn.as_dict()
-        if syn.fmax_mhz:
-            report["synthesis"]["latency_ns"] = design.latency * 1000.0 / syn.fmax_mhz
+        report["synthesis"] = _synthesis(vhdl_path, design.entity, design.latency, cfg, nodsp=nodsp_of(qdag, cfg))
     else:
         progress("[6/6] synthesis skipped")
-    write_text_atomically(out / "report.json", json.dumps(report, indent=1, default=_json_default))
-    text = markdown_report(report)
-    write_text_atomically(out / "report.md", text)
-    report["markdown"] = text
-    return report
+    return _write_reports(out, report, markdown_report(report))
 
 
 def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] = print) -> dict[str, Any]:
-    """``policy:PATH``: the SB3 MLP through the layer-structured path of :mod:`armbench.hdl.mlp` (issue 7 part B:
-    quantisation, VHDL with the reuse factor, GHDL bit-exact check), then synthesis here. No closed loop: the
-    policy's observation is the env's, not the plant signals of :class:`~armbench.hdl.sim.plant.PlantLoop`."""
-    from armbench.experiments.reproduce.report import write_text_atomically
+    """``policy:PATH``: the SB3 MLP through the layer-structured path of :mod:`armbench.hdl.mlp` (quantisation,
+    VHDL with the reuse factor, GHDL bit-exact check), then synthesis. No closed loop: the policy's observation is
+    the env's, not the plant signals of :class:`~armbench.hdl.sim.plant.PlantLoop`."""
+    from . import mlp
+    from .frontends.policy import load_policy
+    from .report import policy_markdown_report
 
-    try:
-        from . import mlp
-        from .frontends.policy import load_policy
-    except ImportError as exc:
-        raise ValueError(f"controller 'policy' is not available in this checkout ({exc})") from exc
     out = Path(cfg.out)
     progress(f"[1/5] front end: SB3 policy {path}")
     spec = load_policy(path)
@@ -441,42 +425,40 @@ def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] 
                                "outputs_compared": int(np.asarray(expected).size), "outputs_differing": differing}
         progress(f"      passed: {differing == 0}")
     if cfg.synth:
-        from .synth import synthesise
-
         progress("[5/5] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        syn = synthesise([emitted.path], emitted.entity, out / "synth", target_mhz=cfg.clock_mhz,
-                         placer=placer_of(cfg))
-        report["synthesis"] = syn.as_dict()
-        if syn.fmax_mhz:
-            report["synthesis"]["latency_ns"] = emitted.latency * 1000.0 / syn.fmax_mhz
-    lines = [f"# HDL export: policy {path}", "",
-             f"Entity `{emitted.entity}` in `{emitted.path}`: reuse factor {emitted.reuse}, {emitted.multipliers} "
-             f"multipliers, latency {emitted.latency} cycles.", ""]
-    if "synthesis" in report:
-        from .report import synthesis_table
+        report["synthesis"] = _synthesis(emitted.path, emitted.entity, emitted.latency, cfg)
+    return _write_reports(out, report, policy_markdown_report(report, path))
 
-        lines += [synthesis_table({emitted.entity: {**report["synthesis"], "latency_cycles": emitted.latency}}), ""]
-    if "bit_exact" in report:
-        be = report["bit_exact"]
-        lines.append(f"- bit-exact vs the golden model: **{'pass' if be['passed'] else 'FAIL'}**, {be['vectors']} "
-                     f"vectors, {be['outputs_differing']} of {be['outputs_compared']} outputs differing.")
-    lines.append("- closed loop: not run for policies (the policy observes the env, not the plant-signal ports).")
+
+def _synthesis(vhdl_path: Path, entity: str, latency: int, cfg: ExportConfig, nodsp: bool = False) -> dict[str, Any]:
+    """Synthesis figures of ``entity`` (``OUT/synth``), with its latency in ns at Fmax when nextpnr reports one."""
+    from .synth import synthesise
+
+    syn = synthesise([vhdl_path], entity, Path(cfg.out) / "synth", target_mhz=cfg.clock_mhz, nodsp=nodsp,
+                     placer=placer_of(cfg))
+    figures = syn.as_dict()
+    if syn.fmax_mhz:
+        figures["latency_ns"] = latency * 1000.0 / syn.fmax_mhz
+    return figures
+
+
+def _write_reports(out: Path, report: dict[str, Any], markdown: str) -> dict[str, Any]:
+    """Write ``OUT/report.json`` and ``OUT/report.md``; returns ``report`` with its ``markdown``."""
     write_text_atomically(out / "report.json", json.dumps(report, indent=1, default=_json_default))
-    text = "\n".join(lines) + "\n"
-    write_text_atomically(out / "report.md", text)
-    report["markdown"] = text
+    write_text_atomically(out / "report.md", markdown)
+    report["markdown"] = markdown
     return report
 
 
 def _json_default(obj: Any) -> Any:
-    if isinstance(obj, (np.integer,)):
+    """JSON for what ``json`` cannot encode: numpy scalars and arrays as numbers and lists, anything else (a path)
+    as its ``str``, so that a report is always written."""
+    if isinstance(obj, np.integer):
         return int(obj)
-    if isinstance(obj, (np.floating,)):
+    if isinstance(obj, np.floating):
         return float(obj)
     if isinstance(obj, np.ndarray):
         return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
     return str(obj)
 
 

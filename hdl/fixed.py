@@ -24,7 +24,8 @@ ROUNDINGS = ("nearest", "truncate")
 INT64_SAFE_BITS = 62  # widths up to this stay in int64 (products of two such values are checked separately)
 
 
-def _check_rounding(rounding: str) -> None:
+def check_rounding(rounding: str) -> None:
+    """Raise ValueError unless ``rounding`` is one of :data:`ROUNDINGS`."""
     if rounding not in ROUNDINGS:
         raise ValueError(f"rounding must be one of {ROUNDINGS}, got {rounding!r}")
 
@@ -41,9 +42,27 @@ def as_ints(values, bits: int = INT64_SAFE_BITS) -> np.ndarray:
     return out
 
 
+def clip_ints(ints, lo: int | None, hi: int | None) -> tuple[np.ndarray, int]:
+    """Integers clipped to [lo, hi] (None: no bound on that side), int64 or Python ints alike; (ints, number
+    clipped)."""
+    arr = np.asarray(ints)
+    over = (int(np.count_nonzero(arr > hi)) if hi is not None else 0) + (
+        int(np.count_nonzero(arr < lo)) if lo is not None else 0)
+    if arr.dtype == object:
+        values = [int(v) for v in arr.ravel()]
+        if lo is not None:
+            values = [max(v, lo) for v in values]
+        if hi is not None:
+            values = [min(v, hi) for v in values]
+        out = np.empty(arr.shape, dtype=object)
+        out.ravel()[:] = values
+        return out, over
+    return np.clip(arr, lo, hi), over
+
+
 def shift_right(ints, s: int, rounding: Rounding = "nearest") -> np.ndarray:
     """``ints · 2^-s`` as integers (``s`` ≥ 0) with ``rounding``; a left shift for ``s`` < 0 (exact)."""
-    _check_rounding(rounding)
+    check_rounding(rounding)
     arr = np.asarray(ints)
     if s <= 0:
         return arr * (1 << -s) if arr.dtype == object else arr << -s
@@ -88,11 +107,6 @@ class FixedFormat:
         return math.ldexp(1.0, -self.frac)
 
     @property
-    def int_bits(self) -> int:
-        """Integer bits (excluding the sign bit): width − frac − sign."""
-        return self.width - self.frac - (1 if self.signed else 0)
-
-    @property
     def min_value(self) -> float:
         return self.min_int * self.lsb
 
@@ -105,14 +119,7 @@ class FixedFormat:
 
     def saturate(self, ints) -> tuple[np.ndarray, int]:
         """Clip integers to this format's range; (ints, number clipped)."""
-        arr = as_ints(ints, max(self.width, _bits_of(ints)))
-        lo, hi = self.min_int, self.max_int
-        over = int(np.count_nonzero(arr > hi)) + int(np.count_nonzero(arr < lo))
-        if arr.dtype == object:
-            out = np.empty(arr.shape, dtype=object)
-            out.ravel()[:] = [min(max(int(v), lo), hi) for v in arr.ravel()]
-        else:
-            out = np.clip(arr, lo, hi)
+        out, over = clip_ints(as_ints(ints, max(self.width, _bits_of(ints))), self.min_int, self.max_int)
         return as_ints(out, self.width), over
 
     def quantise(self, x, rounding: Rounding = "nearest") -> tuple[np.ndarray, int]:
@@ -120,7 +127,7 @@ class FixedFormat:
 
         :raises ValueError: for NaN (±inf saturate and count as overflows).
         """
-        _check_rounding(rounding)
+        check_rounding(rounding)
         xf = np.asarray(x, dtype=np.float64)
         if np.isnan(xf).any():
             raise ValueError(f"cannot quantise NaN to {self}")
@@ -146,10 +153,10 @@ class FixedFormat:
 
 
 def _bits_of(ints) -> int:
-    """Bits needed (signed) for the widest value of ``ints`` (62 when it is an int64 array)."""
+    """Bits needed (signed) for the widest value of ``ints`` (62 for a numpy array that is not of Python ints)."""
     arr = np.asarray(ints)
     if arr.dtype != object:
-        return INT64_SAFE_BITS if np.issubdtype(arr.dtype, np.integer) else INT64_SAFE_BITS
+        return INT64_SAFE_BITS
     return max((int(v).bit_length() + 1 for v in arr.ravel()), default=1)
 
 
@@ -158,7 +165,7 @@ def rescale(ints, from_frac: int, to: FixedFormat, rounding: Rounding = "nearest
 
     :returns: (ints of ``to``, number of values that saturated).
     """
-    _check_rounding(rounding)
+    check_rounding(rounding)
     arr = np.asarray(ints)
     if arr.dtype != object and not np.issubdtype(arr.dtype, np.integer):
         raise ValueError(f"rescale needs integers, got dtype {arr.dtype}")
@@ -188,5 +195,5 @@ def format_for_range(lo: float, hi: float, frac: int, margin_bits: int = 1) -> F
     return FixedFormat(max(width, 2), frac)
 
 
-__all__ = ["INT64_SAFE_BITS", "ROUNDINGS", "FixedFormat", "Rounding", "as_ints", "format_for_range", "rescale",
-           "shift_right"]
+__all__ = ["INT64_SAFE_BITS", "ROUNDINGS", "FixedFormat", "Rounding", "as_ints", "check_rounding", "clip_ints",
+           "format_for_range", "rescale", "shift_right"]

@@ -29,8 +29,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .dag import Dag
-from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, rescale
+from .dag import Dag, node_label
+from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, check_rounding, clip_ints, rescale
 
 TABLE_OPS = {"sin": np.sin, "cos": np.cos, "tanh": np.tanh}
 DEFAULT_TABLE_BITS = 10
@@ -58,8 +58,7 @@ class QuantisedDag:
 
     def __init__(self, dag: Dag, formats: Mapping[int, FixedFormat], *, rounding: Rounding = "nearest",
                  table_bits: int = DEFAULT_TABLE_BITS):
-        if rounding not in ("nearest", "truncate"):
-            raise ValueError(f"rounding must be 'nearest' or 'truncate', got {rounding!r}")
+        check_rounding(rounding)
         if not (isinstance(table_bits, int) and 1 <= table_bits <= 16):
             raise ValueError(f"table_bits must be an int in 1..16, got {table_bits!r}")
         self.dag, self.rounding, self.table_bits = dag, rounding, table_bits
@@ -76,13 +75,13 @@ class QuantisedDag:
             f = self.formats[i]
             a = [self.formats[j] for j in node.args]
             if not f.signed or any(not x.signed for x in a):
-                raise ValueError(f"node {self.label(i)}: only signed formats are supported")
+                raise ValueError(f"node {node_label(dag, i)}: only signed formats are supported")
             if node.op in ("input", "output", "relu", "cast"):
                 self.raw[i] = a[0] if a else f
             elif node.op == "const":
                 ints, over = f.quantise(node.param)
                 if over:
-                    raise ValueError(f"constant {node.param!r} ({self.label(i)}) does not fit its format {f}")
+                    raise ValueError(f"constant {node.param!r} ({node_label(dag, i)}) does not fit its format {f}")
                 self.const_ints[i] = int(ints)
                 self.raw[i] = f
             elif node.op in ("add", "sub"):
@@ -99,13 +98,13 @@ class QuantisedDag:
                 self.raw[i] = a[0]
             elif node.op == "delay":
                 if f != a[0]:
-                    raise ValueError(f"delay {self.label(i)} must have its argument's format {a[0]}, got {f}")
+                    raise ValueError(f"delay {node_label(dag, i)} must have its argument's format {a[0]}, got {f}")
                 self.raw[i] = f
             elif node.op in TABLE_OPS:
                 self._build_table(i, node.op, a[0], f)
                 self.raw[i] = f
             else:
-                raise ValueError(f"node {self.label(i)}: op {node.op!r} has no fixed-point mapping; "
+                raise ValueError(f"node {node_label(dag, i)}: op {node.op!r} has no fixed-point mapping; "
                                  f"supported: input const add sub mul neg clamp relu cast sin cos tanh delay output")
         self.wide = max(r.width for r in self.raw.values()) > INT64_SAFE_BITS
         self.bounds, self.saturates = self._static_bounds()
@@ -156,14 +155,6 @@ class QuantisedDag:
         return bounds, sat
 
     # -- construction helpers ------------------------------------------------------------------------------------
-    def label(self, i: int) -> str:
-        """A readable name of node ``i`` (its label, input/output name, or ``n<i>_<op>``)."""
-        node = self.dag.nodes[i]
-        name = getattr(self.dag, "labels", {}).get(i)
-        if name is None and node.op in ("input", "output"):
-            name = node.param
-        return f"{name}" if name else f"n{i}_{node.op}"
-
     def _build_table(self, i: int, op: str, fa: FixedFormat, f: FixedFormat) -> None:
         bits = min(self.table_bits, fa.width)
         shift = fa.width - bits
@@ -231,9 +222,9 @@ class QuantisedDag:
                 v, over = rescale(-a[0], fa[0].frac, f, self.rounding)
             elif node.op == "clamp":
                 lo, hi = self.clamp_ints[i]
-                v, over = rescale(_clip(a[0], lo, hi), fa[0].frac, f, self.rounding)
+                v, over = rescale(clip_ints(a[0], lo, hi)[0], fa[0].frac, f, self.rounding)
             elif node.op == "relu":
-                v, over = rescale(_clip(a[0], 0, None), fa[0].frac, f, self.rounding)
+                v, over = rescale(clip_ints(a[0], 0, None)[0], fa[0].frac, f, self.rounding)
             elif node.op in TABLE_OPS:
                 addr = (a[0] - fa[0].min_int) >> self.table_shift[i]
                 v = self.tables[i][as_ints(addr, INT64_SAFE_BITS)]
@@ -268,18 +259,11 @@ class GoldenStepper:
         self.qdag = qdag
         self.state: dict[int, int] = {}
 
-    def reset(self) -> None:
-        self.state = {}
-
     def step_int(self, input_ints: Mapping[str, int]) -> dict[str, int]:
+        """Output integers for one sample of input integers (input name → int); the delays advance."""
         res = self.qdag.evaluate_int({k: [v] for k, v in input_ints.items()}, self.state)
         self.state = res.state
         return {name: int(res.values[i][0]) for name, i in self.qdag.dag.outputs.items()}
-
-    def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
-        ints, _ = self.qdag.quantise_inputs(inputs)
-        out = self.step_int({k: int(v[0]) for k, v in ints.items()})
-        return {k: float(self.qdag.output_format(k).to_float(np.array([v]))[0]) for k, v in out.items()}
 
 
 class FloatStepper:
@@ -345,15 +329,6 @@ def _shl(x: np.ndarray, s: int) -> np.ndarray:
     if s == 0:
         return x
     return x * (1 << s) if x.dtype == object else x << s
-
-
-def _clip(x: np.ndarray, lo: int | None, hi: int | None) -> np.ndarray:
-    if x.dtype == object:
-        out = np.empty(x.shape, dtype=object)
-        out.ravel()[:] = [min(max(int(v), lo if lo is not None else int(v)), hi if hi is not None else int(v))
-                          for v in x.ravel()]
-        return out
-    return np.clip(x, lo, hi)
 
 
 __all__ = ["DEFAULT_TABLE_BITS", "TABLE_OPS", "FloatStepper", "GoldenResult", "GoldenStepper", "QuantisedDag",

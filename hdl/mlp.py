@@ -6,7 +6,7 @@ Entry points (for ``armbench export-hdl --controller policy:PATH``)::
     ints = qmlp.quantise_obs(obs)                                       # raw observations → input integers
     out  = armbench.hdl.mlp.golden_mlp(qmlp, ints)                      # integers of the actions (bit-exact)
     acts = qmlp.actions(out)                                            # → float actions
-    emitted = armbench.hdl.mlp.emit_mlp_vhdl(qmlp, reuse=R, out_dir=...)  # writes <entity>.vhd, returns EmittedMlp
+    emitted = armbench.hdl.mlp.emit_mlp_vhdl(qmlp, reuse=R, out_dir=...)  # writes policy_mlp.vhd → EmittedMlp
     qmlp.report(observations)                                           # bits per signal, SQNR, overflow counts
 
 Arithmetic (the same in :func:`golden_mlp` and the VHDL). Stage 0 normalises the raw observation as VecNormalize
@@ -28,6 +28,15 @@ multiplier), then re-align, saturation compare and saturation select take one cy
 read per output (the ROM exists once) and 2 cycles. Latency of a layer (:func:`layer_latency`): ``C + 8`` cycles,
 ``C + 10 + n_out`` with a table; the whole net: their sum, from the clock edge that samples ``start = '1'`` to the
 one after which ``done = '1'`` (one cycle) and the outputs hold the result.
+
+What is shared with the graph path (:mod:`.fixed`, :mod:`.golden`, :mod:`.vhdl`, :mod:`.sim`) and what is not:
+formats, rounding and saturation of values are :class:`~armbench.hdl.fixed.FixedFormat`'s and
+:func:`~armbench.hdl.fixed.shift_right`/:func:`~armbench.hdl.fixed.clip_ints`; formats from ranges are
+:func:`~armbench.hdl.ranges.width_format`; GHDL runs through :func:`~armbench.hdl.sim.runner.run_cocotb`. The
+golden model, the VHDL template and the testbench are this module's own: the graph path evaluates and emits one
+scalar node at a time (a 64 × 64 layer would be 4096 product nodes, each with its own multiplier or a slot of a
+shared one), where a layer here is a matrix product in the golden model and, in hardware, multipliers reading
+their weights from a block-RAM ROM with a start/done handshake instead of strobe/valid.
 """
 
 from __future__ import annotations
@@ -39,11 +48,18 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-from armbench.hdl.fixed import FixedFormat, Rounding, format_for_range, shift_right
-from armbench.hdl.frontends.policy import MlpSpec
+from armbench.core.files import write_text_atomically
+
+from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, check_rounding, clip_ints, shift_right
+from .frontends.policy import ACTIVATIONS, MlpSpec
+from .golden import sqnr_db
+from .ranges import width_format
+from .synth import ECP5_45F_MULT18
+from .vhdl import bit_string, dsp_blocks
 
 #: MULT18X18D blocks of the ECP5 LFE5U-45F (the synthesis target)
-ECP5_45F_MULTIPLIERS = 72
+ECP5_45F_MULTIPLIERS = ECP5_45F_MULT18
+MLP_ENTITY = "policy_mlp"  # the generated entity, in <out_dir>/policy_mlp.vhd
 MAX_CONST_BITS = 31  # weights and table entries are VHDL integers
 #: registers a product passes before it is accumulated: ROM word, operands, operands again, product, product again
 MAC_PIPELINE = 5
@@ -134,9 +150,6 @@ class QuantisedMlp:
         out, trace = golden_mlp(self, ints, trace=True)
         ref = self.spec.forward(obs)
         got = self.actions(out)
-        err = got - ref
-        noise = float(np.mean(err ** 2))
-        sqnr = float("inf") if noise == 0 else 10.0 * math.log10(float(np.mean(ref ** 2)) / noise)
         signals = [dict(signal="input", format=str(self.in_fmt), overflows=n_in_over)]
         for layer, over in zip(self.layers, trace["overflows"], strict=True):
             signals.append(dict(signal=f"{layer.name}.weight", format=str(layer.w_fmt), overflows=0))
@@ -147,42 +160,35 @@ class QuantisedMlp:
             if layer.table is not None:
                 signals.append(dict(signal=f"{layer.name}.table", format=str(layer.table_fmt), overflows=0,
                                     entries=len(layer.table)))
-        return dict(samples=int(obs.shape[0]), sqnr_db=sqnr, max_abs_error=float(np.max(np.abs(err))),
-                    signals=signals)
+        return dict(samples=int(obs.shape[0]), sqnr_db=sqnr_db(ref, got),
+                    max_abs_error=float(np.max(np.abs(got - ref))), signals=signals)
 
 
 # -- quantisation ----------------------------------------------------------------------------------------------
-def _widest_frac(lo: float, hi: float, width: int, margin_bits: int) -> int:
-    """The largest fraction such that [lo, hi] fits ``width`` bits with ``margin_bits`` headroom."""
-    peak = max(abs(lo), abs(hi), 2.0 ** -40)
-    frac = width - 1 - margin_bits - math.ceil(math.log2(peak)) + 1
-    while format_for_range(lo, hi, frac, margin_bits).width > width:
-        frac -= 1
-    while format_for_range(lo, hi, frac + 1, margin_bits).width <= width:
-        frac += 1
-    return frac
-
-
 def _weight_format(values: np.ndarray, width: int, name: str, overrides: Mapping[str, FixedFormat]) -> FixedFormat:
+    """``width`` bits with the most fraction bits that hold every weight (or the override ``<name>.weight``)."""
     if f"{name}.weight" in overrides:
         return overrides[f"{name}.weight"]
-    lo, hi = float(np.min(values)), float(np.max(values))
-    return FixedFormat(width, _widest_frac(lo, hi, width, 0))
+    return width_format(float(np.min(values)), float(np.max(values)), width, 0)
 
 
 def _act_format(lo: float, hi: float, width: int, margin_bits: int, name: str,
                 overrides: Mapping[str, FixedFormat]) -> FixedFormat:
+    """``width`` bits holding [lo, hi] with ``margin_bits`` headroom (or the override ``<name>.out``).
+
+    :raises ValueError: when that leaves no fraction bit."""
     if f"{name}.out" in overrides:
         return overrides[f"{name}.out"]
-    frac = _widest_frac(lo, hi, width, margin_bits)
-    if frac < 0:
+    fmt = width_format(lo, hi, width, margin_bits)
+    if fmt.frac < 0:
         raise ValueError(f"{name}: its values reach {max(abs(lo), abs(hi)):.3g}, which needs more than the "
                          f"{width} bits allowed even without fraction bits; raise act_width or override "
                          f"'{name}.out'")
-    return FixedFormat(width, frac)
+    return fmt
 
 
 def _quantise_weights(w: np.ndarray, fmt: FixedFormat, name: str) -> np.ndarray:
+    """Weights as integers of ``fmt`` (nearest); an error if any does not fit."""
     ints, over = fmt.quantise(w, "nearest")
     if over:
         raise ValueError(f"{name}: {over} weights do not fit {fmt} (max |w| = {np.max(np.abs(w)):.4g})")
@@ -190,13 +196,15 @@ def _quantise_weights(w: np.ndarray, fmt: FixedFormat, name: str) -> np.ndarray:
 
 
 def _bias_ints(b: np.ndarray, frac: int, name: str) -> np.ndarray:
-    ints = np.floor(np.ldexp(np.asarray(b, dtype=np.float64), frac) + 0.5)
-    if np.max(np.abs(ints), initial=0) >= 2.0 ** 62:
-        raise ValueError(f"{name}: biases need more than 62 bits at {frac} fraction bits")
-    return ints.astype(np.int64)
+    """Biases as int64 integers at ``frac`` fraction bits (nearest); an error beyond 62 bits and sign."""
+    ints, over = FixedFormat(INT64_SAFE_BITS + 1, frac).quantise(b, "nearest")
+    if over:
+        raise ValueError(f"{name}: biases need more than {INT64_SAFE_BITS} bits at {frac} fraction bits")
+    return as_ints(ints)
 
 
 def _table(fn, addr: FixedFormat, fmt: FixedFormat, name: str) -> np.ndarray:
+    """The ROM of ``fn`` over every value of ``addr`` (in address order), as integers of ``fmt``."""
     x = addr.to_float(np.arange(addr.min_int, addr.max_int + 1, dtype=np.int64))
     ints, over = fmt.quantise(fn(x), "nearest")
     if over:
@@ -228,8 +236,7 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
             raise ValueError(f"{key} must be an int in 2..{MAX_CONST_BITS}, got {value!r}")
     if not (isinstance(table_bits, int) and 4 <= table_bits <= 16):
         raise ValueError(f"table_bits must be an int in 4..16, got {table_bits!r}")
-    if rounding not in ("nearest", "truncate"):
-        raise ValueError(f"rounding must be 'nearest' or 'truncate', got {rounding!r}")
+    check_rounding(rounding)
     if observations is None:
         if spec.obs_mean is None:
             raise ValueError("the policy has no observation statistics: give observations (N, n_obs) for the "
@@ -262,8 +269,8 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
     for idx, sl in enumerate(spec.layers):
         name = f"dense{idx}"
         last = idx == len(spec.layers) - 1
-        if sl.activation not in ("relu", "tanh", "identity"):
-            raise ValueError(f"{name}: unsupported activation {sl.activation!r}; accepted: relu, tanh, identity")
+        if sl.activation not in ACTIVATIONS:
+            raise ValueError(f"{name}: unsupported activation {sl.activation!r}; accepted: {', '.join(ACTIVATIONS)}")
         w_fmt = _weight_format(sl.weight, weight_width, name, overrides)
         pre = x @ sl.weight.T + sl.bias
         table = table_fmt = None
@@ -274,7 +281,7 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
                                  f"ROM); got low={lo_a.tolist()}, high={hi_a.tolist()}")
             lo_v, hi_v = float(lo_a[0]), float(hi_a[0])
             out_fmt = overrides.get(f"{name}.out", addr)
-            table_fmt = FixedFormat(table_width, _widest_frac(lo_v, hi_v, table_width, 0))
+            table_fmt = width_format(lo_v, hi_v, table_width, 0)
             table = _table(lambda v, lo_v=lo_v, hi_v=hi_v: lo_v + (np.tanh(v) + 1.0) * 0.5 * (hi_v - lo_v),
                            out_fmt, table_fmt, name)
             lo, hi, act = out_fmt.min_int, out_fmt.max_int, "squash"
@@ -303,8 +310,9 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
         layer = QLayer(name, _quantise_weights(sl.weight, w_fmt, name),
                        _bias_ints(sl.bias, fmt.frac + w_fmt.frac, name), fmt, w_fmt, out_fmt, int(lo), int(hi), act,
                        table=table, table_fmt=table_fmt)
-        if layer.acc_width > 62:
-            raise ValueError(f"{name}: the accumulator needs {layer.acc_width} bits (> 62); narrow the formats")
+        if layer.acc_width > INT64_SAFE_BITS:
+            raise ValueError(f"{name}: the accumulator needs {layer.acc_width} bits (> {INT64_SAFE_BITS}); narrow the "
+                             "formats")
         layers.append(layer)
         fmt, x = layer.result_fmt, y
     params = dict(in_width=in_width, weight_width=weight_width, act_width=act_width, table_bits=table_bits,
@@ -319,10 +327,9 @@ def golden_layer(layer: QLayer, x: np.ndarray, rounding: Rounding) -> tuple[np.n
     x = np.asarray(x, dtype=np.int64)
     acc = x * layer.weight + layer.bias if layer.diagonal else x @ layer.weight.T + layer.bias
     y = shift_right(acc, layer.acc_frac - layer.out_fmt.frac, rounding)
-    over = int(np.count_nonzero(y > layer.hi) + np.count_nonzero(y < layer.lo))
-    if layer.activation == "relu":
-        over -= int(np.count_nonzero(y < 0))  # the ReLU itself is not an overflow
-    y = np.clip(y, layer.lo, layer.hi)
+    relu_zeros = int(np.count_nonzero(y < 0)) if layer.activation == "relu" else 0
+    y, over = clip_ints(y, layer.lo, layer.hi)
+    over -= relu_zeros  # the ReLU itself is not an overflow
     if layer.table is not None:
         y = layer.table[y - layer.out_fmt.min_int]
     return y.astype(np.int64), over
@@ -349,6 +356,9 @@ def golden_mlp(qmlp: QuantisedMlp, obs_ints: np.ndarray, *, trace: bool = False)
 # -- VHDL ------------------------------------------------------------------------------------------------------
 @dataclasses.dataclass
 class LayerSchedule:
+    """One stage at a reuse factor: weight products, multipliers, cycles (products per multiplier), latency
+    (clock cycles, :func:`layer_latency`) and MULT18X18 blocks per multiplier."""
+
     name: str
     products: int
     multipliers: int
@@ -378,10 +388,15 @@ def layer_latency(cycles: int, layer: QLayer) -> int:
     return cycles + MAC_PIPELINE + 3 + (layer.n_out + 2 if layer.table is not None else 0)
 
 
-def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F_MULTIPLIERS) -> list[LayerSchedule]:
+def _dsp_per_multiplier(layer: QLayer) -> int:
+    """MULT18X18 blocks of one of the stage's multipliers (input × weight), :func:`~armbench.hdl.vhdl.dsp_blocks`."""
+    return dsp_blocks(layer.in_fmt.width, layer.w_fmt.width)
+
+
+def schedule_mlp(qmlp: QuantisedMlp, reuse: int) -> list[LayerSchedule]:
     """Multipliers, cycles and latency of every stage at reuse factor ``reuse``.
 
-    :raises ValueError: when the design needs more MULT18X18 blocks than ``max_multipliers`` (names the stages).
+    :raises ValueError: when the design needs more MULT18X18 blocks than the LFE5U-45F has (names the stages).
     """
     if not (isinstance(reuse, int) and reuse >= 1):
         raise ValueError(f"reuse must be an int ≥ 1, got {reuse!r}")
@@ -390,16 +405,15 @@ def schedule_mlp(qmlp: QuantisedMlp, reuse: int, max_multipliers: int = ECP5_45F
         p = len(layer.products())
         m = _multipliers(p, layer.n_out, reuse)
         c = max(1, math.ceil(p / m))
-        dsp = math.ceil(layer.in_fmt.width / 18) * math.ceil(layer.w_fmt.width / 18)
-        out.append(LayerSchedule(layer.name, p, m, c, layer_latency(c, layer), dsp))
+        out.append(LayerSchedule(layer.name, p, m, c, layer_latency(c, layer), _dsp_per_multiplier(layer)))
     total = sum(s.multipliers * s.dsp_per_multiplier for s in out)
-    if total > max_multipliers:
+    if total > ECP5_45F_MULTIPLIERS:
         detail = ", ".join(f"{s.name}: {s.multipliers * s.dsp_per_multiplier}" for s in out)
         worst = max(out, key=lambda s: s.multipliers * s.dsp_per_multiplier)
         raise ValueError(f"reuse={reuse} needs {total} MULT18X18 blocks ({detail}) but the device has "
-                         f"{max_multipliers}; the largest is layer {worst.name} with "
+                         f"{ECP5_45F_MULTIPLIERS}; the largest is layer {worst.name} with "
                          f"{worst.multipliers * worst.dsp_per_multiplier} ({worst.products} products): raise reuse "
-                         f"to at least {_min_reuse(qmlp, max_multipliers)}")
+                         f"to at least {_min_reuse(qmlp, ECP5_45F_MULTIPLIERS)}")
     return out
 
 
@@ -413,30 +427,64 @@ def _multipliers(products: int, n_out: int, reuse: int) -> int:
 
 
 def _min_reuse(qmlp: QuantisedMlp, budget: int) -> int:
+    """The smallest reuse factor whose multipliers need at most ``budget`` MULT18X18 blocks (2^16 at most)."""
     for r in range(1, 1 << 16):
-        need = 0
-        for layer in qmlp.layers:
-            p = len(layer.products())
-            need += (_multipliers(p, layer.n_out, r) * math.ceil(layer.in_fmt.width / 18)
-                     * math.ceil(layer.w_fmt.width / 18))
+        need = sum(_multipliers(len(layer.products()), layer.n_out, r) * _dsp_per_multiplier(layer)
+                   for layer in qmlp.layers)
         if need <= budget:
             return r
     return 1 << 16
 
 
-def _bits(value: int, width: int) -> str:
-    return '"' + format(value & ((1 << width) - 1), f"0{width}b") + '"'
-
-
-def _int_list(values: list[int], per_line: int = 16, indent: str = "    ") -> str:
+def _int_list(values: list[int], indent: str = "    ") -> str:
+    """A VHDL aggregate body of integers, 16 per line (``0 => v`` for a single value)."""
     if len(values) == 1:
         return f"{indent}0 => {values[0]}"
-    chunks = [", ".join(str(v) for v in values[i:i + per_line]) for i in range(0, len(values), per_line)]
+    chunks = [", ".join(str(v) for v in values[i:i + 16]) for i in range(0, len(values), 16)]
     return indent + (",\n" + indent).join(chunks)
 
 
-def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) -> tuple[str, str]:
-    """(declarations, process) of stage ``li``: a pipeline that reads the weights from one block-RAM ROM.
+@dataclasses.dataclass
+class _Placement:
+    """Which product multiplier i computes at cycle t, and how its inputs and accumulators are selected."""
+
+    weights: list[list[int]]  # [i][t]: the weight (0 in an idle slot)
+    inputs: list[list[int]]  # [i][t]: the input index k
+    targets: list[list[int]]  # [i]: the accumulators multiplier i ever adds into
+    k_groups: list[tuple[int, ...]]  # distinct input-index sequences: one ROM and one operand select each
+    s_groups: list[tuple[int, ...]]  # distinct accumulator-select sequences (multipliers with several targets)
+    gk: list[int]  # [i]: multiplier i's input-index group
+    gs: list[int | None]  # [i]: its accumulator-select group (None: a single accumulator)
+
+
+def _place_products(layer: QLayer, m: int, c: int) -> _Placement:
+    """Product p (input-major, :meth:`QLayer.products`) on multiplier p mod m at cycle p // m."""
+    W = [[0] * c for _ in range(m)]
+    K = [[0] * c for _ in range(m)]
+    J = [[0] * c for _ in range(m)]
+    active = [[False] * c for _ in range(m)]
+    for p, (j, k, w) in enumerate(layer.products()):
+        t, i = divmod(p, m)
+        W[i][t], K[i][t], J[i][t] = w, k, j
+        active[i][t] = True
+    targets = []  # accumulators each multiplier ever adds into; idle slots (weight 0) keep the first
+    for i in range(m):
+        seen = [J[i][t] for t in range(c) if active[i][t]]
+        first = seen[0] if seen else 0
+        for t in range(c):
+            if not active[i][t]:
+                J[i][t] = first
+        targets.append(sorted(set(seen)) or [first])
+    sel = [tuple(targets[i].index(J[i][t]) for t in range(c)) for i in range(m)]
+    k_groups = list(dict.fromkeys(tuple(K[i]) for i in range(m)))
+    s_groups = list(dict.fromkeys(sel[i] for i in range(m) if len(targets[i]) > 1))
+    gk = [k_groups.index(tuple(K[i])) for i in range(m)]
+    gs = [s_groups.index(sel[i]) if len(targets[i]) > 1 else None for i in range(m)]
+    return _Placement(W, K, targets, k_groups, s_groups, gk, gs)
+
+
+class _LayerVhdl:
+    """The VHDL of stage ``li``: a pipeline that reads the weights from one block-RAM ROM.
 
     Edge 0 is the one that samples ``go``; the counter ``t`` equals the edge number after it. Product t (weights
     and input index of multiplier i at ROM address t, t < C) moves through :data:`MAC_PIPELINE` registers: the
@@ -450,145 +498,183 @@ def _layer_vhdl(li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding) ->
     everything indexed by a counter are scalar signals or 1-D constants: GHDL 2.0's synthesis crashes on 2-D
     ROMs and on arrays written at a computed index.
     """
-    m, c = s.multipliers, s.cycles
-    L = f"l{li}"
-    prods = layer.products()
-    W = [[0] * c for _ in range(m)]
-    K = [[0] * c for _ in range(m)]
-    J = [[0] * c for _ in range(m)]
-    active = [[False] * c for _ in range(m)]
-    for p, (j, k, w) in enumerate(prods):
-        t, i = divmod(p, m)
-        W[i][t], K[i][t], J[i][t] = w, k, j
-        active[i][t] = True
-    targets = []  # accumulators each multiplier ever adds into; idle slots (weight 0) keep the first
-    for i in range(m):
-        seen = [J[i][t] for t in range(c) if active[i][t]]
-        first = seen[0] if seen else 0
-        for t in range(c):
-            if not active[i][t]:
-                J[i][t] = first
-        targets.append(sorted(set(seen)) or [first])
-    sel = [tuple(targets[i].index(J[i][t]) for t in range(c)) for i in range(m)]
-    k_groups = list(dict.fromkeys(tuple(K[i]) for i in range(m)))  # one ROM + operand select per distinct sequence
-    s_groups = list(dict.fromkeys(sel[i] for i in range(m) if len(targets[i]) > 1))
-    gk = [k_groups.index(tuple(K[i])) for i in range(m)]
-    gs = [s_groups.index(sel[i]) if len(targets[i]) > 1 else None for i in range(m)]
-    iw, ww, ow = layer.in_fmt.width, layer.w_fmt.width, layer.out_fmt.width
-    pw = iw + ww
-    aw = max(layer.acc_width, pw + 1)
-    shift = layer.acc_frac - layer.out_fmt.frac
-    rw = max(aw + 1 + max(0, -shift), ow + 1)  # width of the re-aligned value before saturation
-    n_out, n_in = layer.n_out, layer.n_in
-    word = -(-m * ww // 4) * 4  # ROM word: the m weights of one cycle, multiplier 0 in the low bits (hex digits)
-    end = s.latency - 1  # the edge that sets fin
-    x = "x_in" if li == 0 else f"l{li - 1}_y"
-    go = "go" if li == 0 else f"l{li - 1}_fin"
 
-    def hexword(t: int) -> str:
-        v = 0
-        for i in range(m):
-            v |= (W[i][t] & ((1 << ww) - 1)) << (i * ww)
-        return f'x"{v:0{word // 4}x}"'
+    def __init__(self, li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding):
+        self.li, self.layer, self.schedule, self.rounding = li, layer, s, rounding
+        self.m, self.c = s.multipliers, s.cycles
+        self.L = f"l{li}"  # the prefix of the stage's names
+        self.x = "x_in" if li == 0 else f"l{li - 1}_y"  # its input vector
+        self.go = "go" if li == 0 else f"l{li - 1}_fin"  # its start pulse
+        self.end = s.latency - 1  # the edge that sets fin
+        self.iw, self.ww, self.ow = layer.in_fmt.width, layer.w_fmt.width, layer.out_fmt.width
+        self.pw = self.iw + self.ww  # product width
+        self.aw = max(layer.acc_width, self.pw + 1)  # accumulator width
+        self.shift = layer.acc_frac - layer.out_fmt.frac
+        self.rw = max(self.aw + 1 + max(0, -self.shift), self.ow + 1)  # the re-aligned value before saturation
+        self.word = -(-self.m * self.ww // 4) * 4  # ROM word: the m weights of one cycle, multiplier 0 in the low bits
+        self.place = _place_products(layer, self.m, self.c)
 
-    words = [hexword(t) for t in range(c)]
-    rom = ("0 => " + words[0]) if c == 1 else ",\n    ".join(words)
-    decl = [f"  -- stage {li} ({layer.name}): {n_in} -> {n_out}, {s.products} products on {m} "
-            f"multipliers x {c} cycles; in {layer.in_fmt}, weights {layer.w_fmt}, acc s{aw}.{layer.acc_frac}, "
-            f"out {layer.out_fmt} saturated to [{layer.lo}, {layer.hi}]"
-            + (f", then a {len(layer.table)}-entry {layer.activation} ROM of {layer.table_fmt}, one output per "
-               f"cycle" if layer.table is not None else ""),
-            f"  type {L}_rom_t is array (0 to {c - 1}) of std_logic_vector({word - 1} downto 0);",
-            f"  -- weights: word t holds multiplier i's weight of cycle t in bits {ww}*i+{ww - 1} downto {ww}*i",
-            f"  constant {L}_WROM : {L}_rom_t := (\n    {rom});",
-            f"  signal {L}_a : natural range 0 to {c - 1} := 0;  -- ROM address",
-            f"  signal {L}_t : natural range 0 to {end} := 0;",
-            f"  signal {L}_busy, {L}_fin, {L}_acc_on, {L}_realign, {L}_compare, {L}_select : std_logic := '0';",
-            f"  signal {L}_w : std_logic_vector({word - 1} downto 0);"]
-    for g, seq in enumerate(k_groups):
-        decl += [f"  constant {L}_KROM{g} : int_1d(0 to {c - 1}) := ({_int_list(list(seq), indent='')});",
-                 f"  signal {L}_k{g} : natural range 0 to {n_in - 1};",
-                 f"  signal {L}_xs{g}, {L}_xb{g} : signed({iw - 1} downto 0) := (others => '0');"]
-    for g, seq in enumerate(s_groups):
-        decl += [f"  constant {L}_SROM{g} : int_1d(0 to {c - 1}) := ({_int_list(list(seq), indent='')});"]
-        decl += [f"  signal {L}_s{g}_{d} : natural range 0 to {max(seq)};" for d in range(MAC_PIPELINE)]
-    for i in range(m):
-        decl += [f"  signal {L}_wa{i}, {L}_wb{i} : signed({ww - 1} downto 0) := (others => '0');",
-                 f"  signal {L}_prod{i}, {L}_p2_{i} : signed({pw - 1} downto 0) := (others => '0');"]
-    decl += [f"  signal {L}_acc{j} : signed({aw - 1} downto 0);" for j in range(n_out)]
-    decl += [f"  signal {L}_r{j} : signed({rw - 1} downto 0);" for j in range(n_out)]
-    decl += [f"  signal {L}_r2_{j} : signed({ow - 1} downto 0);" for j in range(n_out)]
-    decl += [f"  signal {L}_hi, {L}_lo : std_logic_vector(0 to {n_out - 1});",
-             f"  type {L}_y_t is array (0 to {n_out - 1}) of signed({layer.result_fmt.width - 1} downto 0);",
-             f"  signal {L}_y : {L}_y_t := (others => (others => '0'));"]
-    if layer.table is not None:
-        decl += [f"  type {L}_q_t is array (0 to {n_out - 1}) of signed({ow - 1} downto 0);",
-                 f"  signal {L}_q : {L}_q_t;",
-                 f"  signal {L}_ta : unsigned({ow - 1} downto 0) := (others => '0');  -- table address: q - min "
-                 f"= q with its sign bit inverted",
-                 f"  signal {L}_tv : signed({layer.table_fmt.width - 1} downto 0);",
-                 f"  constant {L}_TAB : int_1d(0 to {len(layer.table) - 1}) := (\n"
-                 f"{_int_list([int(v) for v in layer.table])});"]
+    def weight_rom(self) -> str:
+        """The weight ROM's aggregate: word t holds every multiplier's weight of cycle t, in hex."""
+        mask = (1 << self.ww) - 1
+        words = []
+        for t in range(self.c):
+            v = 0
+            for i in range(self.m):
+                v |= (self.place.weights[i][t] & mask) << (i * self.ww)
+            words.append(f'x"{v:0{self.word // 4}x}"')
+        return ("0 => " + words[0]) if self.c == 1 else ",\n    ".join(words)
 
-    pipe = [f"      {L}_w <= {L}_WROM({L}_a);  -- synchronous read: block RAM"]
-    for g in range(len(k_groups)):
-        pipe += [f"      {L}_k{g} <= {L}_KROM{g}({L}_a);",
-                 f"      {L}_xs{g} <= {x}({L}_k{g});",
-                 f"      {L}_xb{g} <= {L}_xs{g};"]
-    for g in range(len(s_groups)):
-        pipe.append(f"      {L}_s{g}_0 <= {L}_SROM{g}({L}_a);")
-        pipe += [f"      {L}_s{g}_{d} <= {L}_s{g}_{d - 1};" for d in range(1, MAC_PIPELINE)]
-    for i in range(m):
-        pipe += [f"      {L}_wa{i} <= signed({L}_w({ww * i + ww - 1} downto {ww * i}));",
-                 f"      {L}_wb{i} <= {L}_wa{i};",
-                 f"      {L}_prod{i} <= {L}_wb{i} * {L}_xb{gk[i]};",
-                 f"      {L}_p2_{i} <= {L}_prod{i};"]
-    acc = []
-    last = MAC_PIPELINE - 1
-    for j in range(n_out):
-        terms = [(i, targets[i].index(j)) for i in range(m) if j in targets[i]]
-        acc.append(f"          v := {L}_acc{j};")
-        for i, u in terms:
-            add = f"v := v + {L}_p2_{i};"
-            acc.append(f"          if {L}_s{gs[i]}_{last} = {u} then {add} end if;" if gs[i] is not None
-                       else f"          {add}")
-        acc.append(f"          {L}_acc{j} <= v;")
-    half = f" + to_signed({1 << (shift - 1)}, {rw})" if shift > 0 and rounding == "nearest" else ""
-    store = []
-    for j in range(n_out):
-        realign = (f"shift_right(resize({L}_acc{j}, {rw}){half}, {shift})" if shift > 0
-                   else f"shift_left(resize({L}_acc{j}, {rw}), {-shift})")
-        store.append(f"        if {L}_realign = '1' then {L}_r{j} <= {realign}; end if;")
-    compare = []
-    for j in range(n_out):
-        compare += [f"          {L}_hi({j}) <= '1' when {L}_r{j} > {layer.hi} else '0';",
-                    f"          {L}_lo({j}) <= '1' when {L}_r{j} < {layer.lo} else '0';",
-                    f"          {L}_r2_{j} <= resize({L}_r{j}, {ow});"]
-    dest = f"{L}_q" if layer.table is not None else f"{L}_y"
-    select = [f"          if {L}_hi({j}) = '1' then {dest}({j}) <= to_signed({layer.hi}, {ow}); "
-              f"elsif {L}_lo({j}) = '1' then {dest}({j}) <= to_signed({layer.lo}, {ow}); "
-              f"else {dest}({j}) <= {L}_r2_{j}; end if;" for j in range(n_out)]
-    t_sel = c + MAC_PIPELINE + 2  # the edge of the saturation select
-    table = ""
-    if layer.table is not None:
+    def control_declarations(self) -> list[str]:
+        """The stage's summary comment, the weight ROM, its address and the control flags."""
+        la, L, c = self.layer, self.L, self.c
+        table = (f", then a {len(la.table)}-entry {la.activation} ROM of {la.table_fmt}, one output per cycle"
+                 if la.table is not None else "")
+        return [f"  -- stage {self.li} ({la.name}): {la.n_in} -> {la.n_out}, {self.schedule.products} products on "
+                f"{self.m} multipliers x {c} cycles; in {la.in_fmt}, weights {la.w_fmt}, acc s{self.aw}.{la.acc_frac}, "
+                f"out {la.out_fmt} saturated to [{la.lo}, {la.hi}]{table}",
+                f"  type {L}_rom_t is array (0 to {c - 1}) of std_logic_vector({self.word - 1} downto 0);",
+                f"  -- weights: word t holds multiplier i's weight of cycle t in bits {self.ww}*i+{self.ww - 1} downto "
+                f"{self.ww}*i",
+                f"  constant {L}_WROM : {L}_rom_t := (\n    {self.weight_rom()});",
+                f"  signal {L}_a : natural range 0 to {c - 1} := 0;  -- ROM address",
+                f"  signal {L}_t : natural range 0 to {self.end} := 0;",
+                f"  signal {L}_busy, {L}_fin, {L}_acc_on, {L}_realign, {L}_compare, {L}_select : std_logic := '0';",
+                f"  signal {L}_w : std_logic_vector({self.word - 1} downto 0);"]
+
+    def operand_declarations(self) -> list[str]:
+        """The input-index and accumulator-select ROMs with their registers, and each multiplier's registers."""
+        L, c = self.L, self.c
+        decl = []
+        for g, seq in enumerate(self.place.k_groups):
+            decl += [f"  constant {L}_KROM{g} : int_1d(0 to {c - 1}) := ({_int_list(list(seq), indent='')});",
+                     f"  signal {L}_k{g} : natural range 0 to {self.layer.n_in - 1};",
+                     f"  signal {L}_xs{g}, {L}_xb{g} : signed({self.iw - 1} downto 0) := (others => '0');"]
+        for g, seq in enumerate(self.place.s_groups):
+            decl += [f"  constant {L}_SROM{g} : int_1d(0 to {c - 1}) := ({_int_list(list(seq), indent='')});"]
+            decl += [f"  signal {L}_s{g}_{d} : natural range 0 to {max(seq)};" for d in range(MAC_PIPELINE)]
+        for i in range(self.m):
+            decl += [f"  signal {L}_wa{i}, {L}_wb{i} : signed({self.ww - 1} downto 0) := (others => '0');",
+                     f"  signal {L}_prod{i}, {L}_p2_{i} : signed({self.pw - 1} downto 0) := (others => '0');"]
+        return decl
+
+    def result_declarations(self) -> list[str]:
+        """Accumulators, re-aligned values, saturation flags, the outputs, and the table with its address."""
+        la, L, n_out = self.layer, self.L, self.layer.n_out
+        decl = [f"  signal {L}_acc{j} : signed({self.aw - 1} downto 0);" for j in range(n_out)]
+        decl += [f"  signal {L}_r{j} : signed({self.rw - 1} downto 0);" for j in range(n_out)]
+        decl += [f"  signal {L}_r2_{j} : signed({self.ow - 1} downto 0);" for j in range(n_out)]
+        decl += [f"  signal {L}_hi, {L}_lo : std_logic_vector(0 to {n_out - 1});",
+                 f"  type {L}_y_t is array (0 to {n_out - 1}) of signed({la.result_fmt.width - 1} downto 0);",
+                 f"  signal {L}_y : {L}_y_t := (others => (others => '0'));"]
+        if la.table is not None:
+            decl += [f"  type {L}_q_t is array (0 to {n_out - 1}) of signed({self.ow - 1} downto 0);",
+                     f"  signal {L}_q : {L}_q_t;",
+                     f"  signal {L}_ta : unsigned({self.ow - 1} downto 0) := (others => '0');  -- table address: "
+                     f"q - min = q with its sign bit inverted",
+                     f"  signal {L}_tv : signed({la.table_fmt.width - 1} downto 0);",
+                     f"  constant {L}_TAB : int_1d(0 to {len(la.table) - 1}) := (\n"
+                     f"{_int_list([int(v) for v in la.table])});"]
+        return decl
+
+    def declarations(self) -> str:
+        """Every declaration of the stage."""
+        return "\n".join(self.control_declarations() + self.operand_declarations() + self.result_declarations())
+
+    def product_pipeline(self) -> list[str]:
+        """ROM word, input select and weight (twice), product (twice): one new product per multiplier per edge."""
+        L = self.L
+        pipe = [f"      {L}_w <= {L}_WROM({L}_a);  -- synchronous read: block RAM"]
+        for g in range(len(self.place.k_groups)):
+            pipe += [f"      {L}_k{g} <= {L}_KROM{g}({L}_a);",
+                     f"      {L}_xs{g} <= {self.x}({L}_k{g});",
+                     f"      {L}_xb{g} <= {L}_xs{g};"]
+        for g in range(len(self.place.s_groups)):
+            pipe.append(f"      {L}_s{g}_0 <= {L}_SROM{g}({L}_a);")
+            pipe += [f"      {L}_s{g}_{d} <= {L}_s{g}_{d - 1};" for d in range(1, MAC_PIPELINE)]
+        ww = self.ww
+        for i in range(self.m):
+            pipe += [f"      {L}_wa{i} <= signed({L}_w({ww * i + ww - 1} downto {ww * i}));",
+                     f"      {L}_wb{i} <= {L}_wa{i};",
+                     f"      {L}_prod{i} <= {L}_wb{i} * {L}_xb{self.place.gk[i]};",
+                     f"      {L}_p2_{i} <= {L}_prod{i};"]
+        return pipe
+
+    def accumulate(self) -> list[str]:
+        """Each accumulator adds the products of the multipliers that feed it (by their pipelined select)."""
+        L, place = self.L, self.place
+        acc = []
+        for j in range(self.layer.n_out):
+            terms = [(i, place.targets[i].index(j)) for i in range(self.m) if j in place.targets[i]]
+            acc.append(f"          v := {L}_acc{j};")
+            for i, u in terms:
+                add = f"v := v + {L}_p2_{i};"
+                acc.append(f"          if {L}_s{place.gs[i]}_{MAC_PIPELINE - 1} = {u} then {add} end if;"
+                           if place.gs[i] is not None else f"          {add}")
+            acc.append(f"          {L}_acc{j} <= v;")
+        return acc
+
+    def realign(self) -> list[str]:
+        """The accumulators shifted to the output's fraction bits (rounded half up for "nearest")."""
+        L, shift, rw = self.L, self.shift, self.rw
+        half = f" + to_signed({1 << (shift - 1)}, {rw})" if shift > 0 and self.rounding == "nearest" else ""
+        lines = []
+        for j in range(self.layer.n_out):
+            value = (f"shift_right(resize({L}_acc{j}, {rw}){half}, {shift})" if shift > 0
+                     else f"shift_left(resize({L}_acc{j}, {rw}), {-shift})")
+            lines.append(f"        if {L}_realign = '1' then {L}_r{j} <= {value}; end if;")
+        return lines
+
+    def saturation_compare(self) -> list[str]:
+        """The compares with the saturation bounds, and the value narrowed to the output width."""
+        L, la = self.L, self.layer
+        lines = []
+        for j in range(la.n_out):
+            lines += [f"          {L}_hi({j}) <= '1' when {L}_r{j} > {la.hi} else '0';",
+                      f"          {L}_lo({j}) <= '1' when {L}_r{j} < {la.lo} else '0';",
+                      f"          {L}_r2_{j} <= resize({L}_r{j}, {self.ow});"]
+        return lines
+
+    def saturation_select(self) -> list[str]:
+        """The saturated outputs (into the table's addresses when the stage has one)."""
+        L, la, ow = self.L, self.layer, self.ow
+        dest = f"{L}_q" if la.table is not None else f"{L}_y"
+        return [f"          if {L}_hi({j}) = '1' then {dest}({j}) <= to_signed({la.hi}, {ow}); "
+                f"elsif {L}_lo({j}) = '1' then {dest}({j}) <= to_signed({la.lo}, {ow}); "
+                f"else {dest}({j}) <= {L}_r2_{j}; end if;" for j in range(la.n_out)]
+
+    def table_lookup(self) -> str:
+        """The table's synchronous read and, one output per cycle after the select, its address and write."""
+        la = self.layer
+        if la.table is None:
+            return ""
+        L, ow = self.L, self.ow
+        t_sel = self.c + MAC_PIPELINE + 2  # the edge of the saturation select
         addr = "\n".join(f"        if {L}_t = {t_sel + 1 + u} then {L}_ta <= unsigned(not {L}_q({u})({ow - 1}) & "
-                         f"{L}_q({u})({ow - 2} downto 0)); end if;" for u in range(n_out))
+                         f"{L}_q({u})({ow - 2} downto 0)); end if;" for u in range(la.n_out))
         write = "\n".join(f"        if {L}_t = {t_sel + 3 + u} then {L}_y({u}) <= {L}_tv; end if;"
-                          for u in range(n_out))
-        table = (f"      {L}_tv <= to_signed({L}_TAB(to_integer({L}_ta)), {layer.table_fmt.width});  "
-                 f"-- synchronous read\n      if {L}_busy = '1' then\n{addr}\n{write}\n      end if;\n")
-    nl = "\n"
-    proc = f"""  -- stage {li}: edge 0 samples {go} (acc := bias); product t enters at edge t and is accumulated at edge
+                          for u in range(la.n_out))
+        return (f"      {L}_tv <= to_signed({L}_TAB(to_integer({L}_ta)), {la.table_fmt.width});  "
+                f"-- synchronous read\n      if {L}_busy = '1' then\n{addr}\n{write}\n      end if;\n")
+
+    def process(self) -> str:
+        """The stage's clocked process: the product pipeline, the counter and flags, accumulate, re-align,
+        saturate, the table."""
+        L, c, go, end, nl = self.L, self.c, self.go, self.end, "\n"
+        biases = nl.join(f'        {L}_acc{j} <= "{bit_string(int(b), self.aw)}";'
+                         for j, b in enumerate(self.layer.bias))
+        return f"""  -- stage {self.li}: edge 0 samples {go} (acc := bias); product t enters at edge t and is \
+accumulated at edge
   -- t + {MAC_PIPELINE} (t < {c}); re-align at edge {c + MAC_PIPELINE}, saturation compare {c + MAC_PIPELINE + 1}, \
-select {t_sel}{'; table reads' if layer.table is not None else ''}; fin at edge {end}.
+select {c + MAC_PIPELINE + 2}{'; table reads' if self.layer.table is not None else ''}; fin at edge {end}.
   {L}_proc : process (clk)
-    variable v : signed({aw - 1} downto 0);
+    variable v : signed({self.aw - 1} downto 0);
   begin
     if rising_edge(clk) then
       if {go} = '1' or {L}_busy = '1' then  -- the product pipeline (held while idle)
-{nl.join("  " + p for p in pipe)}
+{nl.join("  " + p for p in self.product_pipeline())}
       end if;
-{table}      {L}_fin <= '0';
+{self.table_lookup()}      {L}_fin <= '0';
       {L}_realign <= '0';
       {L}_compare <= {L}_realign;
       {L}_select <= {L}_compare;
@@ -598,7 +684,7 @@ select {t_sel}{'; table reads' if layer.table is not None else ''}; fin at edge 
         {L}_a <= 0;
         {L}_t <= 0;
       elsif {go} = '1' then
-{nl.join(f"        {L}_acc{j} <= {_bits(int(b), aw)};" for j, b in enumerate(layer.bias))}
+{biases}
         {L}_busy <= '1';
         {L}_t <= 1;
         {L}_a <= {1 if c > 1 else 0};
@@ -608,14 +694,14 @@ select {t_sel}{'; table reads' if layer.table is not None else ''}; fin at edge 
         if {L}_t = {MAC_PIPELINE - 1} then {L}_acc_on <= '1'; end if;
         if {L}_t = {c + MAC_PIPELINE - 1} then {L}_acc_on <= '0'; {L}_realign <= '1'; end if;
         if {L}_acc_on = '1' then
-{nl.join(acc)}
+{nl.join(self.accumulate())}
         end if;
-{nl.join(store)}
+{nl.join(self.realign())}
         if {L}_compare = '1' then
-{nl.join(compare)}
+{nl.join(self.saturation_compare())}
         end if;
         if {L}_select = '1' then
-{nl.join(select)}
+{nl.join(self.saturation_select())}
         end if;
         if {L}_t = {end} then
           {L}_fin <= '1';
@@ -626,61 +712,46 @@ select {t_sel}{'; table reads' if layer.table is not None else ''}; fin at edge 
     end if;
   end process;
 """
-    return "\n".join(decl), proc
 
 
-def emit_mlp_vhdl(qmlp: QuantisedMlp, reuse: int, out_dir: str | Path, *, entity: str = "policy_mlp",
-                  max_multipliers: int = ECP5_45F_MULTIPLIERS) -> EmittedMlp:
-    """Write ``<out_dir>/<entity>.vhd`` (VHDL-2008, numeric_std only) for ``qmlp`` at reuse factor ``reuse``.
-
-    Ports: ``clk``, ``rst`` (synchronous, active high), ``start`` (sampled when idle; registers ``obs_<i>``,
-    signed, ``qmlp.in_fmt``), ``done`` (one-cycle pulse; ``act_<j>``, signed ``qmlp.out_fmt``, valid from then
-    until the next ``done``). Latency in the header and in the returned :class:`EmittedMlp`.
-
-    :raises ValueError: too many multipliers for the device at this reuse (names the layer and the count).
-    """
-    if not entity.isidentifier():
-        raise ValueError(f"entity must be a VHDL identifier, got {entity!r}")
-    sched = schedule_mlp(qmlp, reuse, max_multipliers)
-    latency = sum(s.latency for s in sched)
+def _mlp_header(qmlp: QuantisedMlp, reuse: int, sched: list[LayerSchedule], latency: int, mults: int, dsp: int,
+                rom_bits: int) -> str:
+    """The comment header: generator and time, the policy, parameters, formats, stages, latency, resources."""
     spec = qmlp.spec
-    iw, ow = qmlp.in_fmt.width, qmlp.out_fmt.width
-    n_in, n_out = spec.n_obs, spec.n_act
-    decls, procs = [], []
-    for li, (layer, s) in enumerate(zip(qmlp.layers, sched, strict=True)):
-        d, p = _layer_vhdl(li, layer, s, qmlp.rounding)
-        decls.append(d)
-        procs.append(p)
-    last = f"l{len(qmlp.layers) - 1}"
-    rom_bits = sum(s.products * qmlp.layers[i].w_fmt.width for i, s in enumerate(sched)) + sum(
-        len(la.table) * la.table_fmt.width for la in qmlp.layers if la.table is not None)
-    mults = sum(s.multipliers for s in sched)
-    dsp = sum(s.multipliers * s.dsp_per_multiplier for s in sched)
-    table_lines = "\n".join(
+    stages = "\n".join(
         f"--   {la.name:7s} {la.n_in:4d} -> {la.n_out:4d}  {la.activation:8s} in {str(la.in_fmt):8s} "
         f"w {str(la.w_fmt):8s} out {str(la.out_fmt):8s}{' rom ' + str(la.table_fmt) if la.table is not None else ''}"
         f"  products {s.products:5d}  multipliers {s.multipliers:3d}  cycles {s.cycles:4d}  latency {s.latency}"
         for la, s in zip(qmlp.layers, sched, strict=True))
     stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    ports = ";\n".join([f"    obs_{i} : in signed({iw - 1} downto 0)" for i in range(n_in)]
-                       + [f"    act_{j} : out signed({ow - 1} downto 0)" for j in range(n_out)])
-    text = f"""-- Generated by armbench.hdl.mlp.emit_mlp_vhdl on {stamp}: do not edit; re-run the generator.
--- Policy: {spec.algorithm} from {spec.source or '(in memory)'}; {n_in} observations -> {n_out} actions,
+    return f"""-- Generated by armbench.hdl.mlp.emit_mlp_vhdl on {stamp}: do not edit; re-run the generator.
+-- Policy: {spec.algorithm} from {spec.source or '(in memory)'}; {spec.n_obs} observations -> {spec.n_act} actions,
 --   output {spec.output} to [{float(np.min(spec.action_low)):g}, {float(np.max(spec.action_high)):g}].
 -- Parameters: reuse = {reuse}, rounding = {qmlp.rounding}, {qmlp.params}
 -- Formats sN.F: N-bit two's complement with F fraction bits (value = integer * 2^-F). Input obs_i: {qmlp.in_fmt};
 --   output act_j: {qmlp.out_fmt}. Overflow saturates; the accumulators never overflow (sized for any input).
 -- Stages:
-{table_lines}
+{stages}
 -- Latency: {latency} clock cycles from the rising edge that samples start = '1' (when idle) to the edge after
 --   which done = '1' (one cycle) and act_j hold the result (until the next done). One sample at a time; start is
 --   ignored while busy and accepted again in the done cycle (throughput: one sample per {latency} cycles).
 -- Resources (estimate): {mults} multipliers ({dsp} MULT18X18 blocks), {rom_bits} bits of weight/table ROM.
-library ieee;
+"""
+
+
+def _mlp_design(qmlp: QuantisedMlp, layers: list[_LayerVhdl]) -> str:
+    """The entity (clk, rst, start, done, obs_<i>, act_<j>) and its architecture: input registers and run flag,
+    then the stages one after the other."""
+    n_in, n_out = qmlp.spec.n_obs, qmlp.spec.n_act
+    iw, ow = qmlp.in_fmt.width, qmlp.out_fmt.width
+    last, nl = f"l{len(qmlp.layers) - 1}", "\n"
+    ports = ";\n".join([f"    obs_{i} : in signed({iw - 1} downto 0)" for i in range(n_in)]
+                       + [f"    act_{j} : out signed({ow - 1} downto 0)" for j in range(n_out)])
+    return f"""library ieee;
 use ieee.std_logic_1164.all;
 use ieee.numeric_std.all;
 
-entity {entity} is
+entity {MLP_ENTITY} is
   port (
     clk : in std_logic;
     rst : in std_logic;
@@ -690,13 +761,13 @@ entity {entity} is
   );
 end entity;
 
-architecture rtl of {entity} is
+architecture rtl of {MLP_ENTITY} is
   type int_1d is array (natural range <>) of integer;
   type x_in_t is array (0 to {n_in - 1}) of signed({iw - 1} downto 0);
   signal x_in : x_in_t := (others => (others => '0'));
   signal go : std_logic := '0';
   signal running : std_logic := '0';
-{chr(10).join(decls)}
+{nl.join(layer.declarations() for layer in layers)}
 begin
   -- input registers and the run flag (start is ignored while a sample is in flight, accepted in the done cycle)
   ctrl : process (clk)
@@ -706,7 +777,7 @@ begin
       if rst = '1' then
         running <= '0';
       elsif (running = '0' or {last}_fin = '1') and start = '1' then  -- idle, or in the done cycle
-{chr(10).join(f"        x_in({i}) <= obs_{i};" for i in range(n_in))}
+{nl.join(f"        x_in({i}) <= obs_{i};" for i in range(n_in))}
         go <= '1';
         running <= '1';
       elsif {last}_fin = '1' then
@@ -715,22 +786,38 @@ begin
     end if;
   end process;
 
-{chr(10).join(procs)}
+{nl.join(layer.process() for layer in layers)}
   done <= {last}_fin;
-{chr(10).join(f"  act_{j} <= {last}_y({j});" for j in range(n_out))}
+{nl.join(f"  act_{j} <= {last}_y({j});" for j in range(n_out))}
 end architecture;
 """
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{entity}.vhd"
-    tmp = path.with_suffix(".vhd.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return EmittedMlp(path, entity, reuse, sched, latency, mults, dsp, rom_bits)
+
+
+def emit_mlp_vhdl(qmlp: QuantisedMlp, reuse: int, out_dir: str | Path) -> EmittedMlp:
+    """Write ``<out_dir>/policy_mlp.vhd`` (VHDL-2008, numeric_std only) for ``qmlp`` at reuse factor ``reuse``.
+
+    Ports: ``clk``, ``rst`` (synchronous, active high), ``start`` (sampled when idle; registers ``obs_<i>``,
+    signed, ``qmlp.in_fmt``), ``done`` (one-cycle pulse; ``act_<j>``, signed ``qmlp.out_fmt``, valid from then
+    until the next ``done``). Latency in the header and in the returned :class:`EmittedMlp`.
+
+    :raises ValueError: too many multipliers for the device at this reuse (names the layer and the count).
+    """
+    sched = schedule_mlp(qmlp, reuse)
+    latency = sum(s.latency for s in sched)
+    rom_bits = sum(s.products * layer.w_fmt.width for layer, s in zip(qmlp.layers, sched, strict=True)) + sum(
+        len(la.table) * la.table_fmt.width for la in qmlp.layers if la.table is not None)
+    mults = sum(s.multipliers for s in sched)
+    dsp = sum(s.multipliers * s.dsp_per_multiplier for s in sched)
+    layers = [_LayerVhdl(li, layer, s, qmlp.rounding)
+              for li, (layer, s) in enumerate(zip(qmlp.layers, sched, strict=True))]
+    text = _mlp_header(qmlp, reuse, sched, latency, mults, dsp, rom_bits) + _mlp_design(qmlp, layers)
+    path = Path(out_dir) / f"{MLP_ENTITY}.vhd"
+    write_text_atomically(path, text)
+    return EmittedMlp(path, MLP_ENTITY, reuse, sched, latency, mults, dsp, rom_bits)
 
 
 def bit_exact_vectors(qmlp: QuantisedMlp, n_random: int, observations: np.ndarray | None = None,
-                 seed: int = 0) -> np.ndarray:
+                      seed: int = 0) -> np.ndarray:
     """Input integers (N, n_obs) for a bit-exactness test: every corner case (all inputs at min, max, 0, −1 LSB,
     alternating min/max), one-hot extremes, ``n_random`` uniform draws over the whole input format (which
     saturate the stages) and, when given, the quantised ``observations``."""
@@ -750,23 +837,22 @@ def bit_exact_vectors(qmlp: QuantisedMlp, n_random: int, observations: np.ndarra
     return np.concatenate(parts)
 
 
-def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir: str | Path,
-                 period_ns: float = 10.0) -> np.ndarray:
+def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir: str | Path) -> np.ndarray:
     """Run the generated VHDL in GHDL (cocotb, :mod:`armbench.hdl.sim.tb_mlp`) on input integers (N, n_obs);
     the output integers (N, n_act) read from the DUT.
 
     :raises RuntimeError: GHDL missing, a compile error, or a DUT whose done/latency is wrong (with the log).
     """
-    from armbench.hdl.sim.runner import run_cocotb
+    from .sim.runner import run_cocotb
+    from .sim.tb_vectors import CLOCK_NS
 
     build_dir = Path(build_dir).resolve()  # the simulator runs in its own directory
     build_dir.mkdir(parents=True, exist_ok=True)
     vectors = build_dir / "mlp_vectors.npz"
     results = build_dir / "mlp_results.npz"
-    np.savez(vectors, inputs=np.asarray(inputs, dtype=np.int64), latency=emitted.latency, period_ns=period_ns,
+    np.savez(vectors, inputs=np.asarray(inputs, dtype=np.int64), latency=emitted.latency, period_ns=CLOCK_NS,
              n_act=n_act)
-    if results.exists():
-        results.unlink()
+    results.unlink(missing_ok=True)
     res = run_cocotb([emitted.path], emitted.entity, "armbench.hdl.sim.tb_mlp", build_dir / "sim",
                      extra_env={"ARMBENCH_MLP_VECTORS": str(vectors), "ARMBENCH_MLP_RESULTS": str(results)})
     if not res.passed:
@@ -774,6 +860,6 @@ def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir:
     return np.load(results)["outputs"]
 
 
-__all__ = ["ECP5_45F_MULTIPLIERS", "EmittedMlp", "LayerSchedule", "QLayer", "QuantisedMlp", "emit_mlp_vhdl",
-           "golden_layer", "golden_mlp", "quantise_mlp", "schedule_mlp",
-           "simulate_mlp", "bit_exact_vectors"]
+__all__ = ["ECP5_45F_MULTIPLIERS", "MAC_PIPELINE", "MLP_ENTITY", "EmittedMlp", "LayerSchedule", "QLayer",
+           "QuantisedMlp", "bit_exact_vectors", "emit_mlp_vhdl", "golden_layer", "golden_mlp", "layer_latency",
+           "quantise_mlp", "schedule_mlp", "simulate_mlp"]

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .dag import Dag
+from .dag import Dag, node_label
 from .fixed import FixedFormat, format_for_range
 
 RANGE_FLOOR = 2.0**-12  # a signal that never left 0 in the log is given this magnitude
@@ -35,16 +35,6 @@ def node_ranges(dag: Dag, inputs: Mapping[str, object]) -> dict[int, tuple[float
             raise ValueError(f"graph {dag.name!r}: node {k} ({dag.nodes[int(k)].op}) is not finite on the log")
         out[int(k)] = (float(np.min(v)), float(np.max(v)))
     return out
-
-
-def node_label(dag: Dag, i: int) -> str:
-    """The readable name of node ``i``: its label, input/output name, or ``n<i>_<op>``."""
-    node = dag.nodes[i]
-    if i in getattr(dag, "labels", {}):
-        return dag.labels[i]
-    if node.op in ("input", "output"):
-        return str(node.param)
-    return f"n{i}_{node.op}"
 
 
 def const_format(value: float, width: int) -> FixedFormat:
@@ -210,5 +200,4 @@ def log_closed_loop(dag: Dag, robot: str = "puma560", scenario: str = "nominal",
     return {k: np.asarray(v) for k, v in log.items()}
 
 
-__all__ = ["RANGE_FLOOR", "assign_formats", "const_format", "log_closed_loop", "node_label", "node_ranges",
-           "width_format"]
+__all__ = ["RANGE_FLOOR", "assign_formats", "const_format", "log_closed_loop", "node_ranges", "width_format"]

@@ -90,4 +90,20 @@ def markdown_report(report: Mapping[str, Any]) -> str:
     return "\n".join(out) + "\n"
 
 
-__all__ = ["SEED000", "markdown_report", "synthesis_table"]
+def policy_markdown_report(report: Mapping[str, Any], source: str) -> str:
+    """The report of :func:`armbench.hdl.export.export_policy` (policy ``source``) as markdown."""
+    lines = [f"# HDL export: policy {source}", "",
+             f"Entity `{report['entity']}` in `{report['vhdl']}`: reuse factor {report['reuse']}, "
+             f"{report['multipliers']} multipliers, latency {report['latency_cycles']} cycles.", ""]
+    if "synthesis" in report:
+        lines += [synthesis_table({report["entity"]: {**report["synthesis"],
+                                                      "latency_cycles": report["latency_cycles"]}}), ""]
+    if "bit_exact" in report:
+        be = report["bit_exact"]
+        lines.append(f"- bit-exact vs the golden model: **{'pass' if be['passed'] else 'FAIL'}**, {be['vectors']} "
+                     f"vectors, {be['outputs_differing']} of {be['outputs_compared']} outputs differing.")
+    lines.append("- closed loop: not run for policies (the policy observes the env, not the plant-signal ports).")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["SEED000", "markdown_report", "policy_markdown_report", "synthesis_table"]

@@ -21,12 +21,11 @@ The header says what generated the file and with which parameters, and carries n
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import re
 from collections.abc import Mapping
 
+from .dag import Dag, node_label
 from .golden import TABLE_OPS, QuantisedDag
-from .ranges import node_label
 
 GENERATOR = "armbench.hdl.vhdl"
 GENERATOR_VERSION = "2"
@@ -61,7 +60,7 @@ class TimingModel:
     # chain and a clamp's select another, each with ≈ 1 ns of routing (a 38-bit clamp alone: 8.0 ns, 122 MHz;
     # two 37-bit adds in series: 8.4 ns, 119 MHz); clock-to-out 0.52 ns; a shared multiplier's result re-aligned
     # (rounding chain, saturation) and then selected as another one's operand (LUT, PFUMX, L6MUX): 10.5 ns.
-    # Earlier points: a registered 18×18 product 143.8 MHz; a 27-bit subtract saturated to 18 bits 144.5 MHz
+    # Other points: a registered 18×18 product 143.8 MHz; a 27-bit subtract saturated to 18 bits 144.5 MHz
     route: float = 1.3          # per operation (a routing hop)
     carry_per_bit: float = 0.033  # a carry chain, per bit
     carry_base: float = 0.9     # its entry and exit
@@ -129,22 +128,18 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
     return t
 
 
-def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None,
-             max_muls: int | None = None) -> dict[int, int]:
-    """Pipeline stage of every node: ASAP, a register inserted where the estimated path exceeds the budget, and
-    at most ``max_muls`` multiplications per stage (the shared multiplier units, when a reuse factor is set)."""
-    return schedule_split(qdag, clock_mhz, tm, max_muls)[0]
-
-
 def _narrow_product(qdag: QuantisedDag, i: int) -> bool:
     return max(qdag.formats[j].width for j in qdag.dag.nodes[i].args) <= 18
 
 
-def schedule_split(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None,
-                   max_muls: int | None = None) -> tuple[dict[int, int], dict[int, int], dict[int, int]]:
-    """:func:`schedule`, the clamps split over two stages (clamp node → the stage of its compare), and, with
-    ``max_muls`` (shared multipliers), each product's issue stage (mul node → the stage its operands are selected
-    in; the product node's own stage is ``SHARED_MUL_STAGES`` later).
+def schedule(qdag: QuantisedDag, clock_mhz: float = 150.0, tm: TimingModel | None = None,
+             max_muls: int | None = None) -> tuple[dict[int, int], dict[int, int], dict[int, int]]:
+    """(node → pipeline stage, split clamp → the stage of its compare, shared product → its issue stage).
+
+    Stages are ASAP, with a register inserted where the estimated path exceeds the budget of ``clock_mhz``. With
+    ``max_muls`` (shared multipliers, a reuse factor > 1) at most that many products are issued per stage: a
+    product's operands are selected in its issue stage, and the product node's own stage is
+    ``SHARED_MUL_STAGES`` later.
 
     A clamp that does not fit after its argument is split when its compare does (the compare's result is
     registered and the select happens in the next stage), or when the whole clamp would not fit a stage even
@@ -260,10 +255,6 @@ class VhdlDesign:
     multipliers: int
     dsp_estimate: int
 
-    @property
-    def sha256(self) -> str:
-        return hashlib.sha256(self.text.encode()).hexdigest()
-
 
 def dsp_blocks(wa: int, wb: int) -> int:
     """Estimated MULT18X18D blocks of a wa × wb signed product: ⌈(wa−1)/17⌉·⌈(wb−1)/17⌉ (1 up to 18 × 18)."""
@@ -271,7 +262,7 @@ def dsp_blocks(wa: int, wb: int) -> int:
 
 
 def dsp_count(qdag: QuantisedDag) -> tuple[int, int]:
-    """(number of multipliers, estimated MULT18X18D blocks, :func:`dsp_blocks` per multiplier)."""
+    """(number of multipliers, estimated MULT18X18D blocks: the sum of their :func:`dsp_blocks`)."""
     widths = [tuple(qdag.formats[j].width for j in node.args) for i, node in enumerate(qdag.dag.nodes)
               if is_multiplier(qdag, i)]
     return len(widths), sum(dsp_blocks(wa, wb) for wa, wb in widths)
@@ -284,45 +275,95 @@ def constant_products(qdag: QuantisedDag) -> bool:
     return bool(muls) and all(any(qdag.dag.nodes[j].op == "const" for j in n.args) for n in muls)
 
 
-def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: float = 150.0, reuse: int = 1,
-                  parameters: Mapping[str, object] | None = None, tm: TimingModel | None = None) -> VhdlDesign:
-    """The VHDL-2008 entity of ``qdag`` (see the module docstring).
+@dataclasses.dataclass
+class _Pipeline:
+    """The scheduled design :func:`generate_vhdl` writes out: stages, registers, shared multipliers, signal names.
 
-    :param reuse: multiplier reuse factor R: 1 = one multiplier per product; R > 1 = ⌈products / R⌉ shared units,
-        each doing one product per pipeline stage (operands selected by the stage), so the pipeline gets longer.
-    :param parameters: extra generation parameters written into the header (e.g. the controller's gains).
-    :raises ValueError: a bad reuse factor, names that collide in VHDL (case-insensitive).
-    """
-    if not (isinstance(reuse, int) and reuse >= 1):
-        raise ValueError(f"reuse factor must be an int ≥ 1, got {reuse!r}")
-    dag = qdag.dag
-    entity = vhdl_name(entity or dag.name)
-    n_mul, n_dsp = dsp_count(qdag)
-    n_units = -(-n_mul // reuse) if reuse > 1 and n_mul else None
-    tm = tm or TimingModel()
-    stages, compare, issue = schedule_split(qdag, clock_mhz, tm, max_muls=n_units)
-    units: dict[int, int] = {}  # mul node → shared unit
+    Stage k is computed in the k-th cycle after the strobe edge; a node read in a later stage (or at the last
+    stage, by the outputs and delay registers) is read from its register, loaded as the sample passes its stage."""
+
+    qdag: QuantisedDag
+    stages: dict[int, int]  # node → its pipeline stage
+    compare: dict[int, int]  # split clamp → the stage of its compare
+    issue: dict[int, int]  # shared product → the stage its operands are selected in
+    units: dict[int, int]  # shared product → its multiplier unit
+    unit_muls: dict[int, list[int]]  # multiplier unit → its products
+    unit_widths: dict[int, tuple[int, int]]  # multiplier unit → its operand widths (the widest of its products')
+    sig: dict[int, str]  # node → its VHDL signal (or constant)
+    registered: set[int]  # nodes read after their own stage: they have a register <sig>_r
+    twice: set[int]  # tables among them: read through a second, fabric register <sig>_rr
+    last: int  # the last stage
+
+    @property
+    def dag(self) -> Dag:
+        return self.qdag.dag
+
+    @property
+    def latency(self) -> int:
+        """Clock cycles from the strobe edge to valid outputs."""
+        return self.last + 1
+
+    def ref_at(self, j: int, stage: int) -> str:
+        """Node ``j`` read in pipeline stage ``stage``: its signal in its own stage, its register later (a table's
+        fabric copy from two stages on)."""
+        if self.dag.nodes[j].op in STABLE_OPS or self.stages[j] == stage:
+            return self.sig[j]
+        if j in self.twice and stage >= self.stages[j] + TABLE_READ_STAGES:
+            return self.sig[j] + "_rr"
+        return self.sig[j] + "_r"
+
+    def ref(self, j: int, user: int) -> str:
+        """Node ``j`` as node ``user`` reads it (in ``user``'s stage)."""
+        return self.ref_at(j, self.stages[user])
+
+    def end_ref(self, j: int) -> str:
+        """Node ``j`` as the outputs and delay registers read it (at the last stage)."""
+        return self.ref_at(j, self.last)
+
+    def signal_type(self, i: int) -> str:
+        """The VHDL type of node ``i``'s signal: ``signed`` of its format's width."""
+        return f"signed({self.qdag.formats[i].width - 1} downto 0)"
+
+
+def _shared_units(qdag: QuantisedDag, issue: Mapping[int, int]
+                  ) -> tuple[dict[int, int], dict[int, list[int]], dict[int, tuple[int, int]]]:
+    """(product → unit, unit → products, unit → operand widths) of the shared multipliers: the k-th product
+    issued in a stage goes to unit k, and a unit is as wide as its widest operands."""
+    units: dict[int, int] = {}
     unit_muls: dict[int, list[int]] = {}
-    if n_units is not None:
-        per_stage: dict[int, int] = {}
-        for i in range(len(dag.nodes)):
-            if is_multiplier(qdag, i):
-                u = per_stage.get(issue[i], 0)
-                per_stage[issue[i]] = u + 1
-                units[i] = u
-                unit_muls.setdefault(u, []).append(i)
-    # a shared unit is as wide as its widest operands
-    unit_widths = {u: tuple(max(qdag.formats[dag.nodes[i].args[k]].width for i in members) for k in (0, 1))
+    per_stage: dict[int, int] = {}
+    for i in range(len(qdag.dag.nodes)):
+        if is_multiplier(qdag, i):
+            u = per_stage.get(issue[i], 0)
+            per_stage[issue[i]] = u + 1
+            units[i] = u
+            unit_muls.setdefault(u, []).append(i)
+    nodes = qdag.dag.nodes
+    unit_widths = {u: (max(qdag.formats[nodes[i].args[0]].width for i in members),
+                       max(qdag.formats[nodes[i].args[1]].width for i in members))
                    for u, members in unit_muls.items()}
-    if n_units is not None:
-        n_dsp = sum(dsp_blocks(wa, wb) for wa, wb in unit_widths.values())
-    ports_in, ports_out = port_names(qdag)
+    return units, unit_muls, unit_widths
+
+
+def _signal_names(dag: Dag, ports_in: Mapping[str, str]) -> dict[int, str]:
+    """Node → VHDL name: ``in_<port>`` for an input, ``c<i>`` for a constant, ``d<i>_<label>`` for a delay,
+    ``n<i>[_<label>]`` otherwise."""
     sig = {}
     for i, node in enumerate(dag.nodes):
         label = node_label(dag, i)
         base = f"n{i}" if label == f"n{i}_{node.op}" else f"n{i}_{vhdl_name(label)}"
-        sig[i] = {"input": f"in_{ports_in.get(node.param, '')}", "const": f"c{i}", "delay": f"d{i}_"
-                  + vhdl_name(label)}.get(node.op, base)
+        sig[i] = {"input": f"in_{ports_in.get(node.param, '')}", "const": f"c{i}",
+                  "delay": f"d{i}_" + vhdl_name(label)}.get(node.op, base)
+    return sig
+
+
+def _plan_pipeline(qdag: QuantisedDag, clock_mhz: float, tm: TimingModel, n_units: int | None,
+                   ports_in: Mapping[str, str]) -> _Pipeline:
+    """Schedule ``qdag`` (at most ``n_units`` products per stage when multipliers are shared) and decide which
+    nodes need pipeline registers."""
+    dag = qdag.dag
+    stages, compare, issue = schedule(qdag, clock_mhz, tm, max_muls=n_units)
+    units, unit_muls, unit_widths = _shared_units(qdag, issue) if n_units is not None else ({}, {}, {})
     consumers: dict[int, list[int]] = {i: [] for i in range(len(dag.nodes))}
     for i, node in enumerate(dag.nodes):
         for j in node.args:
@@ -336,263 +377,340 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     registered |= {j for j in ends if dag.nodes[j].op not in STABLE_OPS and stages[j] < last}
     # tables read from stage + 2 on: their (block RAM) register, then a copy in a fabric register
     twice = {j for j in registered if dag.nodes[j].op in TABLE_OPS}
-    latency = last + 1
-    rnd = "true" if qdag.rounding == "nearest" else "false"
+    return _Pipeline(qdag, stages, compare, issue, units, unit_muls, unit_widths, _signal_names(dag, ports_in),
+                     registered, twice, last)
 
-    def ref(j: int, user: int) -> str:
-        return ref_at(j, stages[user])
 
-    def ref_at(j: int, stage: int) -> str:
-        """Node j read in pipeline stage ``stage``: its signal in its own stage, its register later (a table's
-        fabric copy from two stages on)."""
-        if dag.nodes[j].op in STABLE_OPS or stages[j] == stage:
-            return sig[j]
-        if j in twice and stage >= stages[j] + TABLE_READ_STAGES:
-            return sig[j] + "_rr"
-        return sig[j] + "_r"
-
-    def end_ref(j: int) -> str:
-        return ref_at(j, last)
-
-    def fmt_of(i: int) -> str:
-        f = qdag.formats[i]
-        return f"signed({f.width - 1} downto 0)"
-
-    lines: list[str] = []
-    w = lines.append
-    # -- header
-    params = dict(parameters or {})
-    w(f"-- {entity}: generated by {GENERATOR} v{GENERATOR_VERSION} (armbench) from the graph {dag.name!r}.")
-    w("-- Do not edit: regenerate with `armbench export-hdl`. VHDL-2008, ieee.numeric_std only.")
-    w("--")
-    w(f"-- Pipeline: LATENCY = {latency} clock cycles from the strobe edge to valid outputs "
-      f"(stages scheduled for {clock_mhz:g} MHz).")
-    w("-- Inputs are registered on strobe and held; outputs and the delay registers (previous sample) update on")
-    w(f"-- the edge where valid rises. Strobes must be >= {latency + 1} cycles apart. rst: synchronous, active high.")
-    w(f"-- Fixed point: two's complement, sN.F = N bits with F fraction bits; rounding {qdag.rounding!r}"
-      f"{' (add 2^(s-1), shift right)' if qdag.rounding == 'nearest' else ' (floor)'}; every narrowing saturates.")
+def _header_lines(p: _Pipeline, entity: str, clock_mhz: float, reuse: int, n_units: int | None, n_mul: int,
+                  n_dsp: int, parameters: Mapping[str, object]) -> list[str]:
+    """The comment header: generator, latency and strobe spacing, fixed-point conventions, multipliers, the
+    generation parameters."""
+    rounding = p.qdag.rounding
+    lines = [f"-- {entity}: generated by {GENERATOR} v{GENERATOR_VERSION} (armbench) from the graph {p.dag.name!r}.",
+             "-- Do not edit: regenerate with `armbench export-hdl`. VHDL-2008, ieee.numeric_std only.",
+             "--",
+             f"-- Pipeline: LATENCY = {p.latency} clock cycles from the strobe edge to valid outputs "
+             f"(stages scheduled for {clock_mhz:g} MHz).",
+             "-- Inputs are registered on strobe and held; outputs and the delay registers (previous sample) update on",
+             f"-- the edge where valid rises. Strobes must be >= {p.latency + 1} cycles apart. rst: synchronous, "
+             "active high.",
+             f"-- Fixed point: two's complement, sN.F = N bits with F fraction bits; rounding {rounding!r}"
+             f"{' (add 2^(s-1), shift right)' if rounding == 'nearest' else ' (floor)'}; every narrowing saturates."]
     if n_units is None:
-        w(f"-- Multipliers: {n_mul}, fully parallel (reuse factor 1; about {n_dsp} MULT18X18D).")
+        lines.append(f"-- Multipliers: {n_mul}, fully parallel (reuse factor 1; about {n_dsp} MULT18X18D).")
     else:
-        w(f"-- Multipliers: {n_mul} on {len(unit_muls)} shared units (reuse factor {reuse}: at most {n_units} products"
-          f" per stage; about {n_dsp} MULT18X18D), each pipelined: operands and product registered twice.")
-    for k, v in params.items():
-        w(f"-- {k}: {v}")
-    lines += entity_declaration(qdag, entity, ports_in, ports_out)
-    w(f"architecture rtl of {entity} is")
-    w("  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate when sat")
-    w("  -- (sat is false only where the formats prove that the value fits)")
-    w("  function rescale(x : signed; s : integer; w : positive; rnd : boolean; sat : boolean := true)")
-    w("    return signed is")
-    w("    constant L : positive := maximum(x'length + 2 + maximum(-s, 0), w + 1);")
-    w("    variable v : signed(L - 1 downto 0);")
-    w("    variable r : signed(w - 1 downto 0);")
-    w("  begin")
-    w("    v := resize(x, L);")
-    w("    if s > 0 then")
-    w("      if rnd then")
-    w("        v := v + shift_left(to_signed(1, L), s - 1);")
-    w("      end if;")
-    w("      v := shift_right(v, s);")
-    w("    elsif s < 0 then")
-    w("      v := shift_left(v, -s);")
-    w("    end if;")
-    w("    r := v(w - 1 downto 0);")
-    w("    -- overflow when the bits above w-1 are not copies of the sign bit: saturate (no comparator chain)")
-    w("    if sat and v(L - 1 downto w - 1) /= (L - 1 downto w - 1 => v(L - 1)) then")
-    w("      r := (others => not v(L - 1));")
-    w("      r(w - 1) := v(L - 1);")
-    w("    end if;")
-    w("    return r;")
-    w("  end function;")
-    w("")
-    if compare:
-        w("  -- the select of a clamp whose compare was registered in the stage before (lt: x < lo, gt: x > hi)")
-        w("  function selectv(lt, gt : std_logic; x, lo, hi : signed) return signed is")
-        w("  begin")
-        w("    if lt = '1' then")
-        w("      return lo;")
-        w("    elsif gt = '1' then")
-        w("      return hi;")
-        w("    end if;")
-        w("    return x;")
-        w("  end function;")
-        w("")
-    w("  function clampv(x, lo, hi : signed) return signed is")
-    w("  begin")
-    w("    if x < lo then")
-    w("      return lo;")
-    w("    elsif x > hi then")
-    w("      return hi;")
-    w("    end if;")
-    w("    return x;")
-    w("  end function;")
-    w("")
-    w(f"  constant LATENCY : positive := {latency};")
-    w("  signal vpipe : std_logic_vector(LATENCY - 1 downto 0);")
-    table_types = []
-    for i, node in enumerate(dag.nodes):
+        lines.append(f"-- Multipliers: {n_mul} on {len(p.unit_muls)} shared units (reuse factor {reuse}: at most "
+                     f"{n_units} products per stage; about {n_dsp} MULT18X18D), each pipelined: operands and product "
+                     "registered twice.")
+    return lines + [f"-- {k}: {v}" for k, v in parameters.items()]
+
+
+# the architecture's functions: re-alignment (rounding, saturation) and the clamps' selects
+_RESCALE_FUNCTION = """\
+  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate when sat
+  -- (sat is false only where the formats prove that the value fits)
+  function rescale(x : signed; s : integer; w : positive; rnd : boolean; sat : boolean := true)
+    return signed is
+    constant L : positive := maximum(x'length + 2 + maximum(-s, 0), w + 1);
+    variable v : signed(L - 1 downto 0);
+    variable r : signed(w - 1 downto 0);
+  begin
+    v := resize(x, L);
+    if s > 0 then
+      if rnd then
+        v := v + shift_left(to_signed(1, L), s - 1);
+      end if;
+      v := shift_right(v, s);
+    elsif s < 0 then
+      v := shift_left(v, -s);
+    end if;
+    r := v(w - 1 downto 0);
+    -- overflow when the bits above w-1 are not copies of the sign bit: saturate (no comparator chain)
+    if sat and v(L - 1 downto w - 1) /= (L - 1 downto w - 1 => v(L - 1)) then
+      r := (others => not v(L - 1));
+      r(w - 1) := v(L - 1);
+    end if;
+    return r;
+  end function;
+"""
+_SELECT_FUNCTION = """\
+  -- the select of a clamp whose compare was registered in the stage before (lt: x < lo, gt: x > hi)
+  function selectv(lt, gt : std_logic; x, lo, hi : signed) return signed is
+  begin
+    if lt = '1' then
+      return lo;
+    elsif gt = '1' then
+      return hi;
+    end if;
+    return x;
+  end function;
+"""
+_CLAMP_FUNCTION = """\
+  function clampv(x, lo, hi : signed) return signed is
+  begin
+    if x < lo then
+      return lo;
+    elsif x > hi then
+      return hi;
+    end if;
+    return x;
+  end function;
+"""
+
+
+def _function_lines(split_clamps: bool) -> list[str]:
+    """The architecture's functions: ``rescale``, ``selectv`` (only with split clamps) and ``clampv``."""
+    parts = [_RESCALE_FUNCTION, *([_SELECT_FUNCTION] if split_clamps else []), _CLAMP_FUNCTION]
+    return [line for part in parts for line in (*part.splitlines(), "")]
+
+
+def _constant_lines(p: _Pipeline) -> list[str]:
+    """Constants: every const node, each clamp's bounds in its argument's format, each table's ROM."""
+    qdag, sig = p.qdag, p.sig
+    lines = []
+    for i, node in enumerate(p.dag.nodes):
         f = qdag.formats[i]
         if node.op == "const":
-            w(f"  constant {sig[i]} : {fmt_of(i)} := \"{bit_string(qdag.const_ints[i], f.width)}\";  "
-              f"-- {node.param!r} as {f}")
+            lines.append(f"  constant {sig[i]} : {p.signal_type(i)} := \"{bit_string(qdag.const_ints[i], f.width)}\";"
+                         f"  -- {node.param!r} as {f}")
         elif node.op == "clamp":
             fa = qdag.formats[node.args[0]]
-            lo, hi = qdag.clamp_ints[i]
-            w(f"  constant {sig[i]}_lo : signed({fa.width - 1} downto 0) := \"{bit_string(lo, fa.width)}\";"
-              f"  -- {node.param[0]!r}")
-            w(f"  constant {sig[i]}_hi : signed({fa.width - 1} downto 0) := \"{bit_string(hi, fa.width)}\";"
-              f"  -- {node.param[1]!r}")
+            for suffix, bound, value in zip(("lo", "hi"), qdag.clamp_ints[i], node.param, strict=True):
+                lines.append(f"  constant {sig[i]}_{suffix} : signed({fa.width - 1} downto 0) := "
+                             f"\"{bit_string(bound, fa.width)}\";  -- {value!r}")
         elif node.op in TABLE_OPS:
             table = qdag.tables[i]
-            tname = f"{sig[i]}_rom_t"
-            table_types.append(i)
-            w(f"  type {tname} is array (0 to {len(table) - 1}) of {fmt_of(i)};")
-            w(f"  constant {sig[i]}_rom : {tname} := (  -- {node.op} over the argument's range, {f}")
+            lines += [f"  type {sig[i]}_rom_t is array (0 to {len(table) - 1}) of {p.signal_type(i)};",
+                      f"  constant {sig[i]}_rom : {sig[i]}_rom_t := (  -- {node.op} over the argument's range, {f}"]
             entries = [f"\"{bit_string(int(v), f.width)}\"" for v in table]
-            for k in range(0, len(entries), 4):
-                w("    " + ", ".join(entries[k:k + 4]) + ("," if k + 4 < len(entries) else ""))
-            w("  );")
-    for i, node in enumerate(dag.nodes):
+            lines += ["    " + ", ".join(entries[k:k + 4]) + ("," if k + 4 < len(entries) else "")
+                      for k in range(0, len(entries), 4)]
+            lines.append("  );")
+    return lines
+
+
+def _signal_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
+    """Signals: every node's (with its pipeline registers and a split clamp's flags), the output registers, the
+    shared multipliers' operand and product registers, ``valid_r``."""
+    qdag, sig = p.qdag, p.sig
+    lines = []
+    for i, node in enumerate(p.dag.nodes):
         if node.op == "const":
             continue
-        comment = f"  -- {node_label(dag, i)}: {node.op}, {qdag.formats[i]}, stage {stages[i]}"
-        w(f"  signal {sig[i]} : {fmt_of(i)};{comment if node.op not in ('input',) else ''}")
-        if i in registered:
-            w(f"  signal {sig[i]}_r : {fmt_of(i)};")
-        if i in twice:
-            w(f"  signal {sig[i]}_rr : {fmt_of(i)};  -- the fabric copy of the table's register")
-        if i in compare:
-            w(f"  signal {sig[i]}_lt, {sig[i]}_gt, {sig[i]}_lt_r, {sig[i]}_gt_r : std_logic;  -- split clamp")
-    for name, p in ports_out.items():
-        w(f"  signal out_{p} : {fmt_of(dag.outputs[name])};")
-    for u, members in unit_muls.items():
-        wa, wb = unit_widths[u]
-        w(f"  signal mu{u}_a, mu{u}_a_r, mu{u}_a_rr : signed({wa - 1} downto 0);  -- shared multiplier {u}: "
-          f"{len(members)} products")
-        w(f"  signal mu{u}_b, mu{u}_b_r, mu{u}_b_rr : signed({wb - 1} downto 0);")
-        w(f"  signal mu{u}_p_r, mu{u}_p_rr : signed({wa + wb - 1} downto 0);")
-    w("  signal valid_r : std_logic;")
-    w("begin")
-    for u, members in unit_muls.items():
-        for k, width in enumerate(unit_widths[u]):
-            choices = [(issue[i], ref_at(dag.nodes[i].args[k], issue[i])) for i in members]
+        comment = f"  -- {node_label(p.dag, i)}: {node.op}, {qdag.formats[i]}, stage {p.stages[i]}"
+        lines.append(f"  signal {sig[i]} : {p.signal_type(i)};{comment if node.op != 'input' else ''}")
+        if i in p.registered:
+            lines.append(f"  signal {sig[i]}_r : {p.signal_type(i)};")
+        if i in p.twice:
+            lines.append(f"  signal {sig[i]}_rr : {p.signal_type(i)};  -- the fabric copy of the table's register")
+        if i in p.compare:
+            lines.append(f"  signal {sig[i]}_lt, {sig[i]}_gt, {sig[i]}_lt_r, {sig[i]}_gt_r : std_logic;"
+                         "  -- split clamp")
+    lines += [f"  signal out_{port} : {p.signal_type(p.dag.outputs[name])};" for name, port in ports_out.items()]
+    for u, members in p.unit_muls.items():
+        wa, wb = p.unit_widths[u]
+        lines += [f"  signal mu{u}_a, mu{u}_a_r, mu{u}_a_rr : signed({wa - 1} downto 0);  -- shared multiplier {u}: "
+                  f"{len(members)} products",
+                  f"  signal mu{u}_b, mu{u}_b_r, mu{u}_b_rr : signed({wb - 1} downto 0);",
+                  f"  signal mu{u}_p_r, mu{u}_p_rr : signed({wa + wb - 1} downto 0);"]
+    return lines + ["  signal valid_r : std_logic;"]
+
+
+def _operand_select_lines(p: _Pipeline) -> list[str]:
+    """Each shared multiplier's two operands, selected by the stage the sample is in (its products' issue
+    stages)."""
+    lines = []
+    for u, members in p.unit_muls.items():
+        for k, width in enumerate(p.unit_widths[u]):
+            choices = [(p.issue[i], p.ref_at(p.dag.nodes[i].args[k], p.issue[i])) for i in members]
             expr = " else ".join([f"resize({x}, {width}) when vpipe({st}) = '1'" for st, x in choices[:-1]]
                                  + [f"resize({choices[-1][1]}, {width})"])
-            w(f"  mu{u}_{'ab'[k]} <= {expr};  -- operands by issue stage")
-    w("  -- combinational datapath (stage by stage)")
-    for i, node in enumerate(dag.nodes):
-        op = node.op
-        if op in STABLE_OPS:
+            lines.append(f"  mu{u}_{'ab'[k]} <= {expr};  -- operands by issue stage")
+    return lines
+
+
+def _rescale_call(p: _Pipeline, i: int, x: str, shift: int) -> str:
+    """``x`` (``shift`` more fraction bits than node ``i``) re-aligned to node ``i``'s format, saturating only
+    where the formats do not prove that it fits."""
+    rnd = "true" if p.qdag.rounding == "nearest" else "false"
+    nosat = "" if p.qdag.saturates[i] else ", false"
+    return f"rescale({x}, {shift}, {p.qdag.formats[i].width}, {rnd}{nosat})"
+
+
+def _sum_expression(p: _Pipeline, i: int) -> str:
+    """add/sub: both operands aligned to the raw format's fraction bits, then re-aligned."""
+    node, raw = p.dag.nodes[i], p.qdag.raw[i]
+    terms = [f"shift_left(resize({p.ref(j, i)}, {raw.width}), {raw.frac - p.qdag.formats[j].frac})"
+             for j in node.args]
+    sign = "+" if node.op == "add" else "-"
+    return _rescale_call(p, i, f"{terms[0]} {sign} {terms[1]}", raw.frac - p.qdag.formats[i].frac)
+
+
+def _product_expression(p: _Pipeline, i: int) -> str:
+    """mul: a shift (by a power of two), a shared unit's product register, or a ``*`` of its own."""
+    node, raw = p.dag.nodes[i], p.qdag.raw[i]
+    shift = raw.frac - p.qdag.formats[i].frac
+    if (power := power_of_two_product(p.qdag, i)) is not None:
+        x, k = power
+        return _rescale_call(p, i, f"shift_left(resize({p.ref(x, i)}, {raw.width}), {k})", shift)
+    if i in p.units:
+        return _rescale_call(p, i, f"resize(mu{p.units[i]}_p_rr, {raw.width})", shift)
+    return _rescale_call(p, i, f"{p.ref(node.args[0], i)} * {p.ref(node.args[1], i)}", shift)
+
+
+def _unary_expression(p: _Pipeline, i: int) -> str:
+    """neg, clamp (not split), relu, cast, output: the operation at the argument's fraction bits, re-aligned."""
+    node, sig = p.dag.nodes[i], p.sig[i]
+    j = node.args[0]
+    a, fa = p.ref(j, i), p.qdag.formats[j]
+    x = {"neg": f"-resize({a}, {p.qdag.raw[i].width})",
+         "clamp": f"clampv({a}, {sig}_lo, {sig}_hi)",
+         "relu": f"clampv({a}, to_signed(0, {fa.width}), {a})"}.get(node.op, a)
+    return _rescale_call(p, i, x, fa.frac - p.qdag.formats[i].frac)
+
+
+def _split_clamp_lines(p: _Pipeline, i: int) -> list[str]:
+    """A clamp over two stages: the compare flags in the compare's stage, the select from their registers."""
+    sig, j = p.sig[i], p.dag.nodes[i].args[0]
+    x = p.ref_at(j, p.compare[i])
+    select = _rescale_call(p, i, f"selectv({sig}_lt_r, {sig}_gt_r, {p.ref(j, i)}, {sig}_lo, {sig}_hi)",
+                           p.qdag.formats[j].frac - p.qdag.formats[i].frac)
+    return [f"  {sig}_lt <= '1' when {x} < {sig}_lo else '0';  -- compare in stage {p.compare[i]}",
+            f"  {sig}_gt <= '1' when {x} > {sig}_hi else '0';",
+            f"  {sig} <= {select};"]
+
+
+def _table_expression(p: _Pipeline, i: int) -> str:
+    """sin/cos/tanh: the ROM read at the argument's top bits, offset by its minimum (the sign bit inverted)."""
+    j = p.dag.nodes[i].args[0]
+    a, width, low = p.ref(j, i), p.qdag.formats[j].width, p.qdag.table_shift[i]
+    top = width - 1
+    addr = (f"(not {a}({top})) & std_logic_vector({a}({top - 1} downto {low}))" if width - low > 1
+            else f"(0 => not {a}({top}))")
+    return f"{p.sig[i]}_rom(to_integer(unsigned(std_logic_vector'({addr}))))"
+
+
+def _datapath_lines(p: _Pipeline) -> list[str]:
+    """The combinational datapath: one concurrent assignment per node (two more for a split clamp's flags)."""
+    lines = ["  -- combinational datapath (stage by stage)"]
+    for i, node in enumerate(p.dag.nodes):
+        if node.op in STABLE_OPS:
             continue
-        f = qdag.formats[i]
-        raw = qdag.raw[i]
-        a = [ref(j, i) for j in node.args]
-        fa = [qdag.formats[j] for j in node.args]
-        nosat = "" if qdag.saturates[i] else ", false"
-        if op in ("add", "sub"):
-            terms = [f"shift_left(resize({a[k]}, {raw.width}), {raw.frac - fa[k].frac})" for k in range(2)]
-            sign = "+" if op == "add" else "-"
-            expr = f"rescale({terms[0]} {sign} {terms[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op == "mul" and (shift := power_of_two_product(qdag, i)) is not None:
-            x, k = shift
-            expr = (f"rescale(shift_left(resize({ref(x, i)}, {raw.width}), {k}), {raw.frac - f.frac}, {f.width}, "
-                    f"{rnd}{nosat})")
-        elif op == "mul" and i in units:
-            expr = f"rescale(resize(mu{units[i]}_p_rr, {raw.width}), {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op == "mul":
-            expr = f"rescale({a[0]} * {a[1]}, {raw.frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op == "neg":
-            expr = f"rescale(-resize({a[0]}, {raw.width}), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op == "clamp" and i in compare:
-            x = ref_at(node.args[0], compare[i])
-            w(f"  {sig[i]}_lt <= '1' when {x} < {sig[i]}_lo else '0';  -- compare in stage {compare[i]}")
-            w(f"  {sig[i]}_gt <= '1' when {x} > {sig[i]}_hi else '0';")
-            expr = (f"rescale(selectv({sig[i]}_lt_r, {sig[i]}_gt_r, {a[0]}, {sig[i]}_lo, {sig[i]}_hi), "
-                    f"{fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})")
-        elif op == "clamp":
-            expr = f"rescale(clampv({a[0]}, {sig[i]}_lo, {sig[i]}_hi), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op == "relu":
-            zero = f"to_signed(0, {fa[0].width})"
-            expr = f"rescale(clampv({a[0]}, {zero}, {a[0]}), {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
-        elif op in TABLE_OPS:
-            bits = fa[0].width - qdag.table_shift[i]
-            top = fa[0].width - 1
-            addr = (f"(not {a[0]}({top})) & std_logic_vector({a[0]}({top - 1} downto {qdag.table_shift[i]}))"
-                    if bits > 1 else f"(0 => not {a[0]}({top}))")
-            expr = f"{sig[i]}_rom(to_integer(unsigned(std_logic_vector'({addr}))))"
-        elif op in ("cast", "output"):
-            expr = f"rescale({a[0]}, {fa[0].frac - f.frac}, {f.width}, {rnd}{nosat})"
+        if node.op == "clamp" and i in p.compare:
+            lines += _split_clamp_lines(p, i)
+            continue
+        if node.op in ("add", "sub"):
+            expr = _sum_expression(p, i)
+        elif node.op == "mul":
+            expr = _product_expression(p, i)
+        elif node.op in TABLE_OPS:
+            expr = _table_expression(p, i)
+        elif node.op in ("neg", "clamp", "relu", "cast", "output"):
+            expr = _unary_expression(p, i)
         else:  # pragma: no cover - QuantisedDag rejects other ops
-            raise AssertionError(op)
-        w(f"  {sig[i]} <= {expr};")
-    w("")
-    w("  process (clk)")
-    w("  begin")
-    w("    if rising_edge(clk) then")
-    w("      if rst = '1' then")
-    w("        vpipe <= (others => '0');")
-    w("        valid_r <= '0';")
-    for i, node in enumerate(dag.nodes):
-        if node.op in ("input", "delay") or i in registered:
-            w(f"        {sig[i] + ('_r' if i in registered else '')} <= (others => '0');")
-        if i in twice:
-            w(f"        {sig[i]}_rr <= (others => '0');")
-        if i in compare:
-            w(f"        {sig[i]}_lt_r <= '0';")
-            w(f"        {sig[i]}_gt_r <= '0';")
-    for u in unit_muls:
-        for reg in ("a_r", "b_r", "a_rr", "b_rr", "p_r", "p_rr"):
-            w(f"        mu{u}_{reg} <= (others => '0');")
-    for p in ports_out.values():
-        w(f"        out_{p} <= (others => '0');")
-    w("      else")
-    w("        if strobe = '1' then  -- sample the inputs")
-    for name, p in ports_in.items():
-        w(f"          {sig[dag.inputs[name]]} <= {p};")
-    w("        end if;")
-    w("        vpipe <= vpipe(LATENCY - 2 downto 0) & strobe;" if latency > 1 else "        vpipe(0) <= strobe;")
-    if registered:
-        w("        -- pipeline registers")
-    for i in sorted(registered):
-        w(f"        if vpipe({stages[i]}) = '1' then")
-        w(f"          {sig[i]}_r <= {sig[i]};")
-        w("        end if;")
-    for u in unit_muls:  # the shared multipliers' pipeline (one product per unit per stage, in flight)
-        w(f"        mu{u}_a_r <= mu{u}_a;")
-        w(f"        mu{u}_b_r <= mu{u}_b;")
-        w(f"        mu{u}_a_rr <= mu{u}_a_r;")
-        w(f"        mu{u}_b_rr <= mu{u}_b_r;")
-        w(f"        mu{u}_p_r <= mu{u}_a_rr * mu{u}_b_rr;")
-        w(f"        mu{u}_p_rr <= mu{u}_p_r;")
-    for i in sorted(twice):
-        w(f"        if vpipe({stages[i] + 1}) = '1' then")
-        w(f"          {sig[i]}_rr <= {sig[i]}_r;")
-        w("        end if;")
-    for i in sorted(compare):
-        w(f"        if vpipe({compare[i]}) = '1' then  -- the compare of a split clamp")
-        w(f"          {sig[i]}_lt_r <= {sig[i]}_lt;")
-        w(f"          {sig[i]}_gt_r <= {sig[i]}_gt;")
-        w("        end if;")
-    w("        valid_r <= vpipe(LATENCY - 1);")
-    w("        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays")
-    for name, p in ports_out.items():
-        w(f"          out_{p} <= {end_ref(dag.outputs[name])};")
-    for i, node in enumerate(dag.nodes):
-        if node.op == "delay":
-            w(f"          {sig[i]} <= {end_ref(node.args[0])};")
-    w("        end if;")
-    w("      end if;")
-    w("    end if;")
-    w("  end process;")
-    w("")
-    lines += architecture_end(ports_out)
+            raise AssertionError(node.op)
+        lines.append(f"  {p.sig[i]} <= {expr};")
+    return lines
+
+
+def _reset_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
+    """The synchronous reset: every register to 0."""
+    sig = p.sig
+    lines = ["        vpipe <= (others => '0');", "        valid_r <= '0';"]
+    for i, node in enumerate(p.dag.nodes):
+        if i in p.registered:
+            lines.append(f"        {sig[i]}_r <= (others => '0');")
+        elif node.op in ("input", "delay"):
+            lines.append(f"        {sig[i]} <= (others => '0');")
+        if i in p.twice:
+            lines.append(f"        {sig[i]}_rr <= (others => '0');")
+        if i in p.compare:
+            lines += [f"        {sig[i]}_lt_r <= '0';", f"        {sig[i]}_gt_r <= '0';"]
+    lines += [f"        mu{u}_{reg} <= (others => '0');" for u in p.unit_muls
+              for reg in ("a_r", "b_r", "a_rr", "b_rr", "p_r", "p_rr")]
+    return lines + [f"        out_{port} <= (others => '0');" for port in ports_out.values()]
+
+
+def _stage_register_lines(p: _Pipeline, ports_in: Mapping[str, str]) -> list[str]:
+    """The input registers (on strobe), the stage pipeline ``vpipe``, each stage's registers (loaded as the sample
+    passes it), the shared multipliers' pipelines, the tables' fabric copies and the split clamps' flags."""
+    sig = p.sig
+    lines = ["        if strobe = '1' then  -- sample the inputs"]
+    lines += [f"          {sig[p.dag.inputs[name]]} <= {port};" for name, port in ports_in.items()]
+    lines += ["        end if;", ("        vpipe <= vpipe(LATENCY - 2 downto 0) & strobe;" if p.latency > 1
+                                   else "        vpipe(0) <= strobe;")]
+    if p.registered:
+        lines.append("        -- pipeline registers")
+    for i in sorted(p.registered):
+        lines += [f"        if vpipe({p.stages[i]}) = '1' then", f"          {sig[i]}_r <= {sig[i]};",
+                  "        end if;"]
+    for u in p.unit_muls:  # the shared multipliers' pipeline (one product per unit per stage, in flight)
+        lines += [f"        mu{u}_a_r <= mu{u}_a;", f"        mu{u}_b_r <= mu{u}_b;",
+                  f"        mu{u}_a_rr <= mu{u}_a_r;", f"        mu{u}_b_rr <= mu{u}_b_r;",
+                  f"        mu{u}_p_r <= mu{u}_a_rr * mu{u}_b_rr;", f"        mu{u}_p_rr <= mu{u}_p_r;"]
+    for i in sorted(p.twice):
+        lines += [f"        if vpipe({p.stages[i] + 1}) = '1' then", f"          {sig[i]}_rr <= {sig[i]}_r;",
+                  "        end if;"]
+    for i in sorted(p.compare):
+        lines += [f"        if vpipe({p.compare[i]}) = '1' then  -- the compare of a split clamp",
+                  f"          {sig[i]}_lt_r <= {sig[i]}_lt;", f"          {sig[i]}_gt_r <= {sig[i]}_gt;",
+                  "        end if;"]
+    return lines
+
+
+def _output_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
+    """``valid``, and on the sample's last edge the output registers and the delay registers (next sample's
+    previous values)."""
+    lines = ["        valid_r <= vpipe(LATENCY - 1);",
+             "        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays"]
+    lines += [f"          out_{port} <= {p.end_ref(p.dag.outputs[name])};" for name, port in ports_out.items()]
+    lines += [f"          {p.sig[i]} <= {p.end_ref(node.args[0])};" for i, node in enumerate(p.dag.nodes)
+              if node.op == "delay"]
+    return lines + ["        end if;"]
+
+
+def _process_lines(p: _Pipeline, ports_in: Mapping[str, str], ports_out: Mapping[str, str]) -> list[str]:
+    """The one clocked process: reset, input and pipeline registers, outputs and delays."""
+    return ["", "  process (clk)", "  begin", "    if rising_edge(clk) then", "      if rst = '1' then",
+            *_reset_lines(p, ports_out), "      else", *_stage_register_lines(p, ports_in),
+            *_output_lines(p, ports_out), "      end if;", "    end if;", "  end process;", ""]
+
+
+def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: float = 150.0, reuse: int = 1,
+                  parameters: Mapping[str, object] | None = None, tm: TimingModel | None = None) -> VhdlDesign:
+    """The VHDL-2008 entity of ``qdag`` (see the module docstring).
+
+    :param reuse: multiplier reuse factor R: 1 = one multiplier per product; R > 1 = ⌈products / R⌉ shared units,
+        each doing one product per pipeline stage (operands selected by the stage), so the pipeline gets longer.
+    :param parameters: extra generation parameters written into the header (e.g. the controller's gains).
+    :raises ValueError: a bad reuse factor, names that collide in VHDL (case-insensitive).
+    """
+    if not (isinstance(reuse, int) and reuse >= 1):
+        raise ValueError(f"reuse factor must be an int ≥ 1, got {reuse!r}")
+    entity = vhdl_name(entity or qdag.dag.name)
+    n_mul, n_dsp = dsp_count(qdag)
+    n_units = -(-n_mul // reuse) if reuse > 1 and n_mul else None
+    ports_in, ports_out = port_names(qdag)
+    p = _plan_pipeline(qdag, clock_mhz, tm or TimingModel(), n_units, ports_in)
+    if n_units is not None:
+        n_dsp = sum(dsp_blocks(wa, wb) for wa, wb in p.unit_widths.values())
+    lines = [*_header_lines(p, entity, clock_mhz, reuse, n_units, n_mul, n_dsp, dict(parameters or {})),
+             *entity_declaration(qdag, entity, ports_in, ports_out),
+             f"architecture rtl of {entity} is",
+             *_function_lines(split_clamps=bool(p.compare)),
+             f"  constant LATENCY : positive := {p.latency};",
+             "  signal vpipe : std_logic_vector(LATENCY - 1 downto 0);",
+             *_constant_lines(p),
+             *_signal_lines(p, ports_out),
+             "begin",
+             *_operand_select_lines(p),
+             *_datapath_lines(p),
+             *_process_lines(p, ports_in, ports_out),
+             *architecture_end(ports_out)]
     text = "\n".join(lines) + "\n"
-    return VhdlDesign(entity, text, latency, stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
+    return VhdlDesign(entity, text, p.latency, p.stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
 
 
-__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "bit_string", "constant_products",
-           "architecture_end", "dsp_blocks", "entity_declaration", "port_names",
-           "dsp_count",
-           "generate_vhdl", "is_multiplier", "op_delay", "power_of_two_product", "schedule", "schedule_split",
-           "vhdl_name"]
+__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "architecture_end", "bit_string",
+           "constant_products", "dsp_blocks", "dsp_count", "entity_declaration", "generate_vhdl", "is_multiplier",
+           "op_delay", "port_names", "power_of_two_product", "schedule", "vhdl_name"]

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from armbench.hdl.fixed import FixedFormat, format_for_range, rescale, shift_right
+from armbench.hdl.fixed import FixedFormat, clip_ints, format_for_range, rescale, shift_right
 
 
 def test_properties_and_round_trip():
@@ -48,6 +48,29 @@ def test_rescale():
     assert ints[0] == 48 and over == 0
     with pytest.raises(ValueError, match="integers"):
         rescale(np.array([1.5]), 0, to)
+
+
+def test_clip_ints_counts_and_keeps_the_integer_kind():
+    """The one clip of the golden models (formats, clamps, ReLU, MLP saturation): int64 and Python ints alike."""
+    got, over = clip_ints(np.array([-5, -1, 0, 3, 9]), -2, 4)
+    assert got.tolist() == [-2, -1, 0, 3, 4] and over == 2 and got.dtype == np.int64
+    wide = np.array([-(1 << 70), 0, 1 << 70], dtype=object)
+    got, over = clip_ints(wide, 0, None)  # a ReLU: no upper bound
+    assert got.tolist() == [0, 0, 1 << 70] and over == 1 and got.dtype == object
+    got, over = clip_ints(wide, None, 1 << 65)
+    assert got.tolist() == [-(1 << 70), 0, 1 << 65] and over == 1
+
+
+def test_golden_relu_of_wide_integers():
+    """A ReLU in the golden model on integers wider than int64 (Python ints) clips negatives to 0."""
+    from armbench.hdl.dag import Dag
+    from armbench.hdl.golden import QuantisedDag
+
+    dag = Dag("wide_relu")
+    dag.output("y", dag.relu(dag.input("x")))
+    qdag = QuantisedDag(dag, {i: FixedFormat(70, 0) for i in range(len(dag.nodes))})
+    res = qdag.evaluate_int({"x": np.array([-(1 << 68), -1, 0, 5, 1 << 68], dtype=object)})
+    assert qdag.wide and res.values[dag.outputs["y"]].tolist() == [0, 0, 0, 5, 1 << 68]
 
 
 def test_wide_integers_are_exact():

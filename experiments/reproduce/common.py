@@ -18,7 +18,6 @@ from typing import Any
 
 import numpy as np
 from armbench.core.episodes import EpisodeRecord, record_episode
-from armbench.core.metrics import last_exit_time
 from armbench.core.robots import robot_spec
 from armbench.core.scenarios import NOISE_LEVEL, NOISE_SAMPLE_TIME
 
@@ -180,6 +179,6 @@ def unique_jobs(jobs: Sequence[Job]) -> list[Job]:
     return out
 
 
-__all__ = ["BACKENDS", "BACKEND_LABELS", "Budget", "CONTROL_DT", "EpisodeRecord", "FULL", "Job",
-           "NOISE_LEVEL", "NOISE_SAMPLE_TIME", "Options", "PHYSICS_DT", "TINY", "input_rms", "last_exit_time",
+__all__ = ["BACKENDS", "BACKEND_LABELS", "Budget", "CONTROL_DT", "FULL", "Job",
+           "Options", "PHYSICS_DT", "TINY", "input_rms",
            "mean_std", "noise_spec", "run_episode", "unique_jobs"]

@@ -33,14 +33,13 @@ from typing import Any
 
 import numpy as np
 from armbench.core import metrics
+from armbench.core.episodes import EpisodeRecord
 from armbench.core.files import pyplot, save_figure_atomically
+from armbench.core.scenarios import NOISE_LEVEL, NOISE_SAMPLE_TIME
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
-    NOISE_LEVEL,
-    NOISE_SAMPLE_TIME,
     PHYSICS_DT,
     Budget,
-    EpisodeRecord,
     Job,
     Options,
     input_rms,

@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 from armbench.core import metrics
+from armbench.core.episodes import EpisodeRecord
 from armbench.core.files import pyplot, save_figure_atomically
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
     Budget,
-    EpisodeRecord,
     Job,
     Options,
     mean_std,

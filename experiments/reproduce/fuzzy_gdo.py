@@ -29,12 +29,12 @@ from typing import Any
 
 import numpy as np
 from armbench.core import metrics
+from armbench.core.episodes import EpisodeRecord
 from armbench.core.files import pyplot, save_figure_atomically
+from armbench.core.scenarios import NOISE_LEVEL
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
-    NOISE_LEVEL,
     Budget,
-    EpisodeRecord,
     Job,
     Options,
     input_rms,

@@ -1,1 +1,1 @@
-"""Front ends: controllers and policies lowered to the fixed-point dataflow graph (issue 7)."""
+"""Front ends: controllers and policies lowered to the fixed-point dataflow graph."""

@@ -6,9 +6,9 @@ Entry points (for ``armbench export-hdl --controller policy:PATH``)::
     MlpSpec.forward(obs) -> actions                                # float64; == model.predict(deterministic=True)
     armbench.hdl.frontends.policy.mlp_dag(spec) -> Dag             # small nets only (scalar graph)
 
-A run folder (issue 5's layout, :mod:`armbench.agents.loading`) holds ``model.zip`` (SB3 SAC, TD3 or PPO),
-``vecnormalize.pkl`` (SB3 VecNormalize statistics) and ``config.yaml``; ``best_model.zip`` and checkpoints pair
-with their own statistics files (:func:`_normalisation_file`).
+An armbench training run folder (the layout of :mod:`armbench.agents.loading`) holds ``model.zip`` (SB3 SAC, TD3
+or PPO), ``vecnormalize.pkl`` (SB3 VecNormalize statistics) and ``config.yaml``; ``best_model.zip`` and
+checkpoints pair with their own statistics files (:func:`_normalisation_file`).
 
 The deterministic action of each algorithm, read from SB3's source:
 
@@ -24,8 +24,8 @@ run was normalised (an armbench run, whose config has ``algo`` and ``robot``, al
 ``normalize``, ``norm_obs``, ``vecnormalize``, ``normalize_obs`` true, at the top level or under
 ``train``/``agent``), :func:`load_policy` raises.
 
-An armbench residual agent (issue 5's ``ResidualWrapper``) adds its action to a base controller's torque; this
-front end exports the policy network alone (its action in the action box), not the sum.
+An armbench residual agent (:class:`armbench.agents.residual.ResidualWrapper`) adds its action to a base
+controller's torque; this front end exports the policy network alone (its action in the action box), not the sum.
 
 Supported: flat Box observations (FlattenExtractor), Box actions, Linear layers with ReLU, Tanh or no activation
 between them; no gSDE. Anything else → ``ValueError`` naming it.
@@ -44,7 +44,6 @@ import numpy as np
 from armbench.hdl.dag import Dag
 
 ACTIVATIONS = ("relu", "tanh", "identity")
-OUTPUTS = ("squash", "clip")  # squash: tanh then unscale_action; clip: clip to the action box
 ALGORITHMS = ("SAC", "TD3", "PPO", "A2C")
 _NORMALISE_KEYS = ("normalize", "norm_obs", "vecnormalize", "normalize_obs")
 
@@ -170,7 +169,7 @@ def _normalisation_file(zip_path: Path) -> tuple[Path, Path]:
 
 
 def _is_armbench_run(config: dict) -> bool:
-    """An armbench training run (issue 5's config.yaml: ``algo`` and ``robot``): always trained normalised."""
+    """An armbench training run (its config.yaml has ``algo`` and ``robot``): always trained normalised."""
     return isinstance(config.get("algo"), str) and "robot" in config
 
 
@@ -310,4 +309,4 @@ def mlp_dag(spec: MlpSpec, max_products: int = 5000) -> Dag:
     return dag
 
 
-__all__ = ["ACTIVATIONS", "ALGORITHMS", "OUTPUTS", "Layer", "MlpSpec", "load_policy", "mlp_dag"]
+__all__ = ["ACTIVATIONS", "ALGORITHMS", "Layer", "MlpSpec", "load_policy", "mlp_dag"]

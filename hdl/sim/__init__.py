@@ -1,1 +1,1 @@
-"""GHDL + cocotb simulation of the generated VHDL (issue 7)."""
+"""GHDL + cocotb simulation of the generated VHDL."""

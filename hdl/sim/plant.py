@@ -32,9 +32,7 @@ class PlantLoop:
         self.joints = int(joints)
         self.env.reset(seed=int(seed))
         self.done = False
-        self.errors: list[np.ndarray] = []
-        self.torques: list[np.ndarray] = []
-        self.times: list[float] = []
+        self.errors: list[np.ndarray] = []  # tracking error of the controlled joints, one per period (rad)
 
     def observe(self, names: Iterable[str]) -> dict[str, float]:
         """The controller's input samples at the current control instant (only ``names``)."""
@@ -58,8 +56,6 @@ class PlantLoop:
         tau = np.array([float(outputs[f"tau{i + 1}"]) for i in range(self.joints)])
         _, _, terminated, truncated, info = self.env.step(tau / self.base.torque_scale)
         self.errors.append(np.asarray(info["tracking_error"][: self.joints], dtype=float))
-        self.torques.append(tau)
-        self.times.append(float(info["time"]))
         self.done = bool(terminated or truncated)
         if info.get("diverged"):
             raise RuntimeError(f"the plant diverged at t = {info['time']:.3f} s")

@@ -35,8 +35,8 @@ class SimResult:
 
 
 def run_cocotb(vhdl_files: Sequence[str | Path], toplevel: str, test_module: str, build_dir: str | Path, *,
-               extra_env: Mapping[str, str] | None = None, testcase: str | Sequence[str] | None = None,
-               seed: int = 0, waves: bool = False) -> SimResult:
+               extra_env: Mapping[str, str] | None = None, testcase: str | Sequence[str] | None = None
+               ) -> SimResult:
     """Compile ``vhdl_files`` (VHDL-2008, in order) and run the cocotb ``test_module`` on ``toplevel``.
 
     :param test_module: an importable module name (e.g. ``armbench.hdl.sim.tb_vectors``).
@@ -66,8 +66,8 @@ def run_cocotb(vhdl_files: Sequence[str | Path], toplevel: str, test_module: str
     env = {"PYTHONHASHSEED": "0", **(extra_env or {})}
     try:
         runner.test(test_module=test_module, hdl_toplevel=toplevel, hdl_toplevel_lang="vhdl", testcase=testcase,
-                    seed=seed, build_dir=build_dir, test_dir=build_dir, results_xml=str(results_xml),
-                    test_args=["--std=08"], extra_env=env, waves=waves, log_file=test_log)
+                    seed=0, build_dir=build_dir, test_dir=build_dir, results_xml=str(results_xml),
+                    test_args=["--std=08"], extra_env=env, log_file=test_log)
     except (Exception, SystemExit) as exc:  # cocotb's runner exits with status 1 when a test fails
         if not results_xml.exists():
             log = test_log.read_text(errors="replace") if test_log.exists() else ""
