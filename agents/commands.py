@@ -126,6 +126,9 @@ def register(sub: Any) -> None:
     train.add_argument("--n-envs", dest="n_envs", type=int, help="parallel envs (SubprocVecEnv if > 1; default 1)")
     train.add_argument("--profile", choices=["quick", "full"], help="hyperparameter profile (default quick)")
     train.add_argument("--backend", choices=["pybullet", "analytic"], help="plant (default pybullet)")
+    train.add_argument("--model", choices=["plant", "paper"],
+                       help="the base controller's model: plant (the plant's own nominal model, default) or paper "
+                            "(the seed paper's closed form; on the P-Rob 13-58%% off the plant)")
     train.add_argument("--gains", help="base gains: a YAML file (e.g. from armbench tune) or 'kp=30,kv=4'")
     train.add_argument("--alpha", type=float, help="residual bound, fraction of the torque limit (default 0.2; "
                                                    "1.0 with --base none)")

@@ -67,6 +67,9 @@ class TrainConfig:
     :param profile: ``"quick"`` or ``"full"`` (``hyperparameters.yaml``).
     :param backend: ``"pybullet"`` or ``"analytic"``.
     :param gains: overrides of the base's default gains (``None``: ``baselines/gains.yaml``).
+    :param model: the base controller's model, ``"plant"`` (the plant's own nominal model) or ``"paper"`` (the seed
+        paper's closed form; :data:`armbench.envs.dynamics.CONTROLLER_MODELS`). A run folder whose config has no
+        ``model`` was trained with ``"paper"`` (:meth:`from_dict`).
     :param alpha: residual bound as a fraction of the torque limit (``None``: 0.2 with a base, 1.0 without).
     :param control_dt: the agent's control period, s (a multiple of the 1 ms physics step).
     :param overrides: hyperparameters replacing the profile's (same keys as ``hyperparameters.yaml``).
@@ -82,12 +85,14 @@ class TrainConfig:
     profile: str = "quick"
     backend: str = "pybullet"
     gains: dict[str, Any] | None = None
+    model: str = "plant"
     alpha: float | None = None
     control_dt: float = 0.01
     overrides: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         from armbench.baselines import CONTROLLERS
+        from armbench.envs.dynamics import CONTROLLER_MODELS
         from armbench.envs.scenarios import scenario_names
 
         def choice(name: str, value: Any, accepted: tuple[str, ...]) -> None:
@@ -99,6 +104,7 @@ class TrainConfig:
         choice("algo", self.algo, ALGOS)
         choice("profile", self.profile, tuple(PROFILES))
         choice("backend", self.backend, BACKENDS)
+        choice("model", self.model, CONTROLLER_MODELS)
         scenario_names(self.scenario)
         for name in ("seed", "n_envs"):
             v = getattr(self, name)
@@ -141,12 +147,13 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``. A config written before the controller
+        model was recorded gets ``model="paper"``, the model those runs' bases used."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown TrainConfig key(s) {unknown}; accepted: {sorted(names)}")
-        return cls(**dict(data))
+        return cls(**{"model": "paper", **dict(data)})
 
 
 __all__ = ["ALGOS", "PROFILES", "TrainConfig", "hyperparameters"]

@@ -69,14 +69,15 @@ class Evaluation:
 
 
 def base_env(agent: Any, scenario: str, backend: str) -> Any:
-    """The scenario env with the agent's base controller (same gains) as its torque hook and no residual."""
+    """The scenario env with the agent's base controller (same gains and model) as its sub-step controller and no
+    residual."""
     from armbench.baselines import attach_controller, make_controller
-    from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
 
     cfg = agent.config
     env = make_scenario_env(cfg.robot, scenario, backend=backend, control_dt=cfg.control_dt)
-    attach_controller(make_controller(cfg.base, load_model(cfg.robot), **dict(cfg.gains or {})), env)
+    model = env.unwrapped.controller_model(cfg.model)
+    attach_controller(make_controller(cfg.base, model, **dict(cfg.gains or {})), env)
     return env
 
 

@@ -88,16 +88,18 @@ class ResidualWrapper(gym.Wrapper):
     :param alpha: residual bound as a fraction of each joint's torque limit, in (0, 1]; ``None`` → 0.2 with a base,
         1.0 without.
     :param gains: overrides of the base's default gains (``baselines/gains.yaml``); only with a base name.
+    :param model: the base's model with a base name: ``"plant"`` (the env's plant's own nominal model) or
+        ``"paper"`` (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`).
     """
 
     def __init__(self, env: gym.Env, base: Any = "ctc-pd", alpha: float | None = None,
-                 gains: Mapping[str, Any] | None = None):
+                 gains: Mapping[str, Any] | None = None, model: str = "plant"):
         super().__init__(env)
         inner = env.unwrapped
         for attr in ("set_substep_controller", "limits", "active", "observation_terms", "reference", "episode_steps"):
             if not hasattr(inner, attr):
                 raise ValueError(f"env must be an armbench TrackingEnv (missing {attr!r}), got {type(inner).__name__}")
-        self.base_name, self.controller = self._make_base(base, inner, gains)
+        self.base_name, self.controller = self._make_base(base, inner, gains, model)
         alpha = default_alpha(self.base_name) if alpha is None else alpha
         if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not (0.0 < float(alpha) <= 1.0):
             raise ValueError(f"alpha must be a number in (0, 1] (residual bound, fraction of the torque limit), "
@@ -135,7 +137,7 @@ class ResidualWrapper(gym.Wrapper):
 
     # -- construction ---------------------------------------------------------------------------------------------
     @staticmethod
-    def _make_base(base: Any, inner: Any, gains: Mapping[str, Any] | None) -> tuple[str, Any]:
+    def _make_base(base: Any, inner: Any, gains: Mapping[str, Any] | None, model: str) -> tuple[str, Any]:
         from armbench.baselines import CONTROLLERS, make_controller
 
         if isinstance(base, str):
@@ -145,9 +147,7 @@ class ResidualWrapper(gym.Wrapper):
                 return "none", None
             if base not in CONTROLLERS:
                 raise ValueError(f"unknown base {base!r}; accepted: {['none', *CONTROLLERS]}")
-            from armbench.envs.dynamics import load_model
-
-            return base, make_controller(base, load_model(inner.robot), **dict(gains or {}))
+            return base, make_controller(base, inner.controller_model(model), **dict(gains or {}))
         if callable(getattr(base, "compute", None)) and callable(getattr(base, "reset", None)):
             if gains:
                 raise ValueError("gains can only be given with a base controller name, not a controller object")
@@ -208,14 +208,14 @@ class ResidualWrapper(gym.Wrapper):
 
 
 def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha: float | None = None,
-                      gains: Mapping[str, Any] | None = None, backend: str = "pybullet", control_dt: float = 0.01,
-                      **env_overrides: Any) -> ResidualWrapper:
+                      gains: Mapping[str, Any] | None = None, model: str = "plant", backend: str = "pybullet",
+                      control_dt: float = 0.01, **env_overrides: Any) -> ResidualWrapper:
     """The scenario env of ``robot`` (``armbench.envs.scenarios``) on ``backend``, wrapped by :class:`ResidualWrapper`.
     """
     from armbench.envs.scenarios import make_scenario_env
 
     env = make_scenario_env(robot, scenario, backend=backend, control_dt=control_dt, **env_overrides)
-    return ResidualWrapper(env, base=base, alpha=alpha, gains=gains)
+    return ResidualWrapper(env, base=base, alpha=alpha, gains=gains, model=model)
 
 
 __all__ = ["DEFAULT_ALPHA", "DIVERGED_ERROR", "ResidualDrive", "ResidualWrapper", "default_alpha", "make_residual_env"]

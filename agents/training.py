@@ -66,7 +66,8 @@ def make_env(cfg: TrainConfig, scenario: str | None = None, backend: str | None 
     from armbench.agents.residual import make_residual_env
 
     return make_residual_env(robot or cfg.robot, scenario or cfg.scenario, cfg.base, alpha=cfg.alpha,
-                             gains=cfg.gains, backend=backend or cfg.backend, control_dt=cfg.control_dt)
+                             gains=cfg.gains, model=cfg.model, backend=backend or cfg.backend,
+                             control_dt=cfg.control_dt)
 
 
 def _env_factory(cfg_dict: dict[str, Any], rank: int, start_episode: int, seeds: Sequence[int] | None) -> gym.Env:

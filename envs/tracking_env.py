@@ -14,7 +14,7 @@ import numpy as np
 from armbench.core.robots import robot_spec
 from armbench.envs.backends import make_backend
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
-from armbench.envs.dynamics import load_model
+from armbench.envs.dynamics import RobotModel, controller_model, load_model
 from armbench.envs.references import Reference, make_reference
 from armbench.envs.substep import (
     PhysicsObserver,
@@ -95,6 +95,8 @@ class TrackingEnv(gym.Env):
     :param robot: ``"puma560"`` or ``"prob"``.
     :param backend: ``"pybullet"`` (the URDF plant, default) or ``"analytic"`` (the seeds' own model).
     :param model_source: model integrated by the analytic backend, ``"seed"`` (default) or ``"urdf"``.
+    :param integrator: the analytic backend's integrator, ``"rk4"`` (default) or ``"semi-implicit-euler"`` (PyBullet's
+        own scheme: with ``model_source="urdf"`` the analytic plant then steps as the PyBullet plant does).
     :param reference: ``"step"``, ``"ramp"`` (seeds 001/003, home → ``q_final``), ``"sine"`` (θd = sin(πt), seed
         002), ``"quintic"`` (point to point), a list of ``(t, q)`` waypoints, or a callable ``t -> (q, qd, qdd)``.
         Default per robot: PUMA a 2 s quintic move; P-Rob the seed 002 sine.
@@ -124,6 +126,7 @@ class TrackingEnv(gym.Env):
         robot: str = "puma560",
         backend: str = "pybullet",
         model_source: str = "seed",
+        integrator: str = "rk4",
         reference: str | Sequence | Callable | None = None,
         q_final: Sequence[float] | None = None,
         move_seconds: float | None = None,
@@ -147,6 +150,12 @@ class TrackingEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"unknown render_mode {render_mode!r}; accepted: {self.metadata['render_modes']}")
         self.robot, self.backend_name, self.model_source = robot, backend, model_source
+        if integrator not in ("rk4", "semi-implicit-euler"):
+            raise ValueError(f"unknown integrator {integrator!r}; accepted: ['rk4', 'semi-implicit-euler']")
+        if integrator != "rk4" and backend != "analytic":
+            raise ValueError(f"integrator {integrator!r} is the analytic backend's option (PyBullet integrates "
+                             "semi-implicitly itself); use backend='analytic'")
+        self.integrator = integrator
         self.nominal = load_model(robot, source="seed")
         self.plant_model = load_model(robot, source=model_source) if backend == "analytic" else None
         n = self.n_dof = self.nominal.n_dof
@@ -228,6 +237,12 @@ class TrackingEnv(gym.Env):
         """Episode time, s (0 after reset)."""
         return self._step_count * self.control_dt
 
+    def controller_model(self, model: str = "plant") -> RobotModel:
+        """The nominal model a controller on this env is handed: ``"plant"`` this env's plant's own model (the
+        URDF model on PyBullet, the analytic plant's model otherwise), ``"paper"`` the seed paper's
+        (:func:`armbench.envs.dynamics.controller_model`)."""
+        return controller_model(self.robot, model, self.backend_name, self.model_source)
+
     @property
     def substep_controller(self) -> SubStepController | None:
         """The controller run at every physics step (:mod:`armbench.envs.substep`), or ``None``."""
@@ -305,7 +320,8 @@ class TrackingEnv(gym.Env):
             self._plant = make_backend("pybullet", robot=self.robot, dt=self.physics_dt, params=params, **options)
         else:
             model = self.plant_model.with_params(params)
-            self._plant = make_backend("analytic", robot=self.robot, model=model, dt=self.physics_dt, **options)
+            self._plant = make_backend("analytic", robot=self.robot, model=model, dt=self.physics_dt,
+                                       integrator=self.integrator, **options)
         self._plant_key = key
 
     # -- gym API ------------------------------------------------------------------------------------------------

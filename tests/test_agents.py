@@ -250,3 +250,11 @@ def test_config_yaml_roundtrip(runs):
     assert TrainConfig.from_dict(data["config"]) == load_agent(run).config
     with pytest.raises(ValueError, match="unknown TrainConfig key"):
         TrainConfig.from_dict({**data["config"], "lr": 1})
+
+
+def test_run_configs_without_a_model_were_trained_on_the_paper_model():
+    old = TrainConfig().to_dict()
+    old.pop("model")
+    assert TrainConfig.from_dict(old).model == "paper" and TrainConfig().model == "plant"
+    with pytest.raises(ValueError, match="unknown model 'exact'"):
+        TrainConfig(model="exact")

@@ -168,3 +168,48 @@ def test_sb3_dummy_and_subproc_vec_env():
         obs, rewards, dones, infos = venv.step(np.zeros((2, 6), dtype=np.float32))
         assert np.all(np.isfinite(rewards)) and "tracking_error" in infos[0]
         venv.close()
+
+
+def test_the_controller_model_is_the_plants_own_unless_the_paper_is_asked_for():
+    """``plant``: the URDF model on PyBullet (generated code, equal to the plant's own M to 1e-12 here), the
+    analytic plant's model otherwise; ``paper``: the seed paper's closed form."""
+    from armbench.envs.dynamics import controller_model
+    from armbench.envs.dynamics.urdf_generated import GeneratedUrdfModel
+    from armbench.envs.dynamics.urdf_model import UrdfRobotModel
+
+    bullet = gym.make("armbench/PRob-v0", disable_env_checker=True).unwrapped
+    analytic = gym.make("armbench/PRob-v0", backend="analytic", disable_env_checker=True).unwrapped
+    analytic_urdf = gym.make("armbench/PRob-v0", backend="analytic", model_source="urdf",
+                             disable_env_checker=True).unwrapped
+    assert isinstance(bullet.controller_model(), GeneratedUrdfModel)
+    assert isinstance(analytic_urdf.controller_model("plant"), GeneratedUrdfModel)
+    for env in (bullet, analytic, analytic_urdf):
+        assert env.controller_model("paper").source == "seed"
+    assert analytic.controller_model().source == "seed"
+    q = np.random.default_rng(0).uniform(-1, 1, 6)
+    np.testing.assert_allclose(bullet.controller_model().mass_matrix(q), UrdfRobotModel("prob").mass_matrix(q),
+                               rtol=1e-12, atol=1e-12)
+    with pytest.raises(ValueError, match="unknown controller model 'exact'"):
+        bullet.controller_model("exact")
+    with pytest.raises(ValueError, match="unknown backend"):
+        controller_model("prob", "plant", backend="mujoco")
+    for env in (bullet, analytic, analytic_urdf):
+        env.close()
+
+
+def test_analytic_integrator_option():
+    """The semi-implicit Euler option steps the analytic plant differently from RK4; PyBullet refuses it."""
+    ends = []
+    for integrator in ("rk4", "semi-implicit-euler"):
+        env = gym.make("armbench/Puma560-v0", backend="analytic", integrator=integrator, episode_seconds=0.05,
+                       disable_env_checker=True)
+        env.reset(seed=0)
+        for _ in range(50):
+            obs, *_ = env.step(np.full(6, 0.1, dtype=np.float32))
+        ends.append(obs)
+        env.close()
+    assert not np.array_equal(ends[0], ends[1]) and np.allclose(ends[0], ends[1], atol=1e-3)
+    with pytest.raises(ValueError, match="analytic backend's option"):
+        gym.make("armbench/Puma560-v0", integrator="semi-implicit-euler", disable_env_checker=True)
+    with pytest.raises(ValueError, match="unknown integrator"):
+        gym.make("armbench/Puma560-v0", backend="analytic", integrator="euler", disable_env_checker=True)

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from armbench.core.metrics import last_exit_time
 from armbench.experiments.reproduce import (
     NAMES,
     TINY,
@@ -23,7 +24,7 @@ from armbench.experiments.reproduce import (
     prob_dob_ismc,
     run_reproductions,
 )
-from armbench.experiments.reproduce.common import Budget, last_exit_time
+from armbench.experiments.reproduce.common import Budget
 from armbench.experiments.reproduce.report import Table, fmt_paper, fmt_paper_joints
 
 #: the tiny budget on one plant, for the extra runs of single tests
@@ -215,3 +216,30 @@ def test_every_reproduction_is_cited_in_docs_references() -> None:
     text = (Path(__file__).resolve().parents[1] / "docs" / "references.md").read_text(encoding="utf-8")
     for name in NAMES:
         assert f"`{name}`" in text and module(name).PAPER in text, name
+
+
+def test_prob_reproduction_runs_the_plant_model_beside_the_paper_model(tiny_runs: Path) -> None:
+    """PyBullet gets two columns (the paper's model and the plant's own URDF model); the linear prediction of the
+    exact-model closed loop is the analytic run's e to within the tiny budget's discretisation."""
+    doc = json.loads((tiny_runs / "prob-dob-ismc" / "results.json").read_text(encoding="utf-8"))
+    text = (tiny_runs / "prob-dob-ismc" / "report.md").read_text(encoding="utf-8")
+    assert "e ours PyBullet (URDF), plant model" in text and "e linear prediction" in text
+    for c in doc["comparisons"]:
+        assert set(c["ours"]) == {"analytic", "pybullet", "pybullet-plant"}
+    e = {c["item"]: c["ours"] for c in doc["comparisons"] if c["quantity"].startswith("mean")}
+    seconds = TINY.seconds(prob_dob_ismc.EPISODE_SECONDS)
+    assert e["d1"]["analytic"] == pytest.approx(prob_dob_ismc.linear_prediction(seconds), rel=0.05)
+    # on the plant's own model PyBullet tracks as the exact-model analytic plant does; on the paper's it does not
+    for d in e:
+        assert e[d]["pybullet-plant"] == pytest.approx(e[d]["analytic"], rel=0.1)
+
+
+def test_linear_prediction_of_the_prob_closed_loop() -> None:
+    """Mean |e| of ë + c ė + k e = 0 from e(0) = −0.5, ė(0) = π: the closed form against a fine Euler integration."""
+    c, k = prob_dob_ismc.GAINS["c"], prob_dob_ismc.GAINS["k"]
+    dt, e, ed, acc = 1e-5, -0.5, math.pi, []
+    for _ in range(int(2.0 / dt) + 1):
+        acc.append(abs(e))
+        ed += dt * (-c * ed - k * e)
+        e += dt * ed
+    assert prob_dob_ismc.linear_prediction(2.0, dt=1e-3) == pytest.approx(float(np.mean(acc)), rel=2e-3)

@@ -134,6 +134,30 @@ def test_report_from_fixture_csv(tmp_path):
     assert not (tmp_path / "tracking_puma560.png").exists()  # no traces in a CSV: that plot is skipped
 
 
+def test_controller_labels_carry_the_model():
+    """``NAME@paper`` hands the seed paper's model; plain names the plant's; the quick profile has both variants of
+    ctc-pd and dob-ismc, and every entry says its model."""
+    plan = build_plan("quick", robots=["prob"], scenarios=["nominal"], seeds=2)
+    models = {e.label: e.model for e in plan.entries}
+    assert models["ctc-pd"] == models["dob-ismc"] == "plant"
+    assert models["ctc-pd@paper"] == models["dob-ismc@paper"] == "paper"
+    assert models["sac"] == "none" and models["sac+ctc-pd"] == "plant"
+    with pytest.raises(ValueError, match="unknown controller 'ctc-pd@exact'"):
+        build_plan(_profile(controllers=("ctc-pd@exact",)))
+
+
+def test_cells_record_the_model_and_use_it(tmp_path):
+    res = run_study(_profile(), tmp_path, robots=["prob"], controllers=["ctc-pd", "ctc-pd@paper"],
+                    scenarios=["nominal"], seeds=2, executor="serial", progress=False, plots=False)
+    rows = {(r["controller"], r["seed"]): r for r in res.rows}
+    assert {r["model"] for r in res.rows if r["controller"] == "ctc-pd"} == {"plant"}
+    assert {r["model"] for r in res.rows if r["controller"] == "ctc-pd@paper"} == {"paper"}
+    # the paper's model is 13-58% off the P-Rob plant: computed torque on it tracks far worse after the transient
+    assert rows[("ctc-pd@paper", 100000)]["rms_tracking"] > 50 * rows[("ctc-pd", 100000)]["rms_tracking"]
+    assert _csv_rows(tmp_path / "results.csv")[0]["model"] in ("plant", "paper")
+    assert "`ctc-pd@paper`" in (tmp_path / "report.md").read_text()
+
+
 def test_statistics():
     m, h = mean_ci([1.0, 2.0, 3.0])
     assert m == 2.0 and h == pytest.approx(stats.t.ppf(0.975, 2) * 1.0 / np.sqrt(3))

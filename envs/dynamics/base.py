@@ -169,5 +169,8 @@ class RobotModel(ABC):
         """V(q), J, up to a constant. Models without a closed form raise ``NotImplementedError``."""
         raise NotImplementedError(f"{type(self).__name__} has no closed-form potential energy")
 
+    def close(self) -> None:  # noqa: B027 - only models holding a resource (a PyBullet client) override it
+        """Release what the model holds (nothing, for closed-form and generated models)."""
+
     def __repr__(self) -> str:
         return f"<{type(self).__name__} robot={self.robot!r} source={self.source!r} n_dof={self.n_dof}>"

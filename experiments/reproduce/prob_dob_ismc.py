@@ -25,14 +25,14 @@ from typing import Any
 
 import numpy as np
 from armbench.core import metrics
+from armbench.core.episodes import EpisodeRecord
 from armbench.core.files import pyplot, save_figure_atomically
+from armbench.core.metrics import last_exit_time
 from armbench.experiments.reproduce.common import (
     BACKEND_LABELS,
     Budget,
-    EpisodeRecord,
     Job,
     Options,
-    last_exit_time,
     run_episode,
 )
 from armbench.experiments.reproduce.report import (
@@ -91,15 +91,28 @@ def disturbance_value(name: str, t: np.ndarray) -> np.ndarray:
     raise ValueError(f"unknown disturbance {name!r}; accepted: {list(DISTURBANCES)}")
 
 
-def _key(dist: str, backend: str) -> str:
-    return f"{NAME}/{CONTROLLER}/{dist}/{backend}"
+#: the plant + controller model of each column: the paper's model on both plants (on the analytic plant it is the
+#: plant's own), and on PyBullet also the plant's own URDF model (:func:`armbench.envs.dynamics.controller_model`)
+RUNS = {"analytic": ("analytic", "paper"), "pybullet": ("pybullet", "paper"), "pybullet-plant": ("pybullet", "plant")}
+RUN_LABELS = {"analytic": BACKEND_LABELS["analytic"], "pybullet": "PyBullet (URDF), paper model",
+              "pybullet-plant": "PyBullet (URDF), plant model"}
 
 
-def _episode(dist: str, backend: str, seconds: float) -> EpisodeRecord:
+def _runs(backends: tuple[str, ...]) -> list[str]:
+    """The columns a budget's plants give: every plant with the paper's model, PyBullet with the plant's too."""
+    return [r for r, (b, _) in RUNS.items() if b in backends]
+
+
+def _key(dist: str, run: str) -> str:
+    return f"{NAME}/{CONTROLLER}/{dist}/{run}"
+
+
+def _episode(dist: str, run: str, seconds: float) -> EpisodeRecord:
     from armbench.baselines import make_controller
-    from armbench.envs.dynamics import load_model
+    from armbench.envs.dynamics import controller_model
 
-    ctrl = make_controller(CONTROLLER, load_model(ROBOT), **GAINS)
+    backend, model = RUNS[run]
+    ctrl = make_controller(CONTROLLER, controller_model(ROBOT, model, backend), **GAINS)
     return run_episode(ROBOT, backend, ctrl, episode_seconds=seconds, clip=False, reference="sine",
                        initial_state=np.full(6, 0.5), disturbance=DISTURBANCES[dist],
                        extra=lambda c: {"d_hat": c.d_hat})
@@ -108,8 +121,8 @@ def _episode(dist: str, backend: str, seconds: float) -> EpisodeRecord:
 def plan(budget: Budget, options: Options | None = None) -> list[Job]:
     """One episode per disturbance and plant."""
     seconds = budget.seconds(EPISODE_SECONDS)
-    return [Job(_key(d, b), lambda _, d=d, b=b: _episode(d, b, seconds))
-            for d in DISTURBANCES for b in budget.backends]
+    return [Job(_key(d, r), lambda _, d=d, r=r: _episode(d, r, seconds))
+            for d in DISTURBANCES for r in _runs(budget.backends)]
 
 
 def _summary(rec: EpisodeRecord, dist: str) -> dict[str, Any]:
@@ -126,6 +139,8 @@ def _summary(rec: EpisodeRecord, dist: str) -> dict[str, Any]:
         "rms": float(metrics.rms_error(e[:, JOINT])[0]),
         "dob_rms": float(metrics.dob_rms_error(rec.extra["d_hat"][after, JOINT], d[after])[0]),
         "peak_torque_ratio": rec.peak_torque_ratio(),
+        "last_second": float(np.max(abs_e[rec.t >= rec.t[-1] - 1.0])),
+        "last_second_1": float(np.max(abs_e[rec.t >= rec.t[-1] - 1.0, JOINT])),
         "diverged": rec.diverged,
     }
 
@@ -133,13 +148,16 @@ def _summary(rec: EpisodeRecord, dist: str) -> dict[str, Any]:
 def build_report(results: dict[str, Any], budget: Budget, options: Options | None = None) -> Report:
     """The P-Rob paper's report from the results of :func:`plan`'s jobs."""
     seconds = budget.seconds(EPISODE_SECONDS)
-    backends = list(budget.backends)
+    backends = _runs(budget.backends)
     rep = Report(NAME, "disturbance observer + integral sliding mode on the P-Rob (Table 1)", PAPER,
                  budget=budget.name)
     rep.setup = [
         "Plant: P-Rob, all six joints; analytic backend = the seed model (the paper's Simulink model; RK4, 1 ms) and "
-        "PyBullet (URDF plant). Controller `dob-ismc` (eqs 67–90) on the seed model with the paper's μ = 10, c = 8, "
-        "k = 5, ζ = 6; the observer matrix X (not given by the paper) is armbench's X = Ω^½ M̂(0) Ω^½, "
+        "PyBullet (URDF plant). Controller `dob-ismc` (eqs 67–90) with the paper's μ = 10, c = 8, k = 5, ζ = 6, "
+        "handed the seed model (the paper's) on both plants and, on PyBullet, also the plant's own URDF model "
+        "(`plant`, what an engineer with an identified arm would use); "
+        "e linear prediction: the exact-model closed loop ë + c ė + k e = 0 from e(0) = −0.5 rad, "
+        "ė(0) = π rad/s; the observer matrix X (not given by the paper) is armbench's X = Ω^½ M̂(0) Ω^½, "
         "ω_o = 20 rad/s. It runs at every 1 ms physics step; no torque clipping.",
         "θ0 = 0.5 rad on every joint at rest, θd = sin(πt) on every joint; the disturbance is added to every "
         f"joint's torque; run length {seconds:g} s (not given by the paper).",
@@ -148,26 +166,32 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
         f"≤ {BAND:g} rad (2% of the sine's amplitude), interpolated at the band crossing, s. ∫|e_1| dt: rad·s.",
     ]
     tab = Table("Table 1: joint 1 tracking under d1, d2, d3",
-                ["d", "d(t) (N·m)", "e paper", *[f"e ours {BACKEND_LABELS[b]}" for b in backends], "t paper (s)",
-                 *[f"t ours {BACKEND_LABELS[b]} (s)" for b in backends],
-                 *[f"∫|e_1|dt {BACKEND_LABELS[b]} (rad·s)" for b in backends]],
+                ["d", "d(t) (N·m)", "e paper", *[f"e ours {RUN_LABELS[b]}" for b in backends],
+                 "e linear prediction", "t paper (s)", *[f"t ours {RUN_LABELS[b]} (s)" for b in backends],
+                 *[f"∫|e_1|dt {RUN_LABELS[b]} (rad·s)" for b in backends]],
                 source=TABLE1_SOURCE)
     extra = Table("All joints and the observer (not in the paper)",
                   ["d", "plant", "mean |e| all joints (rad)", f"t worst joint (s, band {BAND:g} rad)",
-                   f"RMS(d̂_1 − d_1), t ≥ {DOB_FROM:g} s (N·m)", "peak |τ|/τ_max", "diverged"])
+                   f"RMS(d̂_1 − d_1), t ≥ {DOB_FROM:g} s (N·m)", "max |e_1| last second (rad)",
+                   "max |e| last second, all joints (rad)",
+                   "peak |τ|/τ_max", "diverged"])
     summaries = {(d, b): _summary(results[_key(d, b)], d) for d in DISTURBANCES for b in backends}
+    predicted = linear_prediction(seconds)
     for d, paper in TABLE1.items():
         s = {b: summaries[(d, b)] for b in backends}
-        tab.add([d, FORMULAS[d], fmt_paper(paper["e"]), *[fmt(s[b]["e"]) for b in backends], fmt_paper(paper["t"]),
+        tab.add([d, FORMULAS[d], fmt_paper(paper["e"]), *[fmt(s[b]["e"]) for b in backends], fmt(predicted),
+                 fmt_paper(paper["t"]),
                  *[fmt(s[b]["t"]) for b in backends], *[fmt(s[b]["integral"]) for b in backends]])
         rep.comparisons.append(Comparison("Table 1", d, "mean |e_1| (rad)", paper["e"],
                                           {b: s[b]["e"] for b in backends}, TABLE1_SOURCE))
         rep.comparisons.append(Comparison("Table 1", d, "time to stable tracking (s)", paper["t"],
                                           {b: s[b]["t"] for b in backends}, TABLE1_SOURCE))
         for b in backends:
-            extra.add([d, BACKEND_LABELS[b], fmt(s[b]["e_all"]), fmt(s[b]["t_worst"]), fmt(s[b]["dob_rms"]),
-                       fmt(s[b]["peak_torque_ratio"]), "yes" if s[b]["diverged"] else "no"])
-    extra.notes.append("On PyBullet the observer estimates the external d plus the URDF-vs-seed model mismatch, so "
+            extra.add([d, RUN_LABELS[b], fmt(s[b]["e_all"]), fmt(s[b]["t_worst"]), fmt(s[b]["dob_rms"]),
+                       fmt(s[b]["last_second_1"]), fmt(s[b]["last_second"]), fmt(s[b]["peak_torque_ratio"]),
+                       "yes" if s[b]["diverged"] else "no"])
+    extra.notes.append("On PyBullet with the paper model the observer estimates the external d plus the "
+                       "URDF-vs-seed model mismatch, so "
                        "d̂ − d there is mostly that mismatch, not an estimation error.")
     rep.tables += [tab, extra]
 
@@ -179,10 +203,10 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
     same = (max(es) - min(es)) <= 0.05 * max(es) and (max(ts) - min(ts)) <= 0.05 * max(max(ts), 1e-9)
     rep.differences = [
         (f"On the seed model ours hardly depend on the disturbance (e = {_range(es)} rad, t = {_range(ts)} s on "
-         f"{BACKEND_LABELS[b0]}), while the paper's grow from d1 to d3. "
+         f"{RUN_LABELS[b0]}), while the paper's grow from d1 to d3. "
          if same else
          f"On the seed model ours vary with the disturbance (e = {_range(es)} rad, t = {_range(ts)} s on "
-         f"{BACKEND_LABELS[b0]}); the paper's grow from d1 to d3. ")
+         f"{RUN_LABELS[b0]}); the paper's grow from d1 to d3. ")
         + "With s(0) = 0 (eq 77) and the observer compensating d, the error follows the sliding surface's own "
         "dynamics ë + c ė + k e = 0 from e(0) = −0.5 rad, ė(0) = π rad/s (poles "
         f"{roots[0]:.2f} and {roots[1]:.2f} 1/s): the slow pole sets t, and the observer's residual d − d̂ "
@@ -211,6 +235,17 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
     return rep
 
 
+def linear_prediction(seconds: float, dt: float = 1e-3) -> float:
+    """Mean |e_1| (rad) over ``seconds`` of the exact-model closed loop: with s(0) = 0 and the observer compensating
+    d, e follows the sliding surface ë + c ė + k e = 0 from e(0) = −0.5 rad, ė(0) = π rad/s (sampled at ``dt``)."""
+    c, k = GAINS["c"], GAINS["k"]
+    r1, r2 = np.roots([1.0, c, k]).real
+    e0, ed0 = -0.5, np.pi
+    a = (ed0 - r2 * e0) / (r1 - r2)
+    t = np.arange(int(round(seconds / dt)) + 1) * dt
+    return float(np.mean(np.abs(a * np.exp(r1 * t) + (e0 - a) * np.exp(r2 * t))))
+
+
 def _range(values: list[float]) -> str:
     """``a–b``, or ``a`` when both ends print the same."""
     lo, hi = fmt(min(values)), fmt(max(values))
@@ -220,9 +255,9 @@ def _range(values: list[float]) -> str:
 def _plot(results: dict[str, Any], budget: Budget, path: Path) -> None:
     plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
-    styles = {"analytic": "-", "pybullet": "--"}
+    styles = {"analytic": "-", "pybullet": "--", "pybullet-plant": ":"}
     for d in DISTURBANCES:
-        for b in budget.backends:
+        for b in _runs(budget.backends):
             rec = results[_key(d, b)]
             axes[0].plot(rec.t, rec.e[:, JOINT], styles[b], lw=1, label=f"{d} {b}")
             axes[1].plot(rec.t, rec.extra["d_hat"][:, JOINT], styles[b], lw=1, label=f"d̂ {d} {b}")
@@ -239,5 +274,5 @@ def _plot(results: dict[str, Any], budget: Budget, path: Path) -> None:
     plt.close(fig)
 
 
-__all__ = ["BAND", "DISTURBANCES", "EPISODE_SECONDS", "GAINS", "NAME", "PAPER", "TABLE1", "build_report",
-           "disturbance_value", "plan"]
+__all__ = ["BAND", "DISTURBANCES", "EPISODE_SECONDS", "GAINS", "NAME", "PAPER", "RUNS", "TABLE1", "build_report",
+           "disturbance_value", "linear_prediction", "plan"]

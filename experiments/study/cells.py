@@ -43,7 +43,7 @@ COLUMNS: dict[str, tuple[str, str]] = {
     "wall_s": ("s", "wall time of the cell"),
 }
 #: identifier columns of a row, first in results.csv
-ID_COLUMNS = ("robot", "controller", "kind", "base", "algo", "scenario", "seed", "seed_index")
+ID_COLUMNS = ("robot", "controller", "kind", "base", "model", "algo", "scenario", "seed", "seed_index")
 
 
 def _save_npz_atomically(path: Path, **arrays: np.ndarray) -> None:
@@ -108,7 +108,7 @@ def metrics_row(rec: Any, d_hat: np.ndarray | None = None) -> dict[str, Any]:
 
 # ------------------------------------------------------------------------------------------------- the agents
 def describe_run(run: str | Path) -> dict[str, str]:
-    """``{"robot", "base", "algo"}`` of an agent run folder; ``ValueError`` if ``run`` is not one."""
+    """``{"robot", "base", "algo", "model"}`` of an agent run folder; ``ValueError`` if ``run`` is not one."""
     path = Path(run)
     if not path.is_dir():
         raise ValueError(f"--agents: {str(run)!r} is not a folder (give run folders written by `armbench train`)")
@@ -128,6 +128,7 @@ def describe_run(run: str | Path) -> dict[str, str]:
     missing = [k for k, v in info.items() if v is None]
     if missing:
         raise ValueError(f"--agents: run {str(run)!r} does not say its {missing} (no config on the loaded agent)")
+    info["model"] = getattr(cfg, "model", "paper") if info["base"] != "none" else "none"
     return {k: str(v) for k, v in info.items()}
 
 
@@ -163,12 +164,11 @@ def run_cell(cell: Cell, out: str | Path, gains: Mapping[str, Any] | None = None
     d_hat = None
     if kind in ("baseline", "tuned"):
         from armbench.baselines import attach_controller, make_controller
-        from armbench.envs.dynamics import load_model
 
         if kind == "tuned" and not gains:
             raise ValueError(f"cell {cell.key}: a tuned controller needs its tuned gains")
-        ctrl = make_controller(entry.name, load_model(robot), **dict(gains or {}))
         env = _baseline_env(robot, scenario, cell.backend, cell.control_dt)
+        ctrl = make_controller(entry.name, env.unwrapped.controller_model(entry.model), **dict(gains or {}))
         attach_controller(ctrl, env)
         observe = "d_hat" in ctrl.signals and torque_only(robot, scenario)
         try:
@@ -188,8 +188,8 @@ def run_cell(cell: Cell, out: str | Path, gains: Mapping[str, Any] | None = None
             env.close()
     else:
         raise ValueError(f"unknown kind {kind!r}; accepted: baseline, tuned, residual, rl")
-    row = {"robot": robot, "controller": entry.label, "kind": kind, "base": entry.base, "algo": entry.algo or "",
-           "scenario": scenario, "seed": seed, "seed_index": cell.index}
+    row = {"robot": robot, "controller": entry.label, "kind": kind, "base": entry.base, "model": entry.model,
+           "algo": entry.algo or "", "scenario": scenario, "seed": seed, "seed_index": cell.index}
     row.update(metrics_row(rec, d_hat))
     row["wall_s"] = time.perf_counter() - t0
     if cell.trace:
@@ -222,6 +222,9 @@ def run_tune_job(job: TuneJob, out: str | Path) -> dict[str, Any]:
               "cost": {f"{w}/{s}": res.cost(w, s) for w in ("seed", "tuned") for s in ("tune", "held_out")},
               "tune_seeds": list(res.tune_seeds), "held_out_seeds": list(res.held_out_seeds),
               "eval_plant": res.eval_plant, "iterations": job.iterations,
+              # the tuner tunes and reports with the paper model; the study's tuned cells hand the gains to the law
+              # on the cell's controller model
+              "tuner_model": "paper",
               "wall_s": time.perf_counter() - t0}
     write_json_atomically(Path(out) / "jobs" / f"{job.key}.json", result)
     return result

@@ -49,13 +49,16 @@ KINDS = ("baseline", "tuned", "residual", "rl")
 @dataclasses.dataclass(frozen=True)
 class Entry:
     """One controller of the study (module docstring): ``label`` in the results, ``kind``, the baseline ``name``
-    (``None`` for pure RL), the RL ``algo`` (``None`` for classical), and an agent run to load (``--agents``)."""
+    (``None`` for pure RL), the RL ``algo`` (``None`` for classical), an agent run to load (``--agents``), and the
+    ``model`` the controller (or the agent's base) is handed: ``"plant"`` or ``"paper"``
+    (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`; ``"none"`` for pure RL)."""
 
     label: str
     kind: str
     name: str | None = None
     algo: str | None = None
     run: str | None = None
+    model: str = "plant"
 
     @property
     def base(self) -> str:
@@ -271,8 +274,8 @@ def default_entries(profile: Profile) -> list[Entry]:
     """The profile's controllers: baselines, tuned versions, then its agents (residual and pure RL)."""
     from armbench.baselines import CONTROLLERS
 
-    base = _check_subset("controller", profile.controllers, list(CONTROLLERS))
-    out = [Entry(n, "baseline", n) for n in base]
+    out = [_baseline_entry(label) for label in _check_subset("controller", profile.controllers,
+                                                              [*CONTROLLERS, *(f"{n}@paper" for n in CONTROLLERS)])]
     tuned = _check_subset("tuned controller", profile.tuned.controllers, list(CONTROLLERS)) \
         if profile.tuned.controllers else ()
     out += [Entry(f"{n}:tuned", "tuned", n) for n in tuned]
@@ -280,8 +283,15 @@ def default_entries(profile: Profile) -> list[Entry]:
         algo, b = str(spec.get("algo", "sac")), str(spec.get("base", "none"))
         if b != "none" and b not in CONTROLLERS:
             raise ValueError(f"agent base {b!r} unknown; accepted: {list(CONTROLLERS)} or 'none'")
-        out.append(Entry(algo, "rl", None, algo) if b == "none" else Entry(f"{algo}+{b}", "residual", b, algo))
+        out.append(Entry(algo, "rl", None, algo, model="none") if b == "none"
+                   else Entry(f"{algo}+{b}", "residual", b, algo))
     return out
+
+
+def _baseline_entry(label: str) -> Entry:
+    """``NAME`` (the plant's model) or ``NAME@paper`` (the seed paper's model) as a baseline entry."""
+    name, _, model = label.partition("@")
+    return Entry(label, "baseline", name, model=model or "plant")
 
 
 def agent_entries(runs: Sequence[str | Path]) -> list[tuple[str, Entry]]:
@@ -292,8 +302,8 @@ def agent_entries(runs: Sequence[str | Path]) -> list[tuple[str, Entry]]:
     for run in runs:
         info = describe_run(run)
         algo, b = info["algo"], info["base"]
-        entry = Entry(algo, "rl", None, algo, str(run)) if b == "none" else \
-            Entry(f"{algo}+{b}", "residual", b, algo, str(run))
+        entry = Entry(algo, "rl", None, algo, str(run), model="none") if b == "none" else \
+            Entry(f"{algo}+{b}", "residual", b, algo, str(run), model=info["model"])
         out.append((info["robot"], entry))
     return out
 

@@ -2,9 +2,11 @@
 #
 #   robots          robots of the study (puma560, prob)
 #   scenarios       armbench.envs.scenarios names (one place documents them)
-#   controllers     the seeds' controllers run with the default gains of baselines/gains.yaml
+#   controllers     the seeds' controllers run with the default gains of baselines/gains.yaml, each handed the
+#                   plant's own nominal model (the URDF model on PyBullet); NAME@paper hands it the seed paper's
+#                   closed-form model instead (a deliberate model mismatch: on the P-Rob 13-58% off the plant)
 #   seeds           evaluation seeds per cell: 100000, 100001, ... (the same for every controller: paired tests)
-#   backend         plant of every evaluation episode (pybullet: the URDF plant, not the controllers' model)
+#   backend         plant of every evaluation episode (pybullet: the URDF plant)
 #   control_dt      agent action period, s (baselines run as the env's torque hook at every 1 ms physics step)
 #   tuned           gain tuning (armbench.baselines.tuning): which controllers, method, iterations, tuning seeds
 #                   (200000, ...; held-out seeds of the tuner's own report 300000, ...), on a tuning scenario
@@ -19,7 +21,7 @@
 quick:
   robots: [puma560, prob]
   scenarios: [nominal, constant, time-varying, noise40, uncertainty, payload, sensor-noise, realistic]
-  controllers: [pd, pid, ctc-pd, ctc-pid, smc, smc-cf, fuzzy-hybrid, dob-ismc]
+  controllers: [pd, pid, ctc-pd, ctc-pid, smc, smc-cf, fuzzy-hybrid, dob-ismc, ctc-pd@paper, dob-ismc@paper]
   seeds: 5
   backend: pybullet
   control_dt: 0.01
@@ -44,7 +46,8 @@ quick:
 full:
   robots: [puma560, prob]
   scenarios: [nominal, constant, time-varying, noise40, uncertainty, payload, sensor-noise, realistic]
-  controllers: [pd, pid, ctc-pd, ctc-pid, smc, smc-cf, fuzzy-hybrid, dob-ismc]
+  controllers: [pd, pid, ctc-pd, ctc-pid, smc, smc-cf, fuzzy-hybrid, dob-ismc, ctc-pd@paper, ctc-pid@paper,
+                fuzzy-hybrid@paper, dob-ismc@paper]
   seeds: 20
   backend: pybullet
   control_dt: 0.01

@@ -42,7 +42,7 @@ TABLE_METRICS: tuple[tuple[str, str, float], ...] = (
     ("dob_rms", "DOB RMS (N·m)", 1.0),
 )
 _INT_COLUMNS = ("seed", "seed_index", "steps")
-_STR_COLUMNS = ("robot", "controller", "kind", "base", "algo", "scenario")
+_STR_COLUMNS = ("robot", "controller", "kind", "base", "model", "algo", "scenario")
 
 
 # ------------------------------------------------------------------------------------------------- rows, csv
@@ -72,7 +72,7 @@ def columns_of(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def write_results_csv(rows: Sequence[Mapping[str, Any]], path: str | Path) -> Path:
     """results.csv (atomically): one row per cell, every metric; an empty field = not measured for that cell."""
-    from armbench.experiments.reproduce.report import write_text_atomically
+    from armbench.core.files import write_text_atomically
 
     cols = columns_of(rows)
     buf = io.StringIO()
@@ -92,15 +92,30 @@ def _csv_value(v: Any) -> Any:
     return v
 
 
+def _models_line(rows: Sequence[Mapping[str, Any]]) -> str:
+    """Which model the rows' controllers were handed, in one sentence."""
+    paper = sorted({r["controller"] for r in rows if r.get("model") == "paper"})
+    plant = sorted({r["controller"] for r in rows if r.get("model") == "plant"})
+    text = ("every model-based controller and agent base is handed the plant's own nominal model (the URDF model "
+            "on PyBullet: `plant`)" if plant else "")
+    if paper:
+        text += ("; " if text else "") + "these are handed the seed paper's closed-form model instead (`paper`, a " \
+            "deliberate model mismatch): " + ", ".join(f"`{c}`" for c in paper)
+    return (text or "none (no model-based controller)") + "."
+
+
 def read_results_csv(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a results.csv, typed (ints, floats, ``diverged`` as bool; empty fields dropped)."""
+    """Rows of a results.csv, typed (ints, floats, ``diverged`` as bool; empty fields dropped). A results.csv
+    written before the controller model was recorded has no ``model`` column: its model-based rows used the
+    seed paper's model (``"paper"``)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no results file at {str(path)!r}")
     rows = []
     with path.open(newline="", encoding="utf-8") as fh:
         reader = csv.DictReader(fh)
-        missing = [c for c in ID_COLUMNS + ("rms_overall", "diverged") if c not in (reader.fieldnames or [])]
+        missing = [c for c in ID_COLUMNS + ("rms_overall", "diverged")
+                   if c not in (reader.fieldnames or []) and c != "model"]
         if missing:
             raise ValueError(f"{path}: not a study results.csv, missing column(s) {missing}")
         for raw in reader:
@@ -118,6 +133,7 @@ def read_results_csv(path: str | Path) -> list[dict[str, Any]]:
                     row[k] = v == "True"
                 else:
                     row[k] = float(v)
+            row.setdefault("model", "none" if row.get("kind") == "rl" else "paper")
             rows.append(row)
     if not rows:
         raise ValueError(f"{path}: no rows")
@@ -173,7 +189,7 @@ def best_per_robot(rows: Sequence[Mapping[str, Any]]) -> dict[str, dict[str, Any
         if best is not None:
             one = next(r for r in rrows if r["controller"] == best[1])
             out[robot] = {"controller": best[1], "kind": one.get("kind", "baseline"), "base": one.get("base", "none"),
-                          "algo": one.get("algo", ""), "score": best[0]}
+                          "algo": one.get("algo", ""), "model": one.get("model", "paper"), "score": best[0]}
     return out
 
 
@@ -283,8 +299,9 @@ def summary_table(rows: Sequence[Mapping[str, Any]], robot: str, markdown: bool 
 
 # ------------------------------------------------------------------------------------------------ best.json
 def best_json(rows: Sequence[Mapping[str, Any]], out: str | Path) -> dict[str, dict[str, Any]]:
-    """``{robot: {"controller", "kind", "gains", "run", "base", "score_rms_rad"}}`` for the HDL exporter: a
-    baseline's default gains, a tuned controller's full gains (defaults + tuned, from ``out/jobs``), an agent's
+    """``{robot: {"controller", "label", "kind", "gains", "run", "base", "model", "score_rms_rad"}}`` for the HDL
+    exporter (``controller``: the law's name; ``model``: the model it was handed, plant or paper): a baseline's
+    default gains, a tuned controller's full gains (defaults + tuned, from ``out/jobs``), an agent's
     run folder (and its base's default gains)."""
     from armbench.baselines import default_gains
 
@@ -295,7 +312,7 @@ def best_json(rows: Sequence[Mapping[str, Any]], out: str | Path) -> dict[str, d
         gains: dict[str, Any] = {}
         run = None
         if kind == "baseline":
-            gains = default_gains(robot, label)
+            gains = default_gains(robot, base)
         elif kind == "tuned":
             job = out / "jobs" / f"tune__{robot}__{base}.json"
             tuned = read_json(job)["gains"] if job.is_file() else None
@@ -305,8 +322,9 @@ def best_json(rows: Sequence[Mapping[str, Any]], out: str | Path) -> dict[str, d
         else:
             gains = default_gains(robot, base) if base != "none" else {}
             run = _agent_run(out, robot, label, rows)
-        result[robot] = {"controller": base if kind == "tuned" else label, "label": label, "kind": kind,
-                         "base": base, "gains": gains, "run": run, "score_rms_rad": b["score"]}
+        result[robot] = {"controller": base if kind in ("tuned", "baseline") else label, "label": label,
+                         "kind": kind, "base": base, "model": b["model"], "gains": gains, "run": run,
+                         "score_rms_rad": b["score"]}
     return result
 
 
@@ -357,9 +375,10 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
         f"- Evaluation seeds: {seeds[0]}…{seeds[-1]} ({len(set(r['seed_index'] for r in rows))} per cell), the same "
         "for every controller of a scenario (paired comparisons); disjoint from the tuning seeds (200000…), the "
         "tuner's held-out seeds (300000…) and the agents' training and AGENT_EVAL_SEEDS.",
-        "- Baselines run as the env's torque hook at every 1 ms physics step with the default gains of "
+        "- Baselines run as the env's sub-step controller at every 1 ms physics step with the default gains of "
         "`baselines/gains.yaml`; `NAME:tuned` = the same law with gains tuned by the study (below); `ALGO+BASE` = a "
         "residual agent whose action adds to BASE's torque; `ALGO` alone = pure RL.",
+        "- Controller models (the `model` column of results.csv): " + _models_line(rows),
     ]
     train = prof.get("train") or {}
     if any(r.get("kind") in ("residual", "rl") for r in rows):
@@ -503,7 +522,7 @@ def write_outputs(rows: Sequence[Mapping[str, Any]], out: str | Path, command: s
 
         drawn = draw_all(rows, out)
         paths.update({k: out / v for k, v in drawn.items()})
-    from armbench.experiments.reproduce.report import write_text_atomically
+    from armbench.core.files import write_text_atomically
 
     report = build_report(rows, out, drawn, command, seconds)
     write_text_atomically(out / "report.md", report)
