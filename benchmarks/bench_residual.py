@@ -82,11 +82,10 @@ def base_alone(robot: str, episodes: int, seed_start: int) -> list[float]:
     from armbench.baselines import attach_controller, make_controller
     from armbench.core.episodes import record_episode
     from armbench.core.metrics import summarize
-    from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
 
     env = make_scenario_env(robot, SCENARIO, backend="pybullet", control_dt=0.01)
-    attach_controller(make_controller(BASE, load_model(robot)), env)
+    attach_controller(make_controller(BASE, env.unwrapped.controller_model()), env)
     out = []
     for seed in range(seed_start, seed_start + episodes):
         rec = record_episode(env, None, seed=seed)

@@ -160,13 +160,12 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
 def test_zero_residual_is_the_base_alone():
     from armbench.agents import make_residual_env
     from armbench.baselines import attach_controller, make_controller
-    from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
 
     wrapped = make_residual_env("prob", "uncertainty+payload", "dob-ismc")
     assert wrapped.observation_terms[-3:] == ("tau_base", "s", "phase")
     plain = make_scenario_env("prob", "uncertainty+payload", control_dt=0.01)
-    attach_controller(make_controller("dob-ismc", load_model("prob")), plain)
+    attach_controller(make_controller("dob-ismc", plain.unwrapped.controller_model()), plain)
     obs_w, _ = wrapped.reset(seed=11)
     obs_p, _ = plain.reset(seed=11)
     for _ in range(30):

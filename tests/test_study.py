@@ -34,11 +34,10 @@ def _direct_rms(robot: str, controller: str, scenario: str, seed: int, **gains) 
     from armbench.baselines import attach_controller, make_controller
     from armbench.core.episodes import record_episode
     from armbench.core.metrics import summarize
-    from armbench.envs.dynamics import load_model
     from armbench.envs.scenarios import make_scenario_env
 
     env = make_scenario_env(robot, scenario, backend="pybullet", control_dt=0.01)
-    attach_controller(make_controller(controller, load_model(robot), **gains), env)
+    attach_controller(make_controller(controller, env.unwrapped.controller_model(), **gains), env)
     rec = record_episode(env, None, seed=seed)
     env.close()
     return float(summarize(rec.t, rec.e, rec.tau)["rms_overall"])
