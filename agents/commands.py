@@ -119,7 +119,7 @@ def register(sub: Any) -> None:
     train.add_argument("--robot", choices=["puma560", "prob"], help="default puma560")
     train.add_argument("--base", help="base controller (armbench.baselines names) or 'none'; default ctc-pd")
     train.add_argument("--algo", choices=["sac", "td3", "ppo"], help="default sac")
-    train.add_argument("--scenario", help="scenario (armbench.envs.scenarios; join with '+'); "
+    train.add_argument("--scenario", help="scenario (armbench.core.scenarios; join with '+'); "
                                           "default uncertainty+payload")
     train.add_argument("--timesteps", type=int, help="agent steps (default: the profile's budget)")
     train.add_argument("--seed", type=int, help="run seed (default 0)")

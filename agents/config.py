@@ -60,7 +60,7 @@ class TrainConfig:
     :param robot: ``"puma560"`` or ``"prob"``.
     :param base: the base controller's name (``armbench.baselines``) or ``"none"`` (pure RL).
     :param algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
-    :param scenario: a scenario name of ``armbench.envs.scenarios`` (``"+"`` joins several).
+    :param scenario: a scenario name of ``armbench.core.scenarios`` (``"+"`` joins several).
     :param timesteps: training budget in agent steps (summed over envs); ``None`` → the profile's.
     :param seed: the run's seed (SB3's, and the root of the training resets' seeds).
     :param n_envs: parallel training envs (``SubprocVecEnv`` when > 1).
@@ -92,8 +92,8 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         from armbench.baselines import CONTROLLERS
+        from armbench.core.scenarios import scenario_names
         from armbench.envs.dynamics import CONTROLLER_MODELS
-        from armbench.envs.scenarios import scenario_names
 
         def choice(name: str, value: Any, accepted: tuple[str, ...]) -> None:
             if value not in accepted:

@@ -24,8 +24,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from armbench.agents.config import ARMBENCH_KEYS, TrainConfig
+from armbench.core.scenarios import EPISODE_SECONDS
 from armbench.core.seeds import AGENT_EVAL_SEEDS, TRAIN_SEED_END
-from armbench.envs.scenarios import EPISODE_SECONDS
 
 CHECKPOINT_PREFIX = "rl_model"
 _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")

@@ -14,15 +14,7 @@ from typing import Any
 
 import numpy as np
 from armbench.core.robots import ROBOTS, check_robot
-from armbench.core.scenarios import (
-    EPISODE_SECONDS,
-    PHYSICS_DT,
-    RATED_PAYLOAD,
-    SCENARIOS,
-    DisturbanceScenario,
-    RobotFacts,
-    scenario_names,
-)
+from armbench.core.scenarios import EPISODE_SECONDS, PHYSICS_DT, SCENARIOS, RobotFacts, scenario_names
 
 
 @functools.lru_cache(maxsize=4)
@@ -85,5 +77,4 @@ def make_scenario_env(robot: str, name: str, **overrides: Any) -> Any:
     return gym.make(ROBOTS[robot].env_id, disable_env_checker=True, **kwargs)
 
 
-__all__ = ["EPISODE_SECONDS", "PHYSICS_DT", "RATED_PAYLOAD", "SCENARIOS", "DisturbanceScenario", "make_scenario_env",
-           "reference_torque_rms", "robot_facts", "scenario_disturbances", "scenario_env_kwargs", "scenario_names"]
+__all__ = ["make_scenario_env", "reference_torque_rms", "robot_facts", "scenario_disturbances", "scenario_env_kwargs"]

@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 from armbench.core.robots import robot_spec
 from armbench.envs.backends import make_backend
+from armbench.envs.backends.analytic import INTEGRATORS
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
 from armbench.envs.dynamics import RobotModel, controller_model, load_model
 from armbench.envs.references import Reference, make_reference
@@ -150,8 +151,8 @@ class TrackingEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"unknown render_mode {render_mode!r}; accepted: {self.metadata['render_modes']}")
         self.robot, self.backend_name, self.model_source = robot, backend, model_source
-        if integrator not in ("rk4", "semi-implicit-euler"):
-            raise ValueError(f"unknown integrator {integrator!r}; accepted: ['rk4', 'semi-implicit-euler']")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"unknown integrator {integrator!r}; accepted: {list(INTEGRATORS)}")
         if integrator != "rk4" and backend != "analytic":
             raise ValueError(f"integrator {integrator!r} is the analytic backend's option (PyBullet integrates "
                              "semi-implicitly itself); use backend='analytic'")
@@ -249,8 +250,8 @@ class TrackingEnv(gym.Env):
         return self._substep_controller
 
     def set_substep_controller(self, controller: SubStepController | None) -> SubStepController | None:
-        """Run ``controller`` at every physics step from the next reset on (``None``: none); returns the previous
-        one."""
+        """Run ``controller`` at every physics step from the next step on, reset at every env reset (``None``:
+        none); returns the previous one."""
         previous, self._substep_controller = self._substep_controller, check_substep_controller(controller)
         return previous
 

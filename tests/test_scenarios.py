@@ -1,4 +1,4 @@
-"""The named scenarios (armbench.envs.scenarios) and the shared episode recorder (armbench.core.episodes)."""
+"""The named scenarios (armbench.core.scenarios; envs: armbench.envs.scenarios) and the episode recorder."""
 
 from __future__ import annotations
 
@@ -6,17 +6,10 @@ import numpy as np
 import pytest
 from armbench.baselines import attach_controller, make_controller
 from armbench.core.episodes import record_episode
+from armbench.core.robots import ROBOTS
+from armbench.core.scenarios import EPISODE_SECONDS, SCENARIOS, scenario_names
 from armbench.envs.dynamics import load_model
-from armbench.envs.scenarios import (
-    EPISODE_SECONDS,
-    SCENARIOS,
-    make_scenario_env,
-    reference_torque_rms,
-    scenario_disturbances,
-    scenario_names,
-)
-
-ROBOTS = ("puma560", "prob")
+from armbench.envs.scenarios import make_scenario_env, reference_torque_rms, scenario_disturbances
 
 
 def test_the_issue_s_scenarios_are_all_there():
@@ -24,7 +17,7 @@ def test_the_issue_s_scenarios_are_all_there():
                               "sensor-noise", "realistic"}
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", list(ROBOTS))
 @pytest.mark.parametrize("name", [*SCENARIOS, "uncertainty+payload"])
 def test_every_scenario_builds_and_steps_on_both_plants(robot, name):
     for backend in ("analytic", "pybullet"):

@@ -29,13 +29,12 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
+from armbench.core.robots import check_robot
 from armbench.envs.dynamics.base import JointLimits, ParameterSet
 from armbench.envs.dynamics.seed_model import SymbolicRobotModel
 from armbench.envs.dynamics.urdf_model import (
-    _TORQUE_KEYS,
-    _VELOCITY_KEYS,
     JOINT_NAMES,
-    _find_vector,
+    limits_with_overrides,
     nominal_parameters,
     resolve_robot,
 )
@@ -43,8 +42,6 @@ from armbench.envs.dynamics.urdf_model import (
 __all__ = ["GeneratedUrdfModel", "generated_urdf_module", "load_generated_urdf_model", "parse_urdf",
            "urdf_joint_limits"]
 
-#: robots with generated URDF code (module ``_generated_urdf_<robot>.py``)
-ROBOTS = ("puma560", "prob")
 
 
 # -- URDF ------------------------------------------------------------------------------------------------------
@@ -144,8 +141,7 @@ def parse_urdf(path: str | Path) -> UrdfRobot:
 
 def generated_urdf_module(robot: str) -> ModuleType:
     """The checked-in generated module of ``robot`` (``armbench.envs.dynamics._generated_urdf_<robot>``)."""
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; accepted: {list(ROBOTS)}")
+    check_robot(robot)
     return importlib.import_module(f"armbench.envs.dynamics._generated_urdf_{robot}")
 
 
@@ -158,15 +154,7 @@ def urdf_joint_limits(robot: str) -> JointLimits:
     if missing:
         raise ValueError(f"{path}: joints {missing} have no <limit>")
     rows = np.array([joints[jn].limit for jn in JOINT_NAMES], dtype=np.float64)
-    lo, hi, vel, eff = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
-    n = len(JOINT_NAMES)
-    scope = meta.get("position_limits") if isinstance(meta.get("position_limits"), dict) else meta
-    pos_lo = _find_vector(scope, ("position_low", "lower"), n)
-    pos_hi = _find_vector(scope, ("position_high", "upper"), n)
-    v = _find_vector(meta, _VELOCITY_KEYS, n)
-    t = _find_vector(meta, _TORQUE_KEYS, n)
-    return JointLimits(lo if pos_lo is None else pos_lo, hi if pos_hi is None else pos_hi,
-                       vel if v is None else v, eff if t is None else t)
+    return limits_with_overrides(rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], meta)
 
 
 @functools.cache

@@ -213,6 +213,18 @@ class PyBulletArm:
         return rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3]
 
 
+def limits_with_overrides(lower: np.ndarray, upper: np.ndarray, velocity: np.ndarray, effort: np.ndarray,
+                          meta: dict[str, Any]) -> JointLimits:
+    """The URDF's ``<limit>`` values (rad, rad/s, N·m) with the robot yaml's position, velocity and torque limits
+    taking their place where the yaml gives them."""
+    n = len(lower)
+    scope = meta.get("position_limits") if isinstance(meta.get("position_limits"), dict) else meta
+    lo, hi = _find_vector(scope, ("position_low", "lower"), n), _find_vector(scope, ("position_high", "upper"), n)
+    v, t = _find_vector(meta, _VELOCITY_KEYS, n), _find_vector(meta, _TORQUE_KEYS, n)
+    return JointLimits(lower if lo is None else lo, upper if hi is None else hi, velocity if v is None else v,
+                       effort if t is None else t)
+
+
 def default_urdf_parameters(rotor: Sequence[float], n: int = 6) -> ParameterSet:
     """Nominal parameters: ``mass_scale_i = 1`` and ``rotor_i`` from the yaml (no published tolerances)."""
     return ParameterSet(
@@ -267,15 +279,7 @@ class UrdfRobotModel(RobotModel):
         self._zeros = [0.0] * n
 
     def _limits(self) -> JointLimits:
-        lo, hi, vel, eff = self._arm.urdf_limits()
-        n = self.n_dof
-        scope = self.meta.get("position_limits") if isinstance(self.meta.get("position_limits"), dict) else self.meta
-        pos = _find_vector(scope, ("position_low", "lower"), n), _find_vector(scope, ("position_high", "upper"), n)
-        lo = lo if pos[0] is None else pos[0]
-        hi = hi if pos[1] is None else pos[1]
-        v = _find_vector(self.meta, _VELOCITY_KEYS, n)
-        t = _find_vector(self.meta, _TORQUE_KEYS, n)
-        return JointLimits(lo, hi, vel if v is None else v, eff if t is None else t)
+        return limits_with_overrides(*self._arm.urdf_limits(), self.meta)
 
     def close(self) -> None:
         """Disconnect the private PyBullet client."""

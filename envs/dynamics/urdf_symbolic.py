@@ -71,8 +71,9 @@ from pathlib import Path
 
 import numpy as np
 import sympy as sp
+from armbench.core.robots import ROBOTS
 from armbench.envs.dynamics.symbolic import _XpPrinter
-from armbench.envs.dynamics.urdf_generated import ROBOTS, UrdfInertial, parse_urdf, rpy_matrix
+from armbench.envs.dynamics.urdf_generated import UrdfInertial, parse_urdf, rpy_matrix
 from armbench.envs.dynamics.urdf_model import (
     JOINT_NAMES,
     resolve_robot,

@@ -1,6 +1,6 @@
 """The classical-versus-learned study: ``armbench study --profile quick|full``.
 
-Across both robots and the named disturbance scenarios (:mod:`armbench.envs.scenarios`), every cell — robot ×
+Across both robots and the named disturbance scenarios (:mod:`armbench.core.scenarios`), every cell — robot ×
 controller × scenario × evaluation seed — is one 3 s episode on the PyBullet plant: the seeds' controllers with
 their default gains, tuned versions, residual agents on top of them and pure RL. Modules:
 

@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
     p.add_argument("--robots", nargs="+", help="subset of the profile's robots (puma560, prob)")
     p.add_argument("--controllers", nargs="+",
                    help="labels to keep: baseline names (pd, ctc-pd, ...), NAME:tuned, ALGO+BASE, ALGO")
-    p.add_argument("--scenarios", nargs="+", help="scenario names (armbench.envs.scenarios; join with '+')")
+    p.add_argument("--scenarios", nargs="+", help="scenario names (armbench.core.scenarios; join with '+')")
     p.add_argument("--seeds", type=int, help="evaluation seeds per cell, >= 2 (default: the profile's)")
     p.add_argument("--agents", nargs="+", metavar="RUN", help="agent run folders to evaluate instead of training "
                                                               "the profile's agents")

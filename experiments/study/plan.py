@@ -325,7 +325,7 @@ def build_plan(
     :param agents: agent run folders to evaluate instead of training the profile's agents.
     :param reproduce: ``"tiny"``, ``"full"``, ``"none"``, or the path of an existing ``armbench reproduce`` run.
     """
-    from armbench.envs.scenarios import scenario_names
+    from armbench.core.scenarios import scenario_names
 
     prof = load_profile(profile) if isinstance(profile, str) else profile
     if seeds is not None:
@@ -419,7 +419,8 @@ def tuning_scenario(robot: str) -> Any:
     (3 s at 1 ms), the time-only disturbances of the study's ``constant`` and ``noise40`` scenarios, and (PUMA,
     whose constants have published tolerances) the plant's constants drawn within tolerance per seed."""
     from armbench.baselines.tuning import TuningTask
-    from armbench.envs.scenarios import EPISODE_SECONDS, PHYSICS_DT, scenario_disturbances
+    from armbench.core.scenarios import EPISODE_SECONDS, PHYSICS_DT
+    from armbench.envs.scenarios import scenario_disturbances
 
     dists = [d for s in TUNING_SCENARIOS for d in scenario_disturbances(robot, s)]
     return TuningTask(f"study-{robot}", robot, episode_seconds=EPISODE_SECONDS, dt=PHYSICS_DT,

@@ -1,7 +1,7 @@
 # Profiles of `armbench study --profile NAME` (armbench.experiments.study.plan.load_profile). Every key:
 #
 #   robots          robots of the study (puma560, prob)
-#   scenarios       armbench.envs.scenarios names (one place documents them)
+#   scenarios       armbench.core.scenarios names (one place documents them)
 #   controllers     the seeds' controllers run with the default gains of baselines/gains.yaml, each handed the
 #                   plant's own nominal model (the URDF model on PyBullet); NAME@paper hands it the seed paper's
 #                   closed-form model instead (a deliberate model mismatch: on the P-Rob 13-58% off the plant)

@@ -370,7 +370,7 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
     parts += [
         "## Set-up", "",
         f"- Robots: {', '.join(robots)}; scenarios ({len(scenarios)}): {', '.join(scenarios)} "
-        "(`armbench.envs.scenarios` documents each); plant: " + str(prof.get("backend", "see results.csv")) +
+        "(`armbench.core.scenarios` documents each); plant: " + str(prof.get("backend", "see results.csv")) +
         ", 3 s episodes sampled at 1 ms.",
         f"- Evaluation seeds: {seeds[0]}…{seeds[-1]} ({len(set(r['seed_index'] for r in rows))} per cell), the same "
         "for every controller of a scenario (paired comparisons); disjoint from the tuning seeds (200000…), the "
