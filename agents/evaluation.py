@@ -87,8 +87,8 @@ def evaluate(agent: Any, scenario: str | None = None, episodes: int = 20, seed_s
     from armbench.core.episodes import record_episode
     from armbench.core.metrics import summarize
 
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 2:
+        raise ValueError(f"episodes must be an integer >= 2 (a 95% confidence interval needs two), got {episodes!r}")
     cfg = agent.config
     scenario = scenario or cfg.scenario
     backend = backend or cfg.backend

@@ -8,7 +8,9 @@ Which statistics go with which model file:
 | ``best_model.zip`` (best on AGENT_EVAL_SEEDS) | ``best_vecnormalize.pkl`` |
 | ``checkpoints/rl_model_<N>_steps.zip`` | ``checkpoints/rl_model_vecnormalize_<N>_steps.pkl`` |
 
-A missing VecNormalize file is an error (an un-normalised observation would silently give another policy).
+A missing VecNormalize file is an error (an un-normalised observation would silently give another policy), and so
+is a checkpoint model that is not part of a complete checkpoint (no manifest listing it: an interrupted save's
+leftover; :mod:`armbench.agents.training`).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 
 import numpy as np
 from armbench.agents.config import TrainConfig
-from armbench.agents.training import _CKPT_RE, algo_class, make_env, read_run_config
+from armbench.agents.training import _CKPT_RE, algo_class, checkpoint_of, make_env, read_run_config
 
 
 def _files(path: Path) -> tuple[Path, Path, Path]:
@@ -36,7 +38,11 @@ def _files(path: Path) -> tuple[Path, Path, Path]:
         return path, path.with_name("best_vecnormalize.pkl"), path.parent
     m = _CKPT_RE.match(path.name)
     if m and path.parent.name == "checkpoints":
-        return path, path.with_name(f"rl_model_vecnormalize_{m.group(1)}_steps.pkl"), path.parent.parent
+        ckpt = checkpoint_of(path)
+        if ckpt is None:
+            raise ValueError(f"{path}: not a complete checkpoint (no manifest lists it with its VecNormalize file: "
+                             "an interrupted save left it); use another checkpoint, best_model.zip or model.zip")
+        return path, ckpt.files["vecnormalize"], path.parent.parent
     raise ValueError(f"{path}: not a model of an armbench run (model.zip, best_model.zip or "
                      "checkpoints/rl_model_<N>_steps.zip)")
 

@@ -5,15 +5,42 @@ A run folder holds::
     config.yaml            the TrainConfig, the resolved hyperparameters, seed ranges, package versions, status
     model.zip              the final model                    vecnormalize.pkl       its VecNormalize statistics
     best_model.zip         best on AGENT_EVAL_SEEDS (periodic eval)  best_vecnormalize.pkl  the statistics at that time
-    checkpoints/           rl_model_<N>_steps.zip (+ _replay_buffer_ and _vecnormalize_ files of the latest one)
+    checkpoints/           the checkpoints (below)
     eval/evaluations.npz   SB3's EvalCallback log            tb/                    TensorBoard logs
 
-``train(cfg, out, resume=True)`` continues from the latest checkpoint to the same total (a finished run does
-nothing); Ctrl-C saves a checkpoint and raises :class:`TrainingInterrupted`.
+A checkpoint at N timesteps is a unit of files in ``checkpoints/``: ``rl_model_<N>_steps.zip`` (the model),
+``rl_model_vecnormalize_<N>_steps.pkl``, ``rl_model_replay_buffer_<N>_steps.pkl`` (SAC, TD3) and copies of the best
+model pair (``rl_model_best_<N>_steps.zip``, ``rl_model_best_vecnormalize_<N>_steps.pkl``), each written atomically
+and flushed to disk, then its manifest ``rl_model_<N>_steps.manifest.json`` (JSON: format, steps, algorithm, each
+file's name, size and SHA-256, the evaluation log up to N), written last and atomically. A checkpoint exists only
+through a manifest whose files all match it; anything else in ``checkpoints/`` (a ``.tmp`` file, files without a
+manifest) is what an interrupted save left, ignored, and deleted with a one-line warning when training starts or
+resumes. The latest checkpoint keeps every file; older ones keep their model and VecNormalize (loadable, no longer
+resumable: their manifest is rewritten before the replay buffer and best copies are deleted).
+
+Folders written before manifests (config.yaml without ``checkpoint_format``, no manifest in ``checkpoints/``):
+a model zip that opens, with its VecNormalize file, is a checkpoint, resumable if its replay buffer is there too
+(SAC, TD3); on the first start or resume these get a manifest (``"adopted": true``) and the rest are deleted as
+leftovers. The evaluation log is then cut at the checkpoint and the best model is kept as it is. In a folder
+whose config.yaml names ``checkpoint_format``, files without a manifest are always leftovers.
+
+``train(cfg, out, resume=True)`` continues from the latest complete checkpoint to the same total, with the
+evaluation log and the best model pair restored to that checkpoint (a finished run does nothing). A folder
+that holds only leftovers (no complete checkpoint, no finished model) is started afresh, with or without
+``resume``.
+
+Signals: SIGINT (Ctrl-C) and SIGTERM (``kill``, ``timeout``, a cluster scheduler) are handled alike. The first
+stops the training at the end of the current step, saves a checkpoint and raises :class:`TrainingInterrupted`
+(a ``KeyboardInterrupt``: ``armbench train`` exits 130 for either signal). A second one before that stops at once
+(then the checkpoint is saved). While a checkpoint (or the final files) is being written, signals wait for it; two
+more abort it, leaving the previous complete checkpoint as the latest. A signal during the final files lets
+them finish: the run is then complete and ``train`` returns normally. SIGKILL cannot be caught: a resume
+continues from the latest complete checkpoint.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 import sys
@@ -29,10 +56,31 @@ from armbench.core.seeds import AGENT_EVAL_SEEDS, TRAIN_SEED_END
 
 CHECKPOINT_PREFIX = "rl_model"
 _CKPT_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
+_MANIFEST_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.manifest\.json$")
+#: the files of a checkpoint by role: (infix before the steps, extension)
+_ROLES = {"model": ("", ".zip"), "replay": ("replay_buffer_", ".pkl"), "vecnormalize": ("vecnormalize_", ".pkl"),
+          "best_model": ("best_", ".zip"), "best_vecnormalize": ("best_vecnormalize_", ".pkl")}
+#: any file name a checkpoint save writes
+_PART_RE = re.compile(rf"^{CHECKPOINT_PREFIX}_(?:replay_buffer_|best_vecnormalize_|vecnormalize_|best_)?\d+_steps"
+                      r"(?:\.zip|\.pkl|\.manifest\.json)$")
+MANIFEST_FORMAT = "armbench-checkpoint/1"
+#: the run folder's own files (written atomically through "."-prefixed temporary files)
+_RUN_FILES = ("config.yaml", "model.zip", "vecnormalize.pkl", "best_model.zip", "best_vecnormalize.pkl")
+EVAL_LOG = Path("eval") / "evaluations.npz"
+#: where SB3 writes the evaluation log before it is renamed to EVAL_LOG
+_EVAL_PARTIAL = ".evaluations.partial.npz"
 
 
 class TrainingInterrupted(KeyboardInterrupt):
-    """Training stopped by Ctrl-C (or any ``KeyboardInterrupt``) after a checkpoint was saved."""
+    """Training stopped by SIGINT, SIGTERM or any ``KeyboardInterrupt``, after a checkpoint was saved.
+
+    :attr steps: the timesteps of that checkpoint. :attr signum: the signal, ``None`` for a plain
+    ``KeyboardInterrupt``.
+    """
+
+    def __init__(self, message: str = "", steps: int | None = None, signum: int | None = None):
+        super().__init__(message)
+        self.steps, self.signum = steps, signum
 
 
 # -- seeds of the episodes --------------------------------------------------------------------------------------
@@ -172,6 +220,7 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
         "seeds": {"training_resets": f"[0, {TRAIN_SEED_END}) from SeedSequence([seed, env index, episode])",
                   "periodic_evaluation": list(AGENT_EVAL_SEEDS)},
         "versions": package_versions(),
+        "checkpoint_format": MANIFEST_FORMAT,  # its checkpoints have manifests (module docstring)
         "status": status,
     }
     write_text_atomically(run / "config.yaml", "# armbench train run (armbench.agents)\n" +
@@ -179,37 +228,185 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
 
 
 def read_run_config(run: Path) -> dict[str, Any]:
-    """The parsed ``config.yaml`` of run folder ``run`` (``ValueError`` if missing)."""
+    """The parsed ``config.yaml`` of run folder ``run``: a mapping with a ``config`` mapping (``ValueError`` naming
+    the file if it is missing, malformed or of another shape)."""
     import yaml
 
     path = Path(run) / "config.yaml"
     if not path.is_file():
         raise ValueError(f"{path} not found: not an armbench train run folder (expected config.yaml, model.zip, "
                          "vecnormalize.pkl)")
-    return yaml.safe_load(path.read_text(encoding="utf-8"))
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: malformed YAML ({' '.join(str(exc).split())})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("config"), dict):
+        raise ValueError(f"{path}: expected the mapping armbench train writes (with a 'config' mapping), got "
+                         f"{type(doc).__name__}")
+    return doc
 
 
-def latest_checkpoint(run: Path) -> tuple[int, Path] | None:
-    """(timesteps, model path) of the latest checkpoint of ``run``, or ``None``."""
-    found = [(int(m.group(1)), p) for p in (Path(run) / "checkpoints").glob("*.zip")
-             if (m := _CKPT_RE.match(p.name))]
-    return max(found) if found else None
+# -- checkpoints ------------------------------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class Checkpoint:
+    """One complete checkpoint of a run (module docstring): ``steps``, its files by role (``model``,
+    ``vecnormalize``; while it is the latest also ``replay``, ``best_model``, ``best_vecnormalize``), whether training
+    can resume from it, the evaluation log up to it, and its manifest (``None``: a folder written before
+    manifests)."""
+
+    steps: int
+    files: dict[str, Path]
+    resumable: bool
+    evaluations: dict[str, Any] | None = None
+    manifest: Path | None = None
+    data: dict[str, Any] = dataclasses.field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def model(self) -> Path:
+        """The model file."""
+        return self.files["model"]
+
+
+@dataclasses.dataclass
+class _Scan:
+    """What ``checkpoints/`` holds: complete checkpoints by steps, files no complete checkpoint owns, legacy or not."""
+
+    checkpoints: list[Checkpoint]
+    leftovers: list[Path]
+    legacy: bool = False
 
 
 def _ckpt_paths(run: Path, steps: int) -> dict[str, Path]:
     d = Path(run) / "checkpoints"
-    return {"model": d / f"{CHECKPOINT_PREFIX}_{steps}_steps.zip",
-            "replay": d / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl",
-            "vecnormalize": d / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"}
+    out = {role: d / f"{CHECKPOINT_PREFIX}_{infix}{steps}_steps{ext}" for role, (infix, ext) in _ROLES.items()}
+    out["manifest"] = d / f"{CHECKPOINT_PREFIX}_{steps}_steps.manifest.json"
+    return out
+
+
+def _algo_of(run: Path) -> str | None:
+    try:
+        return str(read_run_config(run)["config"]["algo"])
+    except Exception:  # noqa: BLE001  (no or unreadable config: the algorithm is unknown)
+        return None
+
+
+def _written_before_manifests(run: Path) -> bool:
+    """Whether ``run``'s config.yaml predates checkpoint manifests (it does not name their format)."""
+    try:
+        return "checkpoint_format" not in read_run_config(run)
+    except Exception:  # noqa: BLE001  (no or unreadable config: not a legacy run)
+        return False
+
+
+def _read_manifest(path: Path) -> Checkpoint:
+    """The checkpoint of manifest ``path`` once every file it lists has its size (and, for a resumable checkpoint,
+    its SHA-256); ``ValueError`` saying what is wrong otherwise."""
+    import json
+
+    from armbench.core.files import file_sha256
+
+    m = _MANIFEST_RE.match(path.name)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"unreadable manifest ({type(exc).__name__})") from None
+    if not m or not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
+        raise ValueError("not a checkpoint manifest")
+    steps = int(m.group(1))
+    if data.get("num_timesteps") != steps or not isinstance(data.get("files"), dict):
+        raise ValueError("inconsistent manifest")
+    expected = _ckpt_paths(path.parent.parent, steps)
+    resumable = data.get("resumable") is True
+    files: dict[str, Path] = {}
+    for role, entry in data["files"].items():
+        if role not in _ROLES or not isinstance(entry, dict) or entry.get("name") != expected[role].name:
+            raise ValueError(f"unexpected file entry {role!r}")
+        p = expected[role]
+        if not p.is_file() or p.stat().st_size != entry.get("bytes"):
+            raise ValueError(f"{p.name} missing or of the wrong size")
+        if resumable and file_sha256(p) != entry.get("sha256"):
+            raise ValueError(f"{p.name} does not match its SHA-256")
+        files[role] = p
+    if "model" not in files or "vecnormalize" not in files or (resumable and data.get("replay_buffer")
+                                                                and "replay" not in files):
+        raise ValueError("a file of the checkpoint is not listed")
+    return Checkpoint(steps, files, resumable, data.get("evaluations"), path, data)
+
+
+def _is_zip(path: Path) -> bool:
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            return z.testzip() is None
+    except (OSError, zipfile.BadZipFile):
+        return False
+
+
+def _scan(run: Path, algo: str | None = None) -> _Scan:
+    """The checkpoints of ``run`` (module docstring: a manifest makes a checkpoint; a folder without any manifest is
+    read by the legacy rule)."""
+    folder = Path(run) / "checkpoints"
+    if not folder.is_dir():
+        return _Scan([], [])
+    ours = sorted(p for p in folder.iterdir() if p.is_file() and (
+        _PART_RE.match(p.name) or (p.name.startswith(f".{CHECKPOINT_PREFIX}_") and p.name.endswith(".tmp"))))
+    manifests = [p for p in ours if _MANIFEST_RE.match(p.name)]
+    found: list[Checkpoint] = []
+    legacy = not manifests and bool(ours) and _written_before_manifests(Path(run))
+    if not legacy:
+        for p in manifests:
+            try:
+                found.append(_read_manifest(p))
+            except ValueError:
+                continue
+    else:  # legacy: a model with its VecNormalize file is a checkpoint; with its replay buffer too, resumable
+        algo = algo or _algo_of(Path(run))
+        off_policy = None if algo is None else algo in ("sac", "td3")
+        for p in ours:
+            m = _CKPT_RE.match(p.name)
+            if not m:
+                continue
+            paths = _ckpt_paths(Path(run), int(m.group(1)))
+            if not paths["vecnormalize"].is_file() or not _is_zip(p):
+                continue
+            files = {r: paths[r] for r in ("model", "vecnormalize", "replay") if paths[r].is_file()}
+            found.append(Checkpoint(int(m.group(1)), files, "replay" in files or off_policy is False))
+    found.sort(key=lambda c: c.steps)
+    owned = {p for c in found for p in (*c.files.values(), c.manifest) if p is not None}
+    return _Scan(found, [p for p in ours if p not in owned], legacy=legacy)
+
+
+def checkpoints(run: str | Path) -> list[Checkpoint]:
+    """The complete checkpoints of run folder ``run``, oldest first (incomplete leftovers are not listed)."""
+    return _scan(Path(run)).checkpoints
+
+
+def checkpoint_of(model_path: str | Path) -> Checkpoint | None:
+    """The complete checkpoint whose model file is ``model_path`` (``checkpoints/rl_model_<N>_steps.zip``), or
+    ``None`` if it is not part of one (an interrupted save's leftover)."""
+    path = Path(model_path).resolve()
+    return next((c for c in checkpoints(path.parent.parent) if c.model == path), None)
+
+
+def latest_checkpoint(run: str | Path) -> tuple[int, Path] | None:
+    """(timesteps, model path) of the latest checkpoint of ``run`` that training can resume from, or ``None``."""
+    found = [c for c in checkpoints(run) if c.resumable]
+    return (found[-1].steps, found[-1].model) if found else None
 
 
 def _save_atomically(save: Any, path: Path) -> None:
-    """``save(file)`` (an SB3 ``save``, which takes an open binary file) into ``path``, whole or not at all."""
+    """``save(file)`` (an SB3 ``save``, which takes an open binary file) into ``path``, whole or not at all, flushed
+    to disk before the rename."""
+    import os
+
     from armbench.core.files import write_atomically
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:
             save(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
 
     write_atomically(path, write)
 
@@ -221,34 +418,191 @@ def _save_pickle_atomically(obj: Any, path: Path) -> None:
     _save_atomically(functools.partial(pickle.dump, obj), path)
 
 
-def save_checkpoint(run: Path, model: Any) -> int:
-    """Save model, replay buffer (off-policy) and VecNormalize at ``model.num_timesteps``; drop older buffers."""
+def _copy_atomically(src: Path, dst: Path) -> None:
+    import shutil
+
+    def copy(fh: Any) -> None:
+        with open(src, "rb") as f:
+            shutil.copyfileobj(f, fh)
+
+    _save_atomically(copy, dst)
+
+
+def _evaluation_state(run: Path, evaluation: Any = None) -> dict[str, Any] | None:
+    """The periodic evaluation log (and best mean reward) so far: from the EvalCallback, else from the log file."""
+    from armbench.core.files import to_plain
+
+    if evaluation is not None:
+        ts, res, lens = evaluation.evaluations_timesteps, evaluation.evaluations_results, evaluation.evaluations_length
+    else:
+        log = Path(run) / EVAL_LOG
+        if not log.is_file():
+            return None
+        try:
+            with np.load(log) as data:
+                ts, res, lens = data["timesteps"].tolist(), data["results"].tolist(), data["ep_lengths"].tolist()
+        except Exception:  # noqa: BLE001  (a damaged log: no log)
+            return None
+    if not len(ts):
+        return None
+    best = float(np.max(np.mean(np.asarray(res, dtype=float), axis=1)))
+    return to_plain({"timesteps": [int(t) for t in ts], "results": res, "ep_lengths": lens, "best_mean_reward": best})
+
+
+def _write_evaluation_log(run: Path, ev: dict[str, Any] | None) -> None:
+    """``eval/evaluations.npz`` (atomically) from an evaluation state; none: no log."""
+    from armbench.core.files import write_atomically
+
+    log = Path(run) / EVAL_LOG
+    if not ev or not ev.get("timesteps"):
+        log.unlink(missing_ok=True)
+        return
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a path
+            np.savez(fh, timesteps=np.asarray(ev["timesteps"], dtype=np.int64),
+                     results=np.asarray(ev["results"], dtype=float), ep_lengths=np.asarray(ev["ep_lengths"]))
+
+    write_atomically(log, write)
+
+
+def save_checkpoint(run: str | Path, model: Any, evaluation: Any = None) -> int:
+    """Save a checkpoint of ``model`` at ``model.num_timesteps`` into ``run/checkpoints`` and return the steps.
+
+    The model, replay buffer (off-policy), VecNormalize and the current best model pair are written first (each
+    atomically, flushed to disk), the manifest last; then the older checkpoints drop their replay buffer and best
+    copies (their model and VecNormalize stay loadable). A complete resumable checkpoint already at these steps
+    is kept as it is. ``evaluation``: the run's EvalCallback (its log goes into the manifest).
+    """
+    from armbench.core.files import file_sha256, fsync_path, write_json_atomically
+
+    run = Path(run)
     steps = int(model.num_timesteps)
     paths = _ckpt_paths(run, steps)
+    if paths["manifest"].is_file():
+        try:
+            if _read_manifest(paths["manifest"]).resumable:
+                return steps
+        except ValueError:
+            pass
     paths["model"].parent.mkdir(parents=True, exist_ok=True)
+    written = ["model"]
     _save_atomically(model.save, paths["model"])
-    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+    replay = getattr(model, "replay_buffer", None) is not None
+    if replay:
         _save_atomically(model.save_replay_buffer, paths["replay"])
+        written.append("replay")
     _save_pickle_atomically(model.get_vec_normalize_env(), paths["vecnormalize"])
+    written.append("vecnormalize")
+    if (run / "best_model.zip").is_file() and (run / "best_vecnormalize.pkl").is_file():
+        _copy_atomically(run / "best_model.zip", paths["best_model"])
+        _copy_atomically(run / "best_vecnormalize.pkl", paths["best_vecnormalize"])
+        written += ["best_model", "best_vecnormalize"]
+    fsync_path(paths["model"].parent)
+    manifest = {"format": MANIFEST_FORMAT, "num_timesteps": steps, "algo": type(model).__name__.lower(),
+                "replay_buffer": replay, "resumable": True,
+                "files": {r: {"name": paths[r].name, "bytes": paths[r].stat().st_size, "sha256": file_sha256(paths[r])}
+                          for r in written},
+                "evaluations": _evaluation_state(run, evaluation)}
+    write_json_atomically(paths["manifest"], manifest)
+    fsync_path(paths["model"].parent)
     _prune_checkpoints(run, keep=steps)
     return steps
 
 
 def _prune_checkpoints(run: Path, keep: int) -> None:
-    """Keep every checkpoint model (small) but only the latest replay buffer and VecNormalize (the buffer is big)."""
-    for p in (Path(run) / "checkpoints").glob(f"{CHECKPOINT_PREFIX}_*_steps.pkl"):
-        m = re.search(r"_(\d+)_steps\.pkl$", p.name)
-        if m and int(m.group(1)) != keep and "replay_buffer" in p.name:
-            p.unlink(missing_ok=True)
+    """Keep every checkpoint's model and VecNormalize (small) but the replay buffer (big) and the best-model copies
+    of the latest only: an older manifest is rewritten without them (not resumable) before they are deleted."""
+    from armbench.core.files import write_json_atomically
+
+    for c in _scan(run).checkpoints:
+        drop = [r for r in ("replay", "best_model", "best_vecnormalize") if r in c.files]
+        if c.steps == keep or c.manifest is None or not (drop or c.resumable):
+            continue
+        data = {**c.data, "resumable": False, "files": {r: e for r, e in c.data["files"].items() if r not in drop}}
+        write_json_atomically(c.manifest, data)
+        for r in drop:
+            c.files[r].unlink(missing_ok=True)
 
 
-def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any]):
+def _tidy(run: Path, scan: _Scan, fresh: bool) -> None:
+    """Before training: give legacy checkpoints their manifest, delete what interrupted writes left (and, for a
+    fresh start, the files of the abandoned run), with one warning line naming them."""
+    import sys
+
+    from armbench.core.files import file_sha256, write_json_atomically
+
+    if scan.legacy:
+        for c in scan.checkpoints:
+            write_json_atomically(_ckpt_paths(run, c.steps)["manifest"], {
+                "format": MANIFEST_FORMAT, "num_timesteps": c.steps, "algo": _algo_of(run), "adopted": True,
+                "replay_buffer": "replay" in c.files, "resumable": c.resumable,
+                "files": {r: {"name": p.name, "bytes": p.stat().st_size, "sha256": file_sha256(p)}
+                          for r, p in c.files.items()},
+                "evaluations": None})
+    removed = list(scan.leftovers)
+    for name in _RUN_FILES:
+        removed += sorted(run.glob(f".{name}.*.tmp"))
+    removed += sorted((run / "eval").glob(".evaluations*")) if (run / "eval").is_dir() else []
+    if fresh:
+        removed += [p for p in (run / EVAL_LOG, *(run / n for n in _RUN_FILES if n != "config.yaml")) if p.is_file()]
+    for p in removed:
+        p.unlink(missing_ok=True)
+    if removed:
+        names = ", ".join(p.name for p in removed[:4]) + (f" and {len(removed) - 4} more" if len(removed) > 4 else "")
+        print(f"warning: {run}: removed {len(removed)} file(s) left by an interrupted run ({names})", file=sys.stderr)
+
+
+def _restore_run_state(run: Path, ckpt: Checkpoint) -> None:
+    """The evaluation log and best model pair as they were at ``ckpt`` (what came after it is redone)."""
+    if ckpt.manifest is None:  # legacy: keep the log's entries up to the checkpoint and the best model as it is
+        log = run / EVAL_LOG
+        state = _evaluation_state(run)
+        if state is not None:
+            keep = [i for i, t in enumerate(state["timesteps"]) if t <= ckpt.steps]
+            state = {k: [state[k][i] for i in keep] for k in ("timesteps", "results", "ep_lengths")}
+        elif log.is_file():
+            import sys
+
+            print(f"warning: {log}: unreadable, the evaluations before the checkpoint are dropped", file=sys.stderr)
+        _write_evaluation_log(run, state)
+        return
+    _write_evaluation_log(run, ckpt.evaluations)
+    for role, name in (("best_model", "best_model.zip"), ("best_vecnormalize", "best_vecnormalize.pkl")):
+        if role in ckpt.files:
+            _copy_atomically(ckpt.files[role], run / name)
+        else:
+            (run / name).unlink(missing_ok=True)
+
+
+def _rollout_steps(model: Any, n_envs: int) -> int | None:
+    """The timesteps one SB3 rollout collects (off-policy: train_freq in steps; PPO: n_steps), ``None`` if not
+    fixed (train_freq in episodes)."""
+    tf = getattr(model, "train_freq", None)
+    if tf is not None:
+        return int(tf.frequency) * n_envs if getattr(tf.unit, "value", tf.unit) == "step" else None
+    n = getattr(model, "n_steps", None)
+    return int(n) * n_envs if n else None
+
+
+def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any], stop: Any = None, stop_at: int | None = None):
+    import contextlib
+    import os
+
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, EveryNTimesteps
     from stable_baselines3.common.vec_env import VecNormalize
 
     hp = cfg.hyperparameters
 
+    def deferred() -> Any:
+        return stop.deferred() if stop is not None else contextlib.nullcontext()
+
+    holder: dict[str, Any] = {}
+
     class Checkpoint(BaseCallback):
+        """A checkpoint every ``every`` steps; stops the training (at a step's end) once a signal asked for it, or
+        at ``stop_at`` (a resumed run whose rollouts would run past the total)."""
+
         def __init__(self, every: int):
             super().__init__()
             self.every, self.next_at = int(every), None
@@ -257,13 +611,29 @@ def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any]):
             if self.next_at is None:
                 self.next_at = (self.num_timesteps // self.every + 1) * self.every
             if self.num_timesteps >= self.next_at:
-                save_checkpoint(run, self.model)
+                with deferred():
+                    save_checkpoint(run, self.model, holder.get("evaluation"))
                 self.next_at = (self.num_timesteps // self.every + 1) * self.every
+            if stop_at is not None and self.num_timesteps >= stop_at:
+                return False
+            return not (stop is not None and stop.requested)
+
+    class SaveBest(BaseCallback):
+        """best_model.zip and best_vecnormalize.pkl, each atomically, one after the other."""
+
+        def _on_step(self) -> bool:
+            with deferred():
+                _save_atomically(self.model.save, run / "best_model.zip")
+                _save_pickle_atomically(self.model.get_vec_normalize_env(), run / "best_vecnormalize.pkl")
             return True
 
-    class SaveBestVecNormalize(BaseCallback):
+    class PublishLog(BaseCallback):
+        """SB3 writes the evaluation log in place: into a temporary name, renamed here once whole."""
+
         def _on_step(self) -> bool:
-            _save_pickle_atomically(self.model.get_vec_normalize_env(), run / "best_vecnormalize.pkl")
+            partial = Path(holder["evaluation"].log_path)
+            if partial.is_file():
+                os.replace(partial, run / EVAL_LOG)
             return True
 
     class EveryMultiple(EveryNTimesteps):
@@ -275,11 +645,12 @@ def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any]):
 
     eval_env = VecNormalize(_vec_env(cfg, 1, seeds=AGENT_EVAL_SEEDS), training=False, norm_obs=True, norm_reward=False,
                             clip_obs=10.0)
-    # the save of best_model.zip happens before callback_on_new_best, so both stay in step
     evaluation = EvalCallback(eval_env, n_eval_episodes=len(AGENT_EVAL_SEEDS), eval_freq=1, deterministic=True,
-                              best_model_save_path=str(run), log_path=str(run / "eval"),
-                              callback_on_new_best=SaveBestVecNormalize(), verbose=0)
-    log = run / "eval" / "evaluations.npz"
+                              best_model_save_path=None, log_path=str(run / "eval"), callback_on_new_best=SaveBest(),
+                              callback_after_eval=PublishLog(), verbose=0)
+    evaluation.log_path = str(run / "eval" / _EVAL_PARTIAL)
+    holder["evaluation"] = evaluation
+    log = run / EVAL_LOG
     if log.is_file():  # resume: keep the earlier evaluations and the best so far
         data = np.load(log)
         evaluation.evaluations_timesteps = data["timesteps"].tolist()
@@ -288,7 +659,8 @@ def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any]):
         if len(data["results"]):
             evaluation.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
     periodic = EveryMultiple(int(hp["eval_freq"]), evaluation)
-    return CallbackList([Checkpoint(int(hp["checkpoint_freq"])), periodic, *extra]), eval_env
+    # the evaluation of a step comes before its checkpoint, so the checkpoint's log holds it
+    return CallbackList([periodic, Checkpoint(int(hp["checkpoint_freq"])), *extra]), eval_env, evaluation
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,
@@ -296,55 +668,72 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
     """Train ``cfg`` into run folder ``out`` and return its path (see the module docstring for the files).
 
     :param cfg: the run's configuration.
-    :param out: run folder (created); a folder holding another run raises ``ValueError`` unless ``resume``.
-    :param resume: continue from the latest checkpoint to ``cfg.total_timesteps``; a finished run is left as is.
-        The saved config must equal ``cfg`` (``ValueError`` naming the differing keys otherwise).
+    :param out: run folder (created); a folder holding another run (a complete checkpoint or a finished model)
+        raises ``ValueError`` unless ``resume``; one holding only an interrupted run's leftovers is started afresh.
+    :param resume: continue from the latest complete checkpoint to ``cfg.total_timesteps``; a finished run is left
+        as is. The saved config must equal ``cfg`` (``ValueError`` naming the differing keys otherwise).
     :param progress: SB3's progress bar.
-    :param callbacks: extra SB3 callbacks (appended after the checkpoint and evaluation callbacks).
-    :raises TrainingInterrupted: on ``KeyboardInterrupt``, after saving a checkpoint.
+    :param callbacks: extra SB3 callbacks (appended after the evaluation and checkpoint callbacks).
+    :raises TrainingInterrupted: on SIGINT/SIGTERM or ``KeyboardInterrupt``, after saving a checkpoint.
     """
-    import torch
-    from stable_baselines3.common.vec_env import VecNormalize
+    from armbench.core.files import StopSignals
 
     if not isinstance(cfg, TrainConfig):
         raise ValueError(f"cfg must be a TrainConfig, got {type(cfg).__name__}")
     run = Path(out)
-    total = cfg.total_timesteps
-    hp = cfg.hyperparameters
-    cls = algo_class(cfg.algo)
-    start_steps = 0
-    if (run / "config.yaml").is_file():
-        saved = read_run_config(run)
-        if not resume:
-            raise ValueError(f"{run} already holds a run (config.yaml); pass resume=True (--resume) to continue it "
-                             "or choose another --out")
-        diff = sorted(k for k, v in cfg.to_dict().items() if saved["config"].get(k) != v)
-        if diff:
-            raise ValueError(f"resume of {run}: the config differs from the saved one in {diff} (saved: "
-                             f"{ {k: saved['config'].get(k) for k in diff} }, given: "
-                             f"{ {k: cfg.to_dict()[k] for k in diff} })")
-        status = saved.get("status") or {}
-        if status.get("finished") and (run / "model.zip").is_file() and int(status.get("num_timesteps", 0)) >= total:
-            print(f"{run}: already finished ({status['num_timesteps']} of {total} timesteps); nothing to do")
-            return run
+    with StopSignals(f"armbench train {run}", unit="step") as stop:
+        total = cfg.total_timesteps
+        scan = _scan(run, cfg.algo)
+        finished = False
+        if (run / "config.yaml").is_file():
+            saved = read_run_config(run)
+            status = saved.get("status") or {}
+            finished = bool(status.get("finished")) and (run / "model.zip").is_file() \
+                and int(status.get("num_timesteps", 0)) >= total
+            if not resume and (finished or scan.checkpoints):
+                raise ValueError(f"{run} already holds a run (config.yaml); pass resume=True (--resume) to continue "
+                                 "it or choose another --out")
+            if resume:
+                diff = sorted(k for k, v in cfg.to_dict().items() if saved["config"].get(k) != v)
+                if diff:
+                    raise ValueError(f"resume of {run}: the config differs from the saved one in {diff} (saved: "
+                                     f"{ {k: saved['config'].get(k) for k in diff} }, given: "
+                                     f"{ {k: cfg.to_dict()[k] for k in diff} })")
+                if finished:
+                    print(f"{run}: already finished ({status['num_timesteps']} of {total} timesteps); nothing to do")
+                    return run
+        ckpt = next((c for c in reversed(scan.checkpoints) if c.resumable), None) if resume else None
+        if resume and ckpt is None and scan.checkpoints:
+            raise ValueError(f"resume of {run}: its checkpoints ({', '.join(c.model.name for c in scan.checkpoints)})"
+                             " lack the replay buffer a resume needs; start over in another --out")
+        return _train(cfg, run, ckpt, scan, stop, progress, callbacks, verbose)
+
+
+def _train(cfg: TrainConfig, run: Path, ckpt: Checkpoint | None, scan: _Scan, stop: Any, progress: bool,
+           callbacks: Sequence[Any], verbose: int) -> Path:
+    """:func:`train` once the folder is checked, under the signal guard ``stop``."""
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    total, hp, cls = cfg.total_timesteps, cfg.hyperparameters, algo_class(cfg.algo)
     run.mkdir(parents=True, exist_ok=True)
+    _tidy(run, scan, fresh=ckpt is None)
+    if stop.requested:
+        raise TrainingInterrupted(f"training interrupted by {stop.signal_name or 'a signal'} before it began; "
+                                  "nothing to save", ckpt.steps if ckpt else 0, stop.signum)
     torch.set_num_threads(int(hp.get("torch_threads", 1)))
-    ckpt = latest_checkpoint(run) if resume else None
     episode_steps = int(round(EPISODE_SECONDS / cfg.control_dt))
     if ckpt is not None:
-        start_steps, path = ckpt
-        paths = _ckpt_paths(run, start_steps)
-        if not paths["vecnormalize"].is_file():
-            raise ValueError(f"resume of {run}: checkpoint {path.name} has no VecNormalize file "
-                             f"{paths['vecnormalize'].name}")
-        venv = VecNormalize.load(str(paths["vecnormalize"]),
+        start_steps = ckpt.steps
+        _restore_run_state(run, ckpt)
+        venv = VecNormalize.load(str(ckpt.files["vecnormalize"]),
                                  _vec_env(cfg, cfg.n_envs, start_episode=start_steps // (cfg.n_envs * episode_steps)))
-        model = cls.load(path, env=venv, device="cpu", tensorboard_log=str(run / "tb"))
-        if paths["replay"].is_file() and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(paths["replay"])
-        print(f"{run}: resuming from {path.name} ({start_steps} of {total} timesteps)")
+        model = cls.load(ckpt.model, env=venv, device="cpu", tensorboard_log=str(run / "tb"))
+        if "replay" in ckpt.files and hasattr(model, "load_replay_buffer"):
+            model.load_replay_buffer(ckpt.files["replay"])
+        print(f"{run}: resuming from {ckpt.model.name} ({start_steps} of {total} timesteps)")
     else:
-        if resume:
+        if (run / "config.yaml").is_file():
             print(f"{run}: no checkpoint to resume from; starting")
         venv = VecNormalize(_vec_env(cfg, cfg.n_envs), norm_obs=True, norm_reward=bool(hp.get("norm_reward", True)),
                             gamma=float(hp.get("gamma", 0.99)), clip_obs=10.0)
@@ -352,26 +741,60 @@ def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: boo
                     verbose=verbose, **_sb3_kwargs(cfg, venv.action_space.shape[0]))
         scale_output_layer(model, float(hp.get("init_output_scale", 1.0)))
     write_run_config(run, cfg, {"finished": False, "num_timesteps": int(model.num_timesteps)})
-    callback, eval_env = _callbacks(run, cfg, callbacks)
+    # SB3 collects whole rollouts: from a step off their grid (an interrupt's checkpoint) it would pass the total
+    rollout = _rollout_steps(model, cfg.n_envs)
+    aligned = rollout is not None and (total - int(model.num_timesteps)) % rollout == 0
+    callback, eval_env, evaluation = _callbacks(run, cfg, callbacks, stop, stop_at=None if aligned else total)
+    interrupted = False
     try:
         remaining = total - int(model.num_timesteps)
-        if remaining > 0:
+        if remaining > 0 and not stop.requested:
             model.learn(remaining, callback=callback, reset_num_timesteps=ckpt is None, progress_bar=progress,
                         tb_log_name=cfg.algo)
     except KeyboardInterrupt:
-        steps = save_checkpoint(run, model)
-        write_run_config(run, cfg, {"finished": False, "num_timesteps": steps})
+        interrupted = True
+    except (EOFError, BrokenPipeError, ConnectionError):  # the envs' subprocesses ended by the same Ctrl-C
+        if not stop.requested:
+            raise
+        interrupted = True
+    steps = int(model.num_timesteps)
+    if interrupted or (stop.requested and steps < total):
+        how = f" by {stop.signal_name}" if stop.signal_name else ""
+        resume = f"continue with resume=True (armbench train --resume --out {run})"
+        if steps == 0:
+            _close(venv, eval_env)
+            raise TrainingInterrupted(f"training interrupted{how} before its first step; nothing to save", 0,
+                                      stop.signum)
+        try:
+            if stop.aborted:
+                raise KeyboardInterrupt
+            with stop.deferred():
+                steps = save_checkpoint(run, model, evaluation)
+                write_run_config(run, cfg, {"finished": False, "num_timesteps": steps})
+        except KeyboardInterrupt:
+            last = latest_checkpoint(run)
+            raise TrainingInterrupted(
+                f"training interrupted{how} at {steps} of {total} timesteps, its checkpoint aborted; the last "
+                f"complete one is {last[1].name if last else 'none'}; {resume}", steps, stop.signum) from None
+        finally:
+            _close(venv, eval_env)
+        raise TrainingInterrupted(f"training interrupted{how} at {steps} of {total} timesteps; checkpoint saved in "
+                                  f"{run / 'checkpoints'}; {resume}", steps, stop.signum) from None
+    try:
+        with stop.deferred():  # the final files: a signal now waits for them (the run is then finished)
+            save_checkpoint(run, model, evaluation)
+            _save_atomically(model.save, run / "model.zip")
+            _save_pickle_atomically(venv, run / "vecnormalize.pkl")
+            if not (run / "best_model.zip").is_file():  # no evaluation ran (a budget below eval_freq)
+                _save_atomically(model.save, run / "best_model.zip")
+                _save_pickle_atomically(venv, run / "best_vecnormalize.pkl")
+            write_run_config(run, cfg, {"finished": True, "num_timesteps": steps})
+    except KeyboardInterrupt:
+        raise TrainingInterrupted(f"interrupted while writing the final files at {steps} of {total} timesteps; "
+                                  f"resume=True (armbench train --resume --out {run}) writes them", steps,
+                                  stop.signum) from None
+    finally:
         _close(venv, eval_env)
-        raise TrainingInterrupted(f"training interrupted at {steps} of {total} timesteps; checkpoint saved in "
-                                  f"{run / 'checkpoints'}; continue with resume=True (armbench train --resume "
-                                  f"--out {run})") from None
-    _save_atomically(model.save, run / "model.zip")
-    _save_pickle_atomically(venv, run / "vecnormalize.pkl")
-    if not (run / "best_model.zip").is_file():  # no evaluation ran (a budget below eval_freq)
-        _save_atomically(model.save, run / "best_model.zip")
-        _save_pickle_atomically(venv, run / "best_vecnormalize.pkl")
-    write_run_config(run, cfg, {"finished": True, "num_timesteps": int(model.num_timesteps)})
-    _close(venv, eval_env)
     return run
 
 
@@ -383,5 +806,5 @@ def _close(*envs: Any) -> None:
             pass
 
 
-__all__ = ["TrainingInterrupted", "algo_class", "latest_checkpoint", "make_env", "package_versions",
-           "read_run_config", "save_checkpoint", "train", "write_run_config"]
+__all__ = ["Checkpoint", "TrainingInterrupted", "algo_class", "checkpoint_of", "checkpoints", "latest_checkpoint",
+           "make_env", "package_versions", "read_run_config", "save_checkpoint", "train", "write_run_config"]

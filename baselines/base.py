@@ -1,9 +1,11 @@
 """The :class:`Controller` interface every baseline implements, and the helpers the
-baselines share: per-joint gain vectors, choice and model checks, the time step taken from successive calls."""
+baselines share: per-joint gain vectors, choice and model checks, the check of every call's state and reference
+(:func:`checked_errors`), the time step taken from successive calls."""
 
 from __future__ import annotations
 
 import math
+import numbers
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
@@ -29,8 +31,70 @@ class Controller(ABC):
 
     @abstractmethod
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
-        """Joint torques τ (N·m) at time ``t`` (s) for state ``q, qd`` and reference ``(q_d, qd_d, qdd_d)``."""
+        """Joint torques τ (N·m) at time ``t`` (s) for state ``q, qd`` and reference ``(q_d, qd_d, qdd_d)``.
 
+        The baselines check every call (:func:`checked_errors`, :class:`StepClock`): a state or reference that is
+        not ``n`` finite real numbers, or a time that is not finite or goes back, raises ``ValueError`` before any
+        internal state (integral, observer, adaptive weights, clock) changes, so the next good call continues as if
+        the bad one had not been made."""
+
+
+
+#: the dtype kinds of real arrays
+_REAL = "fiu"
+
+
+def _describe(x: Any) -> str:
+    """What ``x`` is, for :func:`state_error`'s message."""
+    if not isinstance(x, np.ndarray):
+        return f"a {type(x).__name__}"
+    if x.dtype.kind not in "iuf":
+        return f"an array of dtype {x.dtype}"
+    return f"shape {x.shape}" if x.ndim != 1 else f"{x.tolist()}"
+
+
+def state_error(owner: str, n: int, t: Any, q: Any, qd: Any, ref: Any) -> ValueError | None:
+    """The error of a bad call of ``owner``'s ``compute`` (one line naming the first bad input), or ``None`` if
+    ``q``, ``qd`` and the three reference vectors are all real arrays of shape ``(n,)`` with finite entries."""
+    if not (isinstance(ref, tuple | list) and len(ref) == 3):
+        return ValueError(f"{owner}.compute: ref must be a tuple (q_d, qd_d, qdd_d) of {n}-vectors (rad, rad/s, "
+                          f"rad/s²), got {type(ref).__name__}")
+    for name, x, unit in (("q", q, "rad"), ("qd", qd, "rad/s"), ("q_d", ref[0], "rad"), ("qd_d", ref[1], "rad/s"),
+                          ("qdd_d", ref[2], "rad/s²")):
+        fine = isinstance(x, np.ndarray) and x.dtype.kind in "iuf" and x.shape == (n,)
+        if fine and np.all(np.isfinite(x)):
+            continue
+        what = "not finite" if fine else "not a real array of shape " + f"({n},)"
+        return ValueError(f"{owner}.compute: {name} is {what} at t = {t!r}: {_describe(x)} ({unit}); the call was "
+                          "refused and the controller's state is unchanged")
+    return None
+
+
+def checked_errors(controller: Controller, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref,
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(q_d, qd_d, qdd_d, e, ed)`` with e = q_d − q (rad) and ė = qd_d − qd (rad/s), after checking that ``q``,
+    ``qd`` and the reference are real ``(n,)`` arrays with finite entries (``n = controller.n_dof``); else
+    ``ValueError`` (:func:`state_error`), raised before the controller touches its state.
+
+    The check costs about one sum per call: a non-finite entry anywhere makes Σe + Σė + Σq̈_d non-finite (an
+    overflow of finite entries is told apart by the elementwise check that follows); the sums run on Python floats
+    (``tolist``), cheaper than numpy reductions on vectors this short."""
+    shape = (controller.n_dof,)
+    try:
+        q_d, qd_d, qdd_d = ref
+        e = q_d - q
+        ed = qd_d - qd
+        fine = (q.shape == shape and qd.shape == shape and q_d.shape == shape and qd_d.shape == shape
+                and qdd_d.shape == shape and q.dtype.kind in _REAL and qd.dtype.kind in _REAL
+                and q_d.dtype.kind in _REAL and qd_d.dtype.kind in _REAL and qdd_d.dtype.kind in _REAL
+                and math.isfinite(sum(e.tolist()) + sum(ed.tolist()) + sum(qdd_d.tolist())))
+    except (TypeError, ValueError, AttributeError):
+        fine = False
+    if not fine:
+        error = state_error(type(controller).__name__, shape[0], t, q, qd, ref)
+        if error is not None:
+            raise error
+    return q_d, qd_d, qdd_d, e, ed
 
 
 def gain_vector(name: str, value: Any, n: int, unit: str, *, positive: bool = False) -> np.ndarray:
@@ -88,7 +152,10 @@ class StepClock:
         self.t_prev = None
 
     def step(self, t: float) -> float:
-        t = float(t)
+        if type(t) is not float:
+            if isinstance(t, (bool, np.bool_)) or not isinstance(t, numbers.Real):
+                raise ValueError(f"t must be a finite time in s, got {type(t).__name__} {t!r}")
+            t = float(t)
         prev = self.t_prev
         if prev is None:
             if not math.isfinite(t):

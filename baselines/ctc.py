@@ -20,7 +20,7 @@ which the seed uses (Tables 3–4) without printing its law, is the PD law with 
 from __future__ import annotations
 
 import numpy as np
-from armbench.baselines.base import Controller, Ref, StepClock, check_model, gain_vector
+from armbench.baselines.base import Controller, Ref, StepClock, check_model, checked_errors, gain_vector
 from armbench.envs.dynamics import RobotModel
 
 
@@ -54,10 +54,9 @@ class ComputedTorqueController(Controller):
         self.integral = np.zeros(self.n_dof)
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
+        _, _, qdd_d, e, ed = checked_errors(self, t, q, qd, ref)
         dt = self._clock.step(t)
-        q_d, qd_d, qdd_d = ref
-        e = q_d - q
-        v = qdd_d + self.kv * (qd_d - qd) + self.kp * e
+        v = qdd_d + self.kv * ed + self.kp * e
         if self._integral_on:
             if dt > 0.0:
                 self.integral += e * dt

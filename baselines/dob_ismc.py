@@ -61,7 +61,7 @@ Corrections to seed 002 (OCR):
 from __future__ import annotations
 
 import numpy as np
-from armbench.baselines.base import Controller, Ref, StepClock, check_model, gain_vector
+from armbench.baselines.base import Controller, Ref, StepClock, check_model, checked_errors, gain_vector
 from armbench.baselines.smc import Switch
 from armbench.envs.dynamics import RobotModel
 
@@ -180,10 +180,8 @@ class DOBIntegralSMC(Controller):
         return self.observer.d_hat
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
+        _, _, qdd_d, e, ed = checked_errors(self, t, q, qd, ref)
         dt = self._clock.step(t)
-        q_d, qd_d, qdd_d = ref
-        e = q_d - q
-        ed = qd_d - qd
         ce = self.c * e
         if self._tau_prev is None:  # first call: s(0) = 0 (eq 77)
             self._s0 = ce + ed

@@ -62,7 +62,15 @@ Corrections to seed 003 (OCR and typesetting):
 from __future__ import annotations
 
 import numpy as np
-from armbench.baselines.base import Controller, Ref, StepClock, check_choice, check_model, gain_vector
+from armbench.baselines.base import (
+    Controller,
+    Ref,
+    StepClock,
+    check_choice,
+    check_model,
+    checked_errors,
+    gain_vector,
+)
 from armbench.baselines.smc import Switch
 from armbench.envs.dynamics import RobotModel
 
@@ -182,14 +190,13 @@ class FuzzyHybridController(Controller):
         return mu[0][None, :, :, None] * mu[1:, :, None, :]
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
+        _, qd_d, qdd_d, e, ed = checked_errors(self, t, q, qd, ref)
         dt = self._clock.step(t)
-        q_d, qd_d, qdd_d = ref
         lam = self.lam
-        e = q_d - q
         qd_r = qd_d + lam * e
         s = qd_r - qd  # S = ė + λe
         self.s = s
-        qdd_r = qdd_d + lam * (qd_d - qd)
+        qdd_r = qdd_d + lam * ed
         qd_prev = self._qd_prev
         if dt > 0.0 and qd_prev is not None:  # filtered backward difference of q̇ (backward Euler low-pass)
             if dt != self._alpha_dt:

@@ -17,7 +17,7 @@ compared with; seed 000 eq 135 is the same PD law (U = Kp e + Kv ė) in its FPGA
 from __future__ import annotations
 
 import numpy as np
-from armbench.baselines.base import Controller, Ref, StepClock, check_model, gain_vector
+from armbench.baselines.base import Controller, Ref, StepClock, check_model, checked_errors, gain_vector
 from armbench.envs.dynamics import RobotModel
 
 
@@ -59,10 +59,9 @@ class PIDController(Controller):
         self.integral = np.zeros(self.n_dof)
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
+        _, _, _, e, ed = checked_errors(self, t, q, qd, ref)
         dt = self._clock.step(t)
-        q_d, qd_d, _ = ref
-        e = q_d - q
-        tau = self.kp * e + self.kv * (qd_d - qd)
+        tau = self.kp * e + self.kv * ed
         if self._integral_on:
             if dt > 0.0:
                 self.integral += e * dt

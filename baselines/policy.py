@@ -6,6 +6,10 @@
 - :class:`ControllerDrive` and :func:`attach_controller`: the controller as the env's sub-step controller, run at
   every physics step from the measured state and the env's reference (:mod:`armbench.envs.substep`; the base of
   the residual agents, whose action is then added on top).
+
+A controller built on a model (``controller.model``, a :class:`~armbench.envs.dynamics.RobotModel`) must be built on
+the env's robot: putting it on another robot's env raises ``ValueError`` (both robots have six joints, so nothing
+else would catch it).
 """
 
 from __future__ import annotations
@@ -25,6 +29,25 @@ def _check_controller(controller: Any) -> Controller:
         raise ValueError(f"controller must implement reset() and compute(t, q, qd, ref) (see "
                          f"armbench.baselines.Controller), got {type(controller).__name__}")
     return controller
+
+
+def controller_robot(controller: Any) -> str | None:
+    """The robot of the model ``controller`` was built on (``controller.model.robot``), ``None`` if it has none."""
+    robot = getattr(getattr(controller, "model", None), "robot", None)
+    return robot if isinstance(robot, str) else None
+
+
+def check_same_robot(controller: Any, robot: Any, n_dof: Any, where: str) -> None:
+    """``ValueError`` if ``controller`` was built on another robot's model than ``robot`` or for another number of
+    joints than ``n_dof`` (either ``None``: not checked)."""
+    mine = controller_robot(controller)
+    if isinstance(robot, str) and mine is not None and mine != robot:
+        raise ValueError(f"{where}: the {type(controller).__name__} was built on the {mine!r} model but the env is "
+                         f"the {robot!r} robot; build it on the env's model (env.unwrapped.controller_model())")
+    n = getattr(controller, "n_dof", None)
+    if isinstance(n, int) and isinstance(n_dof, int) and n != n_dof:
+        raise ValueError(f"{where}: the {type(controller).__name__} drives {n} joints but the env's robot has "
+                         f"{n_dof}")
 
 
 class ControllerPolicy:
@@ -49,6 +72,7 @@ class ControllerPolicy:
             if not (hasattr(type(base), attr) or hasattr(base, attr)):
                 raise ValueError(f"env must be an armbench TrackingEnv (missing {attr!r}), got "
                                  f"{type(base).__name__}")
+        check_same_robot(controller, getattr(base, "robot", None), getattr(base, "n_dof", None), "ControllerPolicy")
         terms = tuple(base.observation_terms)
         missing = [t for t in REQUIRED_TERMS if t not in terms]
         if missing:
@@ -101,8 +125,11 @@ class ControllerDrive:
     joints' and, with ``clip``, clips each joint's to ± its limit (as a drive saturates; the env adds the action on
     top).
 
+    The controller's torque must be ``n`` values (``ValueError`` otherwise); a non-finite one is passed on (the env
+    then reports a divergence).
+
     :param controller: any :class:`Controller`.
-    :param torque_limit: each joint's limit, N·m (n,).
+    :param torque_limit: each joint's limit, N·m (n,), finite and > 0.
     :param locked: 0-based indices of the env's locked joints.
     :param clip: clip at the limits.
     """
@@ -110,9 +137,38 @@ class ControllerDrive:
     def __init__(self, controller: Controller, torque_limit: np.ndarray, locked: Sequence[int] = (),
                  clip: bool = True):
         self.controller = _check_controller(controller)
-        self._limit = np.asarray(torque_limit, dtype=np.float64)
-        self._locked = list(locked)
+        try:
+            raw = np.asarray(torque_limit)
+        except (TypeError, ValueError):  # e.g. a ragged list
+            raw = np.asarray(None)
+        limit = np.array(raw, dtype=np.float64) if raw.dtype.kind in "iuf" else np.full(1, np.nan)
+        if limit.ndim != 1 or limit.size == 0 or not np.all(np.isfinite(limit)) or np.any(limit <= 0):
+            raise ValueError(f"ControllerDrive: torque_limit must be one finite limit > 0 per joint (N·m), got "
+                             f"{torque_limit!r}")
+        n = limit.size
+        n_ctrl = getattr(controller, "n_dof", None)
+        if isinstance(n_ctrl, int) and n_ctrl != n:
+            raise ValueError(f"ControllerDrive: torque_limit has {n} values but the {type(controller).__name__} "
+                             f"drives {n_ctrl} joints")
+        if isinstance(locked, (str, bytes)) or any(isinstance(j, bool) or not isinstance(j, (int, np.integer))
+                                                   or not 0 <= j < n for j in locked):
+            raise ValueError(f"ControllerDrive: locked must be 0-based joint indices in 0..{n - 1}, got {locked!r}")
+        if not isinstance(clip, (bool, np.bool_)):
+            raise ValueError(f"ControllerDrive: clip must be True or False, got {clip!r}")
+        self._limit = limit
+        self._shape = limit.shape
+        self._locked = [int(j) for j in locked]
         self._clip = bool(clip)
+
+    @property
+    def robot(self) -> str | None:
+        """The robot of the controller's model (the env refuses a drive of another robot), ``None`` if unknown."""
+        return controller_robot(self.controller)
+
+    @property
+    def n_dof(self) -> int:
+        """Number of joints driven."""
+        return self._limit.size
 
     @classmethod
     def for_env(cls, controller: Controller, env: Any, clip: bool = True) -> ControllerDrive:
@@ -121,6 +177,7 @@ class ControllerDrive:
         if not (callable(getattr(base, "set_substep_controller", None)) and hasattr(base, "limits")):
             raise ValueError(f"env must be an armbench TrackingEnv (with set_substep_controller and limits), got "
                              f"{type(base).__name__}")
+        check_same_robot(controller, getattr(base, "robot", None), getattr(base, "n_dof", None), "ControllerDrive")
         return cls(controller, base.limits.torque, getattr(base, "locked", ()), clip)
 
     def reset(self) -> None:
@@ -130,6 +187,9 @@ class ControllerDrive:
     def torque(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
         """The controller's torque at ``t`` (s), N·m (n,), clipped and with locked joints zeroed."""
         tau = np.asarray(self.controller.compute(t, q, qd, ref), dtype=np.float64)
+        if tau.shape != self._shape:
+            raise ValueError(f"{type(self.controller).__name__}.compute returned shape {tau.shape}; expected "
+                             f"{self._shape} joint torques (N·m)")
         if self._clip:
             tau = np.clip(tau, -self._limit, self._limit)
         if self._locked:
@@ -147,4 +207,5 @@ def attach_controller(controller: Controller, env: Any, clip: bool = True) -> Co
     return drive
 
 
-__all__ = ["REQUIRED_TERMS", "ControllerDrive", "ControllerPolicy", "attach_controller"]
+__all__ = ["REQUIRED_TERMS", "ControllerDrive", "ControllerPolicy", "attach_controller", "check_same_robot",
+           "controller_robot"]

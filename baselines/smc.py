@@ -51,7 +51,15 @@ Corrections to seed 000 (OCR and typesetting):
 from __future__ import annotations
 
 import numpy as np
-from armbench.baselines.base import Controller, Ref, StepClock, check_choice, check_model, gain_vector
+from armbench.baselines.base import (
+    Controller,
+    Ref,
+    StepClock,
+    check_choice,
+    check_model,
+    checked_errors,
+    gain_vector,
+)
 from armbench.envs.dynamics import RobotModel
 
 SURFACES = ("pd", "pi", "pid")
@@ -121,10 +129,8 @@ class SlidingModeController(Controller):
         self.s = np.zeros(self.n_dof)
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
+        _, _, qdd_d, e, ed = checked_errors(self, t, q, qd, ref)
         dt = self._clock.step(t)
-        q_d, qd_d, qdd_d = ref
-        e = q_d - q
-        ed = qd_d - qd
         lam_e = self.lam * e
         qdd_r = qdd_d + self.lam * ed
         if self._integral_on:

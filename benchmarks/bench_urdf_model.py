@@ -3,7 +3,8 @@
 For each robot, measured in the same run:
 
 - one arm: ``mass_matrix``, ``bias`` and ``forward_dynamics`` (µs per call, numpy inputs of shape (n,)) of the
-  generated URDF model (:class:`~armbench.envs.dynamics.urdf_generated.GeneratedUrdfModel`), the PyBullet URDF
+  generated URDF model (:class:`~armbench.envs.dynamics.urdf_generated.GeneratedUrdfModel`, compiled by numba;
+  compiled before timing), the PyBullet URDF
   model (:class:`~armbench.envs.dynamics.urdf_model.UrdfRobotModel`) and the seed model's generated code
   (``load_model(robot)``); target for the generated model's forward dynamics: ≤ 20 µs;
 - 256 arms: :class:`~armbench.envs.backends.AnalyticBackend` (numpy, RK4, 1 ms) with each model, in arm-steps/s;
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
     t_float, t_np = machine_figures(args.repeats)
     print(f"machine: {t_float:.1f} ns per Python float multiply-add, {t_np:.2f} µs per numpy multiply of 256 "
           f"float64 (medians, this run)")
-    labels = {"generated": "generated URDF (numpy)", "pybullet": "URDF via PyBullet", "seed": "seed generated code"}
+    labels = {"generated": "generated URDF (numba)", "pybullet": "URDF via PyBullet", "seed": "seed generated code"}
     for robot in args.robots:
         models = {"generated": load_generated_urdf_model(robot), "pybullet": UrdfRobotModel(robot),
                   "seed": load_model(robot)}

@@ -59,7 +59,16 @@ def scenario_disturbances(robot: str, name: str) -> list[dict[str, Any]]:
 
 
 def scenario_env_kwargs(robot: str, name: str, **overrides: Any) -> dict[str, Any]:
-    """Keyword arguments of ``TrackingEnv`` for ``robot`` under scenario ``name``; ``overrides`` win."""
+    """Keyword arguments of ``TrackingEnv`` for ``robot`` under scenario ``name``; ``overrides`` win (each must be
+    an option of ``TrackingEnv``, else ``ValueError`` listing them; their values are checked by the env)."""
+    import inspect
+
+    from armbench.envs.tracking_env import TrackingEnv
+
+    options = [p for p in inspect.signature(TrackingEnv.__init__).parameters if p not in ("self", "robot")]
+    unknown = sorted(set(overrides) - set(options))
+    if unknown:
+        raise ValueError(f"scenario {name!r}: unknown TrackingEnv option(s) {unknown}; accepted: {options}")
     kwargs: dict[str, Any] = dict(robot=robot, episode_seconds=EPISODE_SECONDS, physics_dt=PHYSICS_DT,
                                   disturbance=scenario_disturbances(robot, name))
     kwargs.update(overrides)

@@ -7,9 +7,12 @@ it (``env.unwrapped``) between episodes:
 - one **sub-step controller** (:class:`SubStepController`; ``TrackingEnv(substep_controller=...)`` or
   :meth:`TrackingEnv.set_substep_controller`): ``reset()`` at every env reset, then at every physics step
   ``torque(t, q, qd, ref)`` from the *measured* state (sensor disturbances applied) and the reference at the
-  step's start; its torque (N·m, all joints) is added to the action's. A baseline controller runs this way
-  (:class:`armbench.baselines.ControllerDrive`), and so does the base of a residual agent, under the agent's
-  held action (:class:`armbench.agents.ResidualWrapper`).
+  step's start; its torque (N·m, all joints, shape ``(n,)``: another shape raises ``ValueError``) is added to the
+  action's. A baseline controller runs this way (:class:`armbench.baselines.ControllerDrive`), and so does the base
+  of a residual agent, under the agent's held action (:class:`armbench.agents.ResidualWrapper`). A sub-step
+  controller may name the robot it was built for (a ``robot`` attribute, e.g. ``"puma560"``) and its number of
+  joints (``n_dof``): the env refuses one that names another robot. If it raises, the step stops midway and the env
+  refuses to step again until reset (:class:`armbench.envs.tracking_env.ResetNeeded`).
 - any number of **physics observers** (:class:`PhysicsObserver`; :meth:`TrackingEnv.add_physics_observer`,
   :meth:`~TrackingEnv.remove_physics_observer`): ``observe(t, q, qd, tau_commanded, tau_applied)`` before every
   physics step with the *true* state at its start and the torques held over it (commanded: action + sub-step
@@ -52,7 +55,7 @@ class PhysicsObserver(Protocol):
 def check_substep_controller(obj: object) -> SubStepController | None:
     """``obj`` if it is ``None`` or implements :class:`SubStepController`, else ``ValueError``."""
     if obj is not None and not (callable(getattr(obj, "torque", None)) and callable(getattr(obj, "reset", None))):
-        raise ValueError(f"substep_controller must implement reset() and torque(t, q, qd, ref) "
+        raise ValueError(f"TrackingEnv: substep_controller must implement reset() and torque(t, q, qd, ref) "
                          f"(armbench.envs.substep.SubStepController), got {type(obj).__name__}")
     return obj  # type: ignore[return-value]
 
@@ -60,8 +63,8 @@ def check_substep_controller(obj: object) -> SubStepController | None:
 def check_physics_observer(obj: object) -> PhysicsObserver:
     """``obj`` if it implements :class:`PhysicsObserver`, else ``ValueError``."""
     if not callable(getattr(obj, "observe", None)):
-        raise ValueError(f"a physics observer must implement observe(t, q, qd, tau_commanded, tau_applied) "
-                         f"(armbench.envs.substep.PhysicsObserver), got {type(obj).__name__}")
+        raise ValueError(f"TrackingEnv: a physics observer must implement observe(t, q, qd, tau_commanded, "
+                         f"tau_applied) (armbench.envs.substep.PhysicsObserver), got {type(obj).__name__}")
     return obj  # type: ignore[return-value]
 
 

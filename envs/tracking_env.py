@@ -5,18 +5,30 @@
 
 from __future__ import annotations
 
+import copy
 import math
-from collections.abc import Callable, Sequence
-from typing import Any
+import numbers
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NoReturn
 
 import gymnasium as gym
 import numpy as np
-from armbench.core.robots import robot_spec
+from armbench.core.robots import ROBOTS, robot_spec
 from armbench.envs.backends import make_backend
 from armbench.envs.backends.analytic import INTEGRATORS
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
-from armbench.envs.dynamics import RobotModel, controller_model, load_model
-from armbench.envs.references import Reference, make_reference
+from armbench.envs.dynamics import SOURCES, ParameterSet, RobotModel, controller_model, load_model
+from armbench.envs.references import (
+    KIND_NAMES,
+    REFERENCE_NAMES,
+    Reference,
+    check_within_limits,
+    limit_violations,
+    make_reference,
+    real_number,
+    real_vector,
+    show,
+)
 from armbench.envs.substep import (
     PhysicsObserver,
     SubStepController,
@@ -30,6 +42,50 @@ DEFAULT_REWARD_WEIGHTS = {"error": 100.0, "effort": 1e-3, "rate": 1e-2}
 DIVERGED_PENALTY = 100.0
 #: every observation entry lies in [-OBS_BOUND, OBS_BOUND] (SI units; far beyond any non-diverged state)
 OBS_BOUND = 1e4
+#: the references that end at ``q_final``
+POINT_TO_POINT = ("step", "ramp", "quintic")
+#: largest accepted render_width / render_height, pixels
+MAX_RENDER_SIZE = 4096
+#: how far a ratio of times may be from a whole number and still count as one (float rounding)
+WHOLE_TOLERANCE = 1e-9
+
+
+class ResetNeeded(gym.error.ResetNeeded, RuntimeError):
+    """:meth:`TrackingEnv.step` refused: the env must be reset first (never reset, closed, or a previous step or
+    reset raised midway and left the plant and the episode clock out of step)."""
+
+
+def _fail(option: str, expected: str, value: Any) -> NoReturn:
+    raise ValueError(f"TrackingEnv: {option} must be {expected}, got {show(value)}")
+
+
+def _choice(option: str, value: Any, accepted: Sequence[Any]) -> Any:
+    if not (value is None or isinstance(value, str)) or value not in accepted:
+        raise ValueError(f"TrackingEnv: unknown {option} {show(value)}; accepted: {list(accepted)}")
+    return value
+
+
+def _positive(option: str, value: Any, unit: str) -> float:
+    """``value`` as a float if it is a finite real number > 0 (``unit`` for the message)."""
+    try:
+        v = real_number(option, value)
+    except ValueError:
+        v = math.nan
+    if not v > 0:
+        _fail(option, f"a finite number > 0 ({unit})", value)
+    return v
+
+
+def _whole(ratio: float) -> bool:
+    return ratio >= 1 - WHOLE_TOLERANCE and abs(ratio - round(ratio)) < WHOLE_TOLERANCE * max(1.0, ratio)
+
+
+def _pixels(option: str, value: Any) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral) or \
+            not 1 <= value <= MAX_RENDER_SIZE:
+        _fail(option, f"an integer from 1 to {MAX_RENDER_SIZE} (pixels)", value)
+    return int(value)
+
 
 class TrackingEnv(gym.Env):
     r"""Track a joint-space reference with joint torques, on the PyBullet plant or the seeds' analytic model.
@@ -43,8 +99,8 @@ class TrackingEnv(gym.Env):
     ## Action space
     ``Box(-1, 1, (n_active,), float32)``: the torque of each active joint as a fraction of its torque limit
     (τ_i = a_i · τ_max,i, N·m). Out-of-range entries are clipped (and counted in ``info["action_clipped"]``);
-    a non-finite or wrongly shaped action raises ``ValueError``. Locked joints (``active_joints``) get no torque
-    and stay at their initial position.
+    a non-finite, complex, non-numeric or wrongly shaped action raises ``ValueError`` and leaves the env as it was.
+    Locked joints (``active_joints``) get no torque and stay at their initial position.
 
     ## Observation space
     ``Box(-1e4, 1e4, (k · n_active,), float64)``: the chosen ``observation`` terms, each over the active joints,
@@ -92,6 +148,20 @@ class TrackingEnv(gym.Env):
 
     ``reset`` returns in its info the drawn parameters of every disturbance (``info["disturbance_parameters"]``).
 
+    ## Checks
+    Every option is checked at construction: a bad value raises ``ValueError`` with one line naming the option and
+    what was expected (e.g. ``TrackingEnv: physics_dt must be a finite number > 0 (s), got 0``); so is every
+    disturbance (a dry-run reset on this robot). With ``check_reference_limits`` (default) the reference is sampled at
+    every physics step of the episode and must keep each active joint within its position limits and below its speed
+    limit (``self.limits``, the seed model's), and the initial state must lie within them too (a callable
+    ``initial_state`` is checked at each reset); the error names each joint, how far and when. A callable reference
+    is called once per physics step at construction for this check.
+
+    ``step`` raises :class:`ResetNeeded` (a ``RuntimeError``) before the first ``reset``, after ``close``, and after
+    a ``step`` or ``reset`` that raised midway (e.g. a sub-step controller's error: the plant may then be ahead of
+    the episode clock); ``reset`` makes the env usable again. A rejected action is checked before anything moves and
+    needs no reset.
+
     ## Arguments
     :param robot: ``"puma560"`` or ``"prob"``.
     :param backend: ``"pybullet"`` (the URDF plant, default) or ``"analytic"`` (the seeds' own model).
@@ -101,23 +171,28 @@ class TrackingEnv(gym.Env):
     :param reference: ``"step"``, ``"ramp"`` (seeds 001/003, home → ``q_final``), ``"sine"`` (θd = sin(πt), seed
         002), ``"quintic"`` (point to point), a list of ``(t, q)`` waypoints, or a callable ``t -> (q, qd, qdd)``.
         Default per robot: PUMA a 2 s quintic move; P-Rob the seed 002 sine.
-    :param q_final: final position of step/ramp/quintic (rad).
+    :param q_final: final position of step/ramp/quintic (rad); refused with any other reference (it would be
+        ignored).
     :param move_seconds: duration of the ramp/quintic move (s).
-    :param episode_seconds: episode length (s), default 5.
+    :param episode_seconds: episode length (s), a whole multiple of ``control_dt``; default 5.
     :param physics_dt: physics step (s), default 0.001.
     :param control_dt: control period (s), a whole multiple of ``physics_dt``; default ``physics_dt``.
     :param initial_state: see Starting state.
-    :param active_joints: 0-based indices of the joints the action drives (default all); the others are locked
-        (seed 001: ``(0, 1, 2)``).
+    :param active_joints: 0-based indices of the joints the action drives, distinct and in increasing order (the
+        order of the action's entries; default all); the others are locked (seed 001: ``(0, 1, 2)``).
     :param disturbance: one disturbance spec or a list (names, dicts, or objects; see
         :func:`armbench.envs.disturbances.make_disturbances`).
-    :param observation: the observation terms, from ``q, qd, q_ref, qd_ref, qdd_ref, e, ed, ie``.
+    :param observation: the observation terms, distinct, from ``q, qd, q_ref, qd_ref, qdd_ref, e, ed, ie``.
     :param reward_weights: overrides of ``{"error", "effort", "rate"}``.
     :param divergence_speed_factor: divergence bound on |q̇| as a multiple of the speed limits, default 5.
     :param render_mode: ``"rgb_array"`` (PyBullet TinyRenderer, headless) or ``"human"`` (a matplotlib window).
-    :param render_width: frame width (pixels). :param render_height: frame height (pixels).
+    :param render_width: frame width (pixels, 1 to 4096). :param render_height: frame height (pixels, 1 to 4096).
     :param substep_controller: a controller run at every physics step, its torque added to the action's
-        (:mod:`armbench.envs.substep`; also :meth:`set_substep_controller`).
+        (:mod:`armbench.envs.substep`; also :meth:`set_substep_controller`). One that names its ``robot`` must
+        name this env's.
+    :param check_reference_limits: check the reference and the initial state against the joint limits (see Checks);
+        ``False`` accepts a reference that leaves them (e.g. the PUMA 560 with ``reference="sine"``: sin(πt) takes
+        joint 2 above its 0.785 rad upper limit and joint 3 below its −0.785 rad lower limit, by 0.215 rad each).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -144,65 +219,83 @@ class TrackingEnv(gym.Env):
         render_width: int = 320,
         render_height: int = 240,
         substep_controller: SubStepController | None = None,
+        check_reference_limits: bool = True,
     ):
-        spec = robot_spec(robot)
-        if backend not in ("pybullet", "analytic"):
-            raise ValueError(f"unknown backend {backend!r}; accepted: ['pybullet', 'analytic']")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"unknown render_mode {render_mode!r}; accepted: {self.metadata['render_modes']}")
+        self._reset_needed: str | None = "step() called before reset()"
+        self._plant = None
+        self._view = None
+        self._figure = None
+        spec = robot_spec(_choice("robot", robot, tuple(ROBOTS)))
+        _choice("backend", backend, ("pybullet", "analytic"))
+        _choice("render_mode", render_mode, (None, *self.metadata["render_modes"]))
+        _choice("model_source", model_source, SOURCES)
         self.robot, self.backend_name, self.model_source = robot, backend, model_source
-        if integrator not in INTEGRATORS:
-            raise ValueError(f"unknown integrator {integrator!r}; accepted: {list(INTEGRATORS)}")
+        _choice("integrator", integrator, tuple(INTEGRATORS))
         if integrator != "rk4" and backend != "analytic":
-            raise ValueError(f"integrator {integrator!r} is the analytic backend's option (PyBullet integrates "
-                             "semi-implicitly itself); use backend='analytic'")
+            raise ValueError(f"TrackingEnv: integrator {integrator!r} is the analytic backend's option (PyBullet "
+                             "integrates semi-implicitly itself); use backend='analytic'")
         self.integrator = integrator
+        if not isinstance(check_reference_limits, (bool, np.bool_)):
+            _fail("check_reference_limits", "True or False", check_reference_limits)
+        self.check_reference_limits = bool(check_reference_limits)
         self.nominal = load_model(robot, source="seed")
         self.plant_model = load_model(robot, source=model_source) if backend == "analytic" else None
         n = self.n_dof = self.nominal.n_dof
         self.limits = self.nominal.limits
 
-        self.physics_dt = float(physics_dt)
-        self.control_dt = self.physics_dt if control_dt is None else float(control_dt)
+        self.physics_dt = _positive("physics_dt", physics_dt, "s")
+        self.control_dt = self.physics_dt if control_dt is None else _positive("control_dt", control_dt, "s")
         ratio = self.control_dt / self.physics_dt
-        if not (self.physics_dt > 0 and ratio >= 1 and abs(ratio - round(ratio)) < 1e-9):
-            raise ValueError(f"control_dt ({control_dt}) must be a whole multiple of physics_dt ({physics_dt})")
+        if not _whole(ratio):
+            _fail("control_dt", f"a whole multiple of physics_dt ({self.physics_dt:g} s)", control_dt)
         self.decimation = int(round(ratio))
-        if not episode_seconds > 0:
-            raise ValueError(f"episode_seconds must be positive, got {episode_seconds!r}")
+        _positive("episode_seconds", episode_seconds, "s")
+        if not _whole(episode_seconds / self.control_dt):
+            _fail("episode_seconds", f"a whole multiple (>= 1) of control_dt ({self.control_dt:g} s)", episode_seconds)
         self.episode_steps = int(round(episode_seconds / self.control_dt))
 
-        active = tuple(range(n)) if active_joints is None else tuple(int(j) for j in active_joints)
-        if not active or len(set(active)) != len(active) or any(not 0 <= j < n for j in active):
-            raise ValueError(f"active_joints must be distinct indices in 0..{n - 1}, got {active_joints!r}")
+        active = self._active_joints(active_joints, n)
         self.active = np.array(sorted(active))
         self.locked = tuple(j for j in range(n) if j not in active)
 
         self._initial_state = initial_state
         self._q_home = np.array(spec.q_home, dtype=np.float64)
         q_home = self._draw_initial(np.random.default_rng(0))[0] if not callable(initial_state) else self._q_home
-        reference = spec.reference if reference is None else reference
-        q_final = q_final if q_final is not None else spec.q_final
-        q_final = None if q_final is None else np.asarray(q_final, dtype=np.float64)
-        move = spec.move_seconds if move_seconds is None else move_seconds
-        self._reference: Reference = make_reference(reference, n, q_home, q_final, move)
+        self._reference: Reference = self._make_reference(spec, reference, q_final, move_seconds, q_home)
         self._q_lock = np.asarray(q_home, dtype=np.float64).copy()  # re-set at each reset
 
-        unknown = [t for t in observation if t not in OBSERVATION_TERMS]
-        if unknown or not observation:
-            raise ValueError(f"unknown observation term(s) {unknown}; accepted: {list(OBSERVATION_TERMS)}")
-        self.observation_terms = tuple(observation)
+        if isinstance(observation, (str, bytes)) or not isinstance(observation, (Sequence, np.ndarray)):
+            _fail("observation", f"a list of terms from {list(OBSERVATION_TERMS)}", observation)
+        terms = list(observation)
+        unknown = [t for t in terms if not isinstance(t, str) or t not in OBSERVATION_TERMS]
+        if unknown or not terms:
+            raise ValueError(f"TrackingEnv: unknown observation term(s) {unknown}; accepted: "
+                             f"{list(OBSERVATION_TERMS)}")
+        if len(set(terms)) != len(terms):
+            _fail("observation", "a list of distinct terms", observation)
+        self.observation_terms = tuple(terms)
         weights = dict(DEFAULT_REWARD_WEIGHTS)
+        if reward_weights is not None and not isinstance(reward_weights, Mapping):
+            _fail("reward_weights", f"a dict of weights {list(weights)}", reward_weights)
         for k, v in (reward_weights or {}).items():
-            if k not in weights:
-                raise ValueError(f"unknown reward weight {k!r}; accepted: {list(weights)}")
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"reward weight {k!r} must be finite and >= 0, got {v!r}")
+            if not isinstance(k, str) or k not in weights:
+                raise ValueError(f"TrackingEnv: unknown reward_weights key {show(k)}; accepted: {list(weights)}")
+            try:
+                w = real_number(k, v)
+            except ValueError:
+                w = math.nan
+            if not w >= 0:
+                _fail(f"reward_weights[{k!r}]", "a finite number >= 0", v)
             weights[k] = float(v)
         self.reward_weights = weights
-        self.divergence_speed = float(divergence_speed_factor) * self.limits.velocity
+        self.divergence_speed = _positive("divergence_speed_factor", divergence_speed_factor,
+                                          "a multiple of the speed limits") * self.limits.velocity
 
+        self._nominal_params: ParameterSet | None = None
         self.disturbances = make_disturbances(disturbance)
+        ctx = self._disturbance_context() if self.disturbances else None
+        for d in self.disturbances:  # a dry run on this robot (on a copy): what only reset can check fails now
+            copy.copy(d).reset(np.random.default_rng(0), ctx)
         self._by_kind = {k: [d for d in self.disturbances if d.kind == k] for k in ("command", "torque", "sensor",
                                                                                    "plant")}
         names = [d.name for d in self.disturbances]
@@ -215,17 +308,18 @@ class TrackingEnv(gym.Env):
                                             dtype=np.float64)
         self.torque_scale = self.limits.torque[self.active]
 
-        self._substep_controller = check_substep_controller(substep_controller)
+        self._substep_controller = self._check_substep(substep_controller)
         self._physics_observers: list[PhysicsObserver] = []
-        self.render_mode, self.render_width, self.render_height = render_mode, int(render_width), int(render_height)
-        self._plant = None
+        self.render_mode = render_mode
+        self.render_width, self.render_height = _pixels("render_width", render_width), _pixels("render_height",
+                                                                                            render_height)
         self._plant_key = None
         self._step_count = 0
-        self._view = None
-        self._figure = None
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q_d, qd_d, qdd_d) at time ``t`` (s); locked joints' reference is their lock position at rest."""
+        """(q_d, qd_d, qdd_d) at time ``t`` (s, finite); locked joints' reference is their lock position at rest."""
+        if type(t) is not float or not math.isfinite(t):
+            t = real_number("TrackingEnv.reference: t (s)", t)
         q_d, qd_d, qdd_d = self._reference(t)
         if self.locked:
             lock = list(self.locked)
@@ -252,8 +346,19 @@ class TrackingEnv(gym.Env):
     def set_substep_controller(self, controller: SubStepController | None) -> SubStepController | None:
         """Run ``controller`` at every physics step from the next step on, reset at every env reset (``None``:
         none); returns the previous one."""
-        previous, self._substep_controller = self._substep_controller, check_substep_controller(controller)
+        previous, self._substep_controller = self._substep_controller, self._check_substep(controller)
         return previous
+
+    def _check_substep(self, controller: Any) -> SubStepController | None:
+        controller = check_substep_controller(controller)
+        robot, n = getattr(controller, "robot", None), getattr(controller, "n_dof", None)
+        if isinstance(robot, str) and robot != self.robot:
+            raise ValueError(f"TrackingEnv: substep_controller drives the {robot!r} robot but this env is "
+                             f"{self.robot!r}; build its controller on this env's model (env.controller_model())")
+        if isinstance(n, numbers.Integral) and n != self.n_dof:
+            raise ValueError(f"TrackingEnv: substep_controller drives {n} joints but this env's robot has "
+                             f"{self.n_dof}")
+        return controller
 
     def add_physics_observer(self, observer: PhysicsObserver) -> None:
         """Call ``observer.observe(t, q, qd, tau_commanded, tau_applied)`` before every physics step."""
@@ -261,6 +366,8 @@ class TrackingEnv(gym.Env):
 
     def remove_physics_observer(self, observer: PhysicsObserver) -> None:
         """Stop calling ``observer`` (``ValueError`` if it was not added)."""
+        if observer not in self._physics_observers:
+            raise ValueError(f"TrackingEnv: remove_physics_observer: {type(observer).__name__} was not added")
         self._physics_observers.remove(observer)
 
     @property
@@ -269,20 +376,96 @@ class TrackingEnv(gym.Env):
         return self._measured
 
     # -- construction helpers -----------------------------------------------------------------------------------
+    @staticmethod
+    def _active_joints(active_joints: Any, n: int) -> tuple[int, ...]:
+        if active_joints is None:
+            return tuple(range(n))
+        expected = f"a non-empty list of distinct integer joint indices in 0..{n - 1}, in increasing order"
+        if isinstance(active_joints, (str, bytes)) or not isinstance(active_joints, (Sequence, np.ndarray)):
+            _fail("active_joints", expected, active_joints)
+        items = list(np.asarray(active_joints).ravel()) if isinstance(active_joints, np.ndarray) else list(
+            active_joints)
+        if not items or any(isinstance(j, (bool, np.bool_)) or not isinstance(j, numbers.Integral) for j in items):
+            _fail("active_joints", expected, active_joints)
+        active = tuple(int(j) for j in items)
+        if any(not 0 <= j < n for j in active) or any(b <= a for a, b in zip(active, active[1:], strict=False)):
+            _fail("active_joints", expected, active_joints)
+        return active
+
+    def _make_reference(self, spec: Any, reference: Any, q_final: Any, move_seconds: Any,
+                        q_home: np.ndarray) -> Reference:
+        n = self.n_dof
+        kind = spec.reference if reference is None else reference
+        if not (callable(kind) or isinstance(kind, str) or (isinstance(kind, Sequence) and not isinstance(
+                kind, (bytes, bytearray)))):
+            _fail("reference", f"one of {list(REFERENCE_NAMES)}, a list of (t, q) waypoints or a callable "
+                               "t -> (q, qd, qdd)", kind)
+        if isinstance(kind, str):
+            _choice("reference", kind, REFERENCE_NAMES)
+        if q_final is not None:
+            q_final = real_vector("TrackingEnv: q_final", q_final, n, "rad")
+            if kind not in POINT_TO_POINT:
+                what = kind if isinstance(kind, str) else type(kind).__name__
+                raise ValueError(f"TrackingEnv: q_final is used only by the {list(POINT_TO_POINT)} references, got "
+                                 f"it with reference {what!r}")
+        elif kind in POINT_TO_POINT:
+            if spec.q_final is None:
+                raise ValueError(f"TrackingEnv: reference {kind!r} needs q_final ({n} joint positions, rad)")
+            q_final = np.asarray(spec.q_final, dtype=np.float64)
+        move = spec.move_seconds if move_seconds is None else _positive("move_seconds", move_seconds, "s")
+        try:
+            ref = make_reference(kind, n, q_home, q_final, move)
+        except ValueError as exc:
+            raise ValueError(f"TrackingEnv: reference: {exc}") from None
+        if self.check_reference_limits:
+            times = np.arange(self.episode_steps * self.decimation + 1) * self.physics_dt
+            check_within_limits(ref, times, self.limits, self.active.tolist(), what="TrackingEnv: the reference",
+                                hint=" (check_reference_limits=False accepts it)")
+        return ref
+
     def _draw_initial(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         spec, n = self._initial_state, self.n_dof
+        what = "initial_state"
         if spec is None:
             q, qd = self._q_home, np.zeros(n)
         elif callable(spec):
-            q, qd = spec(rng)
+            out, what = spec(rng), "initial_state(rng)"
+            if isinstance(out, (str, bytes)) or not isinstance(out, (Sequence, np.ndarray)) or len(out) != 2:
+                _fail("initial_state(rng)", f"a pair (q, qd) of {n} joint positions (rad) and speeds (rad/s)", out)
+            q, qd = out
         elif isinstance(spec, tuple) and len(spec) == 2:
             q, qd = spec
         else:
             q, qd = spec, np.zeros(n)
-        q, qd = np.asarray(q, dtype=np.float64), np.asarray(qd, dtype=np.float64)
-        if q.shape != (n,) or qd.shape != (n,) or not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise ValueError(f"initial_state must give finite q and qd of shape ({n},); got {q.shape}, {qd.shape}")
-        return q.copy(), qd.copy()
+        expected = f"None, {n} joint positions (rad), a pair (q, qd) of them or a callable rng -> (q, qd)"
+        if isinstance(spec, (str, bytes, Mapping)) or (spec is not None and not callable(spec) and not isinstance(
+                spec, (Sequence, np.ndarray))):
+            _fail("initial_state", expected, spec)
+        q = real_vector(f"TrackingEnv: {what}'s q", q, n, "rad")
+        qd = real_vector(f"TrackingEnv: {what}'s qd", qd, n, "rad/s")
+        if self.check_reference_limits:
+            lim = self.limits
+            problems = limit_violations(np.zeros(1), q[None, :], qd[None, :], lim.position_low, lim.position_high,
+                                        lim.velocity, range(n), what="starts at")
+            if problems:
+                raise ValueError(f"TrackingEnv: {what} leaves the joint limits: " + "; ".join(problems)
+                                 + " (check_reference_limits=False accepts it)")
+        return q, qd
+
+    def _nominal_plant_params(self) -> ParameterSet:
+        """The nominal parameter set of the plant's model (the URDF plant's on PyBullet), read once."""
+        if self._nominal_params is None:
+            if self.backend_name == "pybullet":
+                from armbench.envs.dynamics.urdf_model import nominal_parameters
+
+                self._nominal_params = nominal_parameters(self.robot)  # mass_scale_i, rotor_i
+            else:
+                self._nominal_params = self.plant_model.params
+        return self._nominal_params
+
+    def _disturbance_context(self) -> DisturbanceContext:
+        return DisturbanceContext(self.robot, self.backend_name, self.n_dof, self.physics_dt,
+                                  self.limits.torque.copy(), self._jacobian, self._nominal_plant_params())
 
     def _jacobian(self, q: np.ndarray) -> np.ndarray:
         return self._robot_view().jacobian(q)
@@ -296,14 +479,8 @@ class TrackingEnv(gym.Env):
 
     def _build_plant(self, rng: np.random.Generator):
         """(Re)build the backend for this episode's plant disturbances."""
-        if self.backend_name == "pybullet":
-            from armbench.envs.dynamics.urdf_model import nominal_parameters
-
-            nominal_params = nominal_parameters(self.robot)  # mass_scale_i, rotor_i
-        else:
-            nominal_params = self.plant_model.params
-        ctx = DisturbanceContext(self.robot, self.backend_name, self.n_dof, self.physics_dt,
-                                 self.limits.torque.copy(), self._jacobian, nominal_params)
+        nominal_params = self._nominal_plant_params()
+        ctx = self._disturbance_context()
         for d in self.disturbances:
             d.reset(rng, ctx)
         params, options = nominal_params, {}
@@ -327,6 +504,13 @@ class TrackingEnv(gym.Env):
 
     # -- gym API ------------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if options:
+            raise ValueError(f"TrackingEnv: reset() takes no options, got {show(options)}")
+        if seed is not None:
+            if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+                _fail("reset()'s seed", "None or an integer >= 0", seed)
+            seed = int(seed)
+        self._reset_needed = "the last reset() raised before it completed; call reset() again"
         super().reset(seed=seed)
         rng = self.np_random
         self._build_plant(rng)
@@ -344,7 +528,9 @@ class TrackingEnv(gym.Env):
         info = {"disturbance_parameters": {k: d.episode_parameters()
                                            for k, d in zip(self._disturbance_keys, self.disturbances, strict=True)},
                 "time": 0.0, "diverged": False}
-        return self._observation(0.0), info
+        obs = self._observation(0.0)
+        self._reset_needed = None
+        return obs, info
 
     def _measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         for d in self._by_kind["sensor"]:
@@ -361,17 +547,39 @@ class TrackingEnv(gym.Env):
         return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
 
     def _check_action(self, action) -> tuple[np.ndarray, int]:
-        a = np.asarray(action, dtype=np.float64)
+        try:
+            raw = np.asarray(action)
+        except (TypeError, ValueError):  # e.g. a ragged list
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iuf":
+            raise ValueError(f"TrackingEnv: action must be real numbers (normalised torques of joints "
+                             f"{self.active.tolist()}, in [-1, 1]), got {KIND_NAMES.get(raw.dtype.kind, 'objects')}: "
+                             f"{show(action)}")
+        a = np.asarray(raw, dtype=np.float64)
         if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} (normalised torques of joints "
-                             f"{self.active.tolist()}), got shape {a.shape}: {action!r}")
+            raise ValueError(f"TrackingEnv: action must have shape {self.action_space.shape} (normalised torques of "
+                             f"joints {self.active.tolist()}), got shape {a.shape}: {show(action)}")
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite (values in [-1, 1] × torque limit), got {a.tolist()}")
+            raise ValueError(f"TrackingEnv: action must be finite (values in [-1, 1] × torque limit), got "
+                             f"{a.tolist()}")
         clipped = np.clip(a, -1.0, 1.0)
         return clipped, int(np.count_nonzero(clipped != a))
 
     def step(self, action):
-        a, n_clipped = self._check_action(action)
+        if self._reset_needed is not None:
+            raise ResetNeeded(f"TrackingEnv: {self._reset_needed}")
+        a, n_clipped = self._check_action(action)  # before anything moves: a rejected action needs no reset
+        try:
+            return self._step(a, n_clipped)
+        except BaseException as exc:
+            plant_time = self._plant.time if self._plant is not None else math.nan
+            self._reset_needed = (f"the previous step() raised {type(exc).__name__} midway (plant at t = "
+                                  f"{plant_time:.6g} s, episode clock at {self.time:.6g} s); call reset() before "
+                                  "stepping again")
+            exc.add_note("TrackingEnv: the env needs reset() before it can step again")
+            raise
+
+    def _step(self, a: np.ndarray, n_clipped: int):
         n = self.n_dof
         tau_action = np.zeros(n)
         tau_action[self.active] = a * self.torque_scale
@@ -386,8 +594,11 @@ class TrackingEnv(gym.Env):
             tau = tau_action
             if self._substep_controller is not None:
                 qm, qdm = self._measure(q, qd)
-                tau = tau + np.asarray(self._substep_controller.torque(t, qm, qdm, self.reference(t)),
-                                       dtype=np.float64)
+                tau_sub = np.asarray(self._substep_controller.torque(t, qm, qdm, self.reference(t)), dtype=np.float64)
+                if tau_sub.shape != tau.shape:
+                    raise ValueError(f"TrackingEnv: the sub-step controller's torque must have shape {tau.shape} "
+                                     f"(N·m, every joint), got {tau_sub.shape}")
+                tau = tau + tau_sub
             sums["commanded"] += tau
             tau_commanded = tau
             for key, d in zip(self._disturbance_keys, self.disturbances, strict=True):
@@ -467,6 +678,7 @@ class TrackingEnv(gym.Env):
         return None
 
     def close(self):
+        self._reset_needed = "step() called after close(); call reset() to start a new episode"
         if self._plant is not None:
             self._plant.close()
             self._plant = None

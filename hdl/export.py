@@ -44,6 +44,10 @@ class ExportConfig:
 
     robot: str = "puma560"
     controller: str = "smc-cf"
+    #: the model of a model-based law (smc-full, ctc-pd): "plant" or "paper" (armbench.envs.dynamics.
+    #: CONTROLLER_MODELS); their front ends lower "paper" only and refuse "plant" (frontends.smc_full). The
+    #: model-free laws (smc-cf, pd) and policies use no model. best:STUDY_DIR takes the study's.
+    model: str = "plant"
     out: str = "build/hdl"
     joints: int = 6
     scenario: str = "nominal"
@@ -74,14 +78,57 @@ class ExportConfig:
     placer: str | None = None
     overrides: Mapping[str, int] = dataclasses.field(default_factory=dict)
 
+    def __post_init__(self) -> None:
+        """Every field checked against its range (``ValueError`` naming the first bad one)."""
+        import math
+        import numbers
+
+        from armbench.core.robots import ROBOTS, check_robot
+        from armbench.envs.dynamics import check_controller_model
+
+        from .fixed import ROUNDINGS
+        from .synth import NEXTPNR_PLACERS
+
+        def integer(v: Any) -> bool:
+            return isinstance(v, numbers.Integral) and not isinstance(v, bool)
+
+        def positive(v: Any) -> bool:
+            return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+
+        check_robot(self.robot)
+        check_controller_model(self.model)
+        n_dof = ROBOTS[self.robot].n_dof
+        checks = [
+            ("controller", isinstance(self.controller, str) and bool(self.controller),
+             f"one of {', '.join(CONTROLLERS)}"),
+            ("joints", integer(self.joints) and 1 <= self.joints <= n_dof, f"an integer from 1 to {n_dof}"),
+            *((name, integer(getattr(self, name)) and getattr(self, name) >= 2, "a number of bits >= 2")
+              for name in ("input_width", "width", "output_width", "max_width")),
+            ("margin_bits", integer(self.margin_bits) and self.margin_bits >= 0, "an integer >= 0"),
+            ("rounding", self.rounding is None or self.rounding in ROUNDINGS, f"None or one of {ROUNDINGS}"),
+            ("gain_digits", self.gain_digits is None or (integer(self.gain_digits) and self.gain_digits >= 1),
+             "None (exact gains) or an integer >= 1"),
+            ("architecture", self.architecture in ARCHITECTURES, f"one of {ARCHITECTURES}"),
+            ("clock_mhz", positive(self.clock_mhz), "a finite number > 0 (MHz)"),
+            ("reuse", integer(self.reuse) and self.reuse >= 1, "an integer >= 1"),
+            ("vectors", integer(self.vectors) and self.vectors >= 1, "an integer >= 1"),
+            ("closed_loop_seconds", positive(self.closed_loop_seconds), "a finite number > 0 (s)"),
+            ("range_seconds", positive(self.range_seconds), "a finite number > 0 (s)"),
+            ("seed", integer(self.seed) and self.seed >= 0, "an integer >= 0"),
+            ("placer", self.placer is None or self.placer in NEXTPNR_PLACERS, f"None or one of {NEXTPNR_PLACERS}"),
+        ]
+        for name, ok, expected in checks:
+            if not ok:
+                raise ValueError(f"ExportConfig.{name} must be {expected}, got {getattr(self, name)!r}")
+
 
 def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, Any]]:
     """(float graph, format overrides the front end asks for, parameters for the header) of ``cfg.controller``.
 
     ``best:STUDY_DIR`` builds the study's best controller of ``cfg.robot`` with the gains the study used."""
-    spec, gains = cfg.controller, None
+    spec, gains, model = cfg.controller, None, cfg.model
     if spec.startswith("best:"):
-        spec, gains = resolve_best(Path(spec[5:]), cfg.robot)
+        spec, gains, model = resolve_best(Path(spec[5:]), cfg.robot)
     if spec == "smc-cf":
         from .frontends import smc_cf
 
@@ -110,8 +157,9 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         from .frontends import smc_full
 
         build = smc_full.build_ctc_dag if spec == "ctc-pd" else smc_full.build_dag
-        dag = build(cfg.robot, gains, joints=cfg.joints)
-        return dag, {}, {"controller": spec, "robot": cfg.robot, "joints": cfg.joints}
+        dag = build(cfg.robot, gains, joints=cfg.joints, model=model)
+        return dag, {}, {"controller": spec, "robot": cfg.robot, "joints": cfg.joints,
+                         "model": "paper (the seed paper's closed form)"}
     if spec.startswith("policy:"):
         raise ValueError("policies go through the layer-structured MLP path: use export(), which calls "
                          "export_policy() for 'policy:PATH'")
@@ -186,23 +234,30 @@ def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
     return dag
 
 
-def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | None]:
-    """(HDL controller spec, gains) of ``robot``'s best controller in ``study_dir/best.json``, with the study's gains:
-    the study's "smc-cf" (:mod:`armbench.baselines.smc`, with τ_eq) is the HDL's "smc-full", "pd" and "ctc-pd" are
-    themselves; a residual/rl agent is ``policy:RUN``."""
+def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | None, str]:
+    """(HDL controller spec, gains, controller model) of ``robot``'s best controller in ``study_dir/best.json``,
+    with the study's gains and model: the study's "smc-cf" (:mod:`armbench.baselines.smc`, with τ_eq) is the HDL's
+    "smc-full", "pd" and "ctc-pd" are themselves; a residual/rl agent is ``policy:RUN``. A best.json written before
+    the study recorded the model gives ``"paper"`` (the model those studies used)."""
     path = study_dir / "best.json"
     if not path.exists():
         raise ValueError(f"best:{study_dir}: no best.json there (written by the study)")
-    best = json.loads(path.read_text())
+    try:
+        best = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"best:{study_dir}: cannot read {path} ({exc})") from None
+    if not isinstance(best, dict) or not all(isinstance(v, dict) for v in best.values()):
+        raise ValueError(f"best:{study_dir}: {path} must map robot -> best controller (as the study writes it)")
     if robot not in best:
         raise ValueError(f"best:{study_dir}: best.json has no entry for robot {robot!r} (has {list(best)})")
     entry = best[robot]
     name, kind, run = entry.get("controller"), entry.get("kind"), entry.get("run")
+    model = entry.get("model", "paper")
     hdl_names = {"smc-cf": "smc-full", "pd": "pd", "ctc-pd": "ctc-pd"}
     if name in hdl_names and kind not in ("residual", "rl"):
-        return hdl_names[name], dict(entry.get("gains") or {}) or None
+        return hdl_names[name], dict(entry.get("gains") or {}) or None, model
     if kind in ("residual", "rl") and run:
-        return f"policy:{run}", None
+        return f"policy:{run}", None, model
     raise ValueError(f"best:{study_dir}: the best controller of {robot} is {name!r} (kind {kind!r}), which the HDL "
                      "generator cannot map; mapped: smc-cf (as smc-full), pd, ctc-pd, and residual/rl policies with a "
                      "run directory")

@@ -75,7 +75,8 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
     :raises ValueError: a missing range, an unknown override key, a format wider than ``max_width``.
     """
     for name, w in (("width", width), ("const_width", const_width), ("max_width", max_width),
-                    ("input_width", input_width or 2), ("output_width", output_width or 2)):
+                    ("input_width", 2 if input_width is None else input_width),
+                    ("output_width", 2 if output_width is None else output_width)):
         if not (isinstance(w, int) and w >= 2):
             raise ValueError(f"{name} must be an int ≥ 2, got {w!r}")
     labels = {node_label(dag, i): i for i in range(len(dag.nodes))}

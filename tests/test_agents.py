@@ -102,6 +102,7 @@ def test_interrupted_run_resumes_to_the_same_total(tmp_path, capsys):
     steps, _ = latest_checkpoint(run)
     assert steps == 700  # the interrupt's own checkpoint, beyond the periodic one at 400
     assert (run / "checkpoints" / "rl_model_replay_buffer_700_steps.pkl").is_file()
+    assert (run / "checkpoints" / "rl_model_700_steps.manifest.json").is_file()  # written last: the checkpoint is whole
     assert not (run / "model.zip").exists()
     with pytest.raises(ValueError, match="already holds a run"):
         train(cfg, run, progress=False)

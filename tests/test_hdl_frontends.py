@@ -103,14 +103,38 @@ def test_bad_input_names_the_cause(kwargs, match):
         smc_full.build_dag(**kwargs)
 
 
+@pytest.mark.parametrize("controller", ["smc-full", "ctc-pd"])
+def test_model_based_front_ends_lower_the_paper_model_only(controller, tmp_path):
+    """The controller's model is explicit: "plant" (ExportConfig's default, as everywhere) is refused with the
+    reason, never replaced by the paper model silently; a study's best.json that names the model is honoured."""
+    import json
+
+    from armbench.hdl.export import ExportConfig, build_controller
+
+    with pytest.raises(ValueError, match="closed-form model only.*--model paper"):
+        build_controller(ExportConfig(controller=controller))
+    assert build_controller(ExportConfig(controller=controller, model="paper"))[2]["model"].startswith("paper")
+    with pytest.raises(ValueError, match="unknown controller model"):
+        build_controller(ExportConfig(controller=controller, model="urdf"))
+    name = "smc-cf" if controller == "smc-full" else controller
+    for model, ok in (("plant", False), ("paper", True)):
+        (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": name, "kind": "baseline",
+                                                                    "model": model, "gains": {}, "run": None}}))
+        if ok:
+            build_controller(ExportConfig(controller=f"best:{tmp_path}"))
+        else:
+            with pytest.raises(ValueError, match="closed-form model only"):
+                build_controller(ExportConfig(controller=f"best:{tmp_path}"))
+
+
 @pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PATH (sudo apt-get install ghdl)")
 def test_smc_full_in_ghdl_bit_exact_and_closed_loop(tmp_path):
     """smc-full through the whole export at reuse 2 (shared multipliers, sin/cos tables read two stages later):
     bit-exact on 500 vectors, and 0.5 s of closed loop within 5 % of the float law."""
     from armbench.hdl.export import ExportConfig, export
 
-    cfg = ExportConfig(controller="smc-full", reuse=2, clock_mhz=100.0, vectors=500, closed_loop_seconds=0.5,
-                       synth=False, out=str(tmp_path))
+    cfg = ExportConfig(controller="smc-full", model="paper", reuse=2, clock_mhz=100.0, vectors=500,
+                       closed_loop_seconds=0.5, synth=False, out=str(tmp_path))
     report = export(cfg, progress=lambda msg: None)
     assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0, report["bit_exact"]
     assert report["bit_exact"]["golden_overflows"] > 0
@@ -166,3 +190,16 @@ def test_best_pd_of_a_study_exports_with_its_gains(tmp_path):
     assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0, report["bit_exact"]
     cl = report["closed_loop"]
     assert cl["passed_golden"] and cl["within_5_percent"] and "exact gains" in cl["reference"], cl
+
+
+@pytest.mark.parametrize("field, value", [
+    ("output_width", 0), ("width", 1), ("clock_mhz", float("nan")), ("clock_mhz", 0.0), ("joints", 7),
+    ("joints", 0), ("reuse", 0), ("closed_loop_seconds", float("inf")), ("gain_digits", 0), ("rounding", "up"),
+    ("seed", -1), ("model", "urdf"), ("robot", "ur5"), ("architecture", "systolic"), ("margin_bits", -1),
+])
+def test_export_config_refuses_values_out_of_range(field, value):
+    """Library callers get the same checks as the command line: no width of 0 silently becoming 18."""
+    from armbench.hdl.export import ExportConfig
+
+    with pytest.raises(ValueError, match=field if field not in ("model", "robot") else "unknown"):
+        ExportConfig(**{field: value})

@@ -230,6 +230,13 @@ def test_tuned_cells_use_the_tuned_gains(tmp_path, monkeypatch):
                                                                 kp=60.0, kv=15.0), rel=1e-9)
     report = (tmp_path / "report.md").read_text()
     assert "## Gain tuning" in report and "| puma560 | ctc-pd:tuned | ctc-pd | nominal | 2 |" in report
+    # a damaged job result is not taken as finished: moved aside and the job runs again (its cells are kept)
+    job = next((tmp_path / "jobs").glob("tune__puma560__ctc-pd*.json"))
+    job.write_text(job.read_text()[:40])
+    again = run_study(prof, tmp_path, robots=["puma560"], controllers=["ctc-pd", "ctc-pd:tuned"],
+                      scenarios=["nominal"], seeds=2, executor="serial", progress=False, plots=False)
+    assert again.run.jobs_run == 1 and again.run.cells_run == 0 and (tmp_path / "jobs" / f"{job.name}.bad").is_file()
+    assert json.loads(job.read_text())["gains"] == {"kp": 60.0, "kv": 15.0}
 
 
 def test_real_residual_agent_trained_by_the_study(tmp_path):

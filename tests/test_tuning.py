@@ -116,6 +116,22 @@ def test_torch_rollout_cost_equals_env_cost(task):
     np.testing.assert_allclose(res.cost.numpy(), ev.cost, rtol=1e-9)
 
 
+@pytest.mark.parametrize("task", ["tiny-puma-step", "puma-step-uncertain", "prob-sine-d2"])
+def test_torch_rollout_on_the_urdf_model_equals_the_pybullet_cost(task):
+    """The torch rollout of the plant model (the generated URDF model with rotor inertia, semi-implicit Euler)
+    reproduces PyBullet: the same cost as the env's PyBullet plant with the numpy controller on the same model,
+    mass scales drawn per seed included (puma-step-uncertain)."""
+    sc = get_task(task)
+    if sc.n_steps > 60:
+        sc = dataclasses.replace(sc, episode_seconds=60 * sc.dt)
+    model = load_model(sc.robot, "urdf")
+    name, gains = "ctc-pd", {"kp": 40.0, "kv": 9.0}
+    law = make_torch_law(name, model)
+    res = TorchRollout(sc, (0, 3), law, plant=model)({k: torch.tensor(v, dtype=F64) for k, v in gains.items()})
+    ev = env_costs(lambda: make_controller(name, model, **gains), sc, (0, 3), "pybullet")
+    np.testing.assert_allclose(res.cost.numpy(), ev.cost, rtol=1e-9)
+
+
 class _NoBar:
     """A progress bar that shows nothing (what ``_gradient_descent`` updates)."""
 
@@ -296,8 +312,14 @@ def test_settings_validate_every_field_and_round_trip():
     assert yaml.safe_load(yaml.safe_dump(s.to_dict())) == s.to_dict()  # plain data
     assert TuneSettings().n_iterations == 30 and TuneSettings(method="pso").n_iterations == 15
     assert TuneSettings(method="spsa", plant="analytic").reported_plant == "analytic"
-    assert TuneSettings(method="gd").reported_plant == "analytic"
+    assert TuneSettings(method="gd").reported_plant == "pybullet"  # the plant tuned for, whatever the method
+    assert TuneSettings(method="gd", plant="analytic").reported_plant == "analytic"
     assert TuneSettings(method="spsa").reported_plant == "pybullet"
+    # the controller's model: plant by default; a file without the field was tuned on the paper model
+    assert TuneSettings().model == "plant"
+    assert TuneSettings.from_dict({k: v for k, v in s.to_dict().items() if k != "model"}).model == "paper"
+    with pytest.raises(ValueError, match="model"):
+        TuneSettings(model="urdf")
     with pytest.raises(ValueError, match="unknown tuning setting"):
         TuneSettings.from_dict({"scenario": "puma-step"})
     # one line per bad field, each naming its field

@@ -227,7 +227,8 @@ def _checked_in_functions(robot: str) -> dict[str, str]:
     with open(path, encoding="utf-8") as fh:
         text = fh.read()
     tree = ast.parse(text)
-    return {fn.name: ast.get_source_segment(text, fn) + "\n" for fn in tree.body if isinstance(fn, ast.FunctionDef)}
+    return {fn.name: "".join(f"@{ast.unparse(d)}\n" for d in fn.decorator_list) + ast.get_source_segment(text, fn)
+            + "\n" for fn in tree.body if isinstance(fn, ast.FunctionDef)}
 
 
 def test_plant_and_urdf_inertia_tensors_agree(robot):
@@ -266,3 +267,32 @@ def test_checked_in_code_matches_a_fresh_derivation():
         assert unpack.sub(f"    {CONSTANTS_UNPACK} = k", checked_in[name]) == src, (
             f"{robot_name}: {name} differs from a fresh derivation; re-run the generator "
             "(python -m armbench.envs.dynamics.urdf_symbolic)")
+
+
+_INTERPRETED = """
+import sys, numpy as np
+from armbench.envs.dynamics.urdf_generated import load_generated_urdf_model
+m = load_generated_urdf_model(sys.argv[1])
+rng = np.random.default_rng(11)
+q, qd, tau = rng.normal(size=(3, 20, 6))
+np.save(sys.argv[2], np.concatenate([m.forward_dynamics(q, qd, tau).ravel(), m.mass_matrix(q[0]).ravel(),
+                                     m.bias(q[1], qd[1]), m.mass_matrix_and_bias(q, qd)[1].ravel()]))
+"""
+
+
+def test_compiled_code_gives_the_interpreted_bits(robot, tmp_path):
+    """The numba-compiled kernels (no fastmath) and the same generated code run as plain Python
+    (``NUMBA_DISABLE_JIT=1``, in a subprocess) agree bit for bit, one state and batches."""
+    import os
+    import subprocess
+    import sys
+
+    path = tmp_path / "interpreted.npy"
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    subprocess.run([sys.executable, "-c", _INTERPRETED, robot, str(path)], check=True, env=env, timeout=300)
+    m = load_generated_urdf_model(robot)
+    rng = np.random.default_rng(11)
+    q, qd, tau = rng.normal(size=(3, 20, 6))
+    compiled = np.concatenate([m.forward_dynamics(q, qd, tau).ravel(), m.mass_matrix(q[0]).ravel(),
+                               m.bias(q[1], qd[1]), m.mass_matrix_and_bias(q, qd)[1].ravel()])
+    np.testing.assert_array_equal(compiled, np.load(path))

@@ -9,9 +9,11 @@ disturbances are added after the clip.
 - :class:`TorchRollout` integrates B = (number of gain vectors) × (number of seeds) arms at once with
   :class:`armbench.envs.backends.TorchBatchedBackend` (float64; semi-implicit Euler by default, RK4 on request),
   the torch law of :mod:`~armbench.baselines.tuning.torch_laws` and the seeds' disturbance sequences drawn in
-  advance (:meth:`TuningTask.draw`). The cost is differentiable in the gains. When the plant is the nominal model
-  (no ``plant_uncertainty``), the plant's M(q) and h(q, q̇) at the start of a step are the ones the law has just
-  computed for M̂ and ĥ: they are reused (exact, and it halves the work with Euler).
+  advance (:meth:`TuningTask.draw`). The simulated plant is a nominal model (``plant``: the seed model, or the
+  URDF model the PyBullet plant integrates), perturbed per seed under ``plant_uncertainty``. The cost is
+  differentiable in the gains. When the plant is the law's own model unperturbed, the plant's M(q) and h(q, q̇)
+  at the start of a step are the ones the law has just computed for M̂ and ĥ: they are reused (exact, and it
+  halves the work with Euler).
 - :func:`env_costs` runs :class:`armbench.envs.tracking_env.TrackingEnv` (``backend="analytic"``: the seed model,
   RK4; ``"pybullet"``: the URDF plant) with the controller from ``make_controller`` as the env's torque hook.
 """
@@ -29,7 +31,7 @@ from armbench.baselines.tuning.cost import DIVERGED_PENALTY, CostWeights, episod
 from armbench.baselines.tuning.tasks import TuningTask
 from armbench.baselines.tuning.torch_laws import TorchLaw
 from armbench.envs.backends import TorchBatchedBackend
-from armbench.envs.dynamics import load_model
+from armbench.envs.dynamics import RobotModel
 
 #: divergence bound on |q̇|, as a multiple of the speed limits (the env's default)
 DIVERGENCE_SPEED_FACTOR = 5.0
@@ -88,24 +90,26 @@ class TorchRollout:
     :param weights: cost weights.
     :param integrator: ``"semi-implicit-euler"`` (default) or ``"rk4"``.
     :param threads: torch threads during the rollout (``None``: unchanged).
+    :param plant: the nominal model of the simulated plant (a :class:`~armbench.envs.dynamics.seed_model.
+        SymbolicRobotModel`: the seed model or the generated URDF model; default: the law's model).
     """
 
     def __init__(self, task: TuningTask, seeds: Sequence[int], law: TorchLaw, weights: CostWeights | None = None,
-                 integrator: str = "semi-implicit-euler", threads: int | None = 1):
+                 integrator: str = "semi-implicit-euler", threads: int | None = 1, plant: RobotModel | None = None):
         self.task = task
         self.seeds = tuple(int(s) for s in seeds)
         self.law = law
         self.weights = weights or CostWeights()
         self.integrator = integrator
         self.threads = threads
-        self.model = load_model(task.robot)
-        if law.model.robot != task.robot:
-            raise ValueError(f"the law's model is the {law.model.robot!r}'s but the task's robot is "
-                             f"{task.robot!r}")
+        self.model = law.model if plant is None else plant
+        for what, m in (("law's model", law.model), ("plant", self.model)):
+            if m.robot != task.robot:
+                raise ValueError(f"the {what} is the {m.robot!r}'s but the task's robot is {task.robot!r}")
         dt = torch.float64
         q_d, qd_d, qdd_d = task.reference_arrays()
         self._ref = tuple(torch.as_tensor(a, dtype=dt) for a in (q_d, qd_d, qdd_d))
-        draws = [task.draw(s) for s in self.seeds]
+        draws = [task.draw(s, self.model) for s in self.seeds]
         self._dist = torch.as_tensor(np.stack([d for d, _ in draws], axis=1), dtype=dt)  # (T, S, n)
         plant = [p for _, p in draws]
         self._plant_params = None if all(p is None for p in plant) else torch.as_tensor(
@@ -144,7 +148,7 @@ class TorchRollout:
     def _run(self, gains: dict[str, torch.Tensor], b: int, params: torch.Tensor | None, keep: bool) -> RolloutResult:
         sc = self.task
         backend = _ReusingBackend(self.model, b, dt=sc.dt, integrator=self.integrator, params=params)
-        if params is None:
+        if params is None and self.model is self.law.model:
             backend.law = self.law
         backend.reset(self._q0)
         law = self.law

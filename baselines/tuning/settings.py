@@ -17,6 +17,7 @@ from armbench.baselines.tuning.cost import CostWeights
 from armbench.core.files import to_plain
 from armbench.core.robots import check_robot
 from armbench.core.seeds import TUNE_HELD_OUT_SEEDS, TUNE_SEEDS, check_seeds
+from armbench.envs.dynamics import CONTROLLER_MODELS
 
 #: the tuning methods: gradient descent through the torch rollout, particle swarm, SPSA on the env's plant
 METHODS = ("gd", "pso", "spsa")
@@ -45,8 +46,13 @@ class TuneSettings:
     :param particles: swarm size (pso), >= 2.
     :param tune_seeds: the seeds the tuner sees.
     :param held_out_seeds: seeds it never sees (reporting only), disjoint from ``tune_seeds``.
-    :param plant: the env plant of spsa (and of pso without a torch law): ``"pybullet"`` or ``"analytic"``.
-    :param eval_plant: the plant of the reported costs (``None``: ``"analytic"`` for gd/pso, ``plant`` for spsa).
+    :param plant: the plant tuned for, ``"pybullet"`` or ``"analytic"``: the env plant of spsa (and of pso without
+        a torch law), and the plant whose nominal model the torch rollout of gd/pso simulates (``"pybullet"``: the
+        URDF model with rotor inertia, semi-implicit Euler as PyBullet; ``"analytic"``: the seed model).
+    :param eval_plant: the plant of the reported costs (``None``: ``plant``).
+    :param model: the controller's model, ``"plant"`` (the nominal model of ``plant``) or ``"paper"`` (the seed
+        paper's closed form): :data:`armbench.envs.dynamics.CONTROLLER_MODELS`. A tuned-gains file written
+        before the option existed was tuned with ``"paper"`` (:meth:`from_dict`).
     :param weights: cost weights.
     :param seed: seed of the optimiser's generator (pso, spsa; gd draws nothing), >= 0.
     :param integrator: the torch rollout's integrator (``"semi-implicit-euler"`` or ``"rk4"``).
@@ -68,6 +74,7 @@ class TuneSettings:
     held_out_seeds: tuple[int, ...] = TUNE_HELD_OUT_SEEDS
     plant: str = "pybullet"
     eval_plant: str | None = None
+    model: str = "plant"
     weights: CostWeights = dataclasses.field(default_factory=CostWeights)
     seed: int = 0
     integrator: str = "semi-implicit-euler"
@@ -127,6 +134,8 @@ class TuneSettings:
         check("plant", self.plant in PLANTS, f"unknown plant {self.plant!r}; accepted: {list(PLANTS)}")
         check("eval_plant", self.eval_plant is None or self.eval_plant in PLANTS,
               f"unknown eval_plant {self.eval_plant!r}; accepted: {list(PLANTS)}")
+        check("model", self.model in CONTROLLER_MODELS,
+              f"unknown controller model {self.model!r}; accepted: {list(CONTROLLER_MODELS)}")
         check("weights", isinstance(self.weights, CostWeights),
               f"must be a CostWeights, got {type(self.weights).__name__}")
         check("seed", _integer(self.seed) and self.seed >= 0, f"must be an integer >= 0, got {self.seed!r}")
@@ -144,8 +153,8 @@ class TuneSettings:
 
     @property
     def reported_plant(self) -> str:
-        """The plant of the reported costs: :attr:`eval_plant`, or ``plant`` for spsa and ``"analytic"`` else."""
-        return self.eval_plant or (self.plant if self.method == "spsa" else "analytic")
+        """The plant of the reported costs: :attr:`eval_plant`, or the plant tuned for (:attr:`plant`)."""
+        return self.eval_plant or self.plant
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists, numbers, strings; ``weights`` as a dict) for YAML/JSON."""
@@ -155,12 +164,13 @@ class TuneSettings:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TuneSettings:
-        """The settings of :meth:`to_dict`'s output (missing keys take the defaults)."""
+        """The settings of :meth:`to_dict`'s output (missing keys take the defaults, but a missing ``model`` is
+        ``"paper"``: settings recorded before the option existed tuned the paper model)."""
         names = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(data) - set(names))
         if unknown:
             raise ValueError(f"unknown tuning setting(s) {unknown}; accepted: {names}")
-        kwargs = dict(data)
+        kwargs = {"model": "paper", **dict(data)}
         if isinstance(kwargs.get("weights"), Mapping):
             kwargs["weights"] = CostWeights(**kwargs["weights"])
         return cls(**kwargs)

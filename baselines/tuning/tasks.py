@@ -55,7 +55,7 @@ import numpy as np
 from armbench.core.robots import ROBOTS
 from armbench.core.scenarios import scenario_names
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
-from armbench.envs.dynamics import load_model
+from armbench.envs.dynamics import RobotModel, load_model
 from armbench.envs.references import Reference, make_reference
 
 #: disturbance names whose torque depends on time only (so a seed's torque sequence can be drawn in advance)
@@ -173,9 +173,13 @@ class TuningTask:
         return out
 
     # -- per-seed draws for the torch rollout ------------------------------------------------------------------
-    def draw(self, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    def draw(self, seed: int, model: RobotModel | None = None) -> tuple[np.ndarray, np.ndarray | None]:
         """The seed's joint-torque disturbance sequence d (T, n), N·m (d[k] acts during step k, from t_k = k·dt),
         and the plant's parameter vector (P,) (``None``: nominal).
+
+        :param model: the plant's nominal model (default: the seed model, the analytic plant's): its torque
+            limits scale the disturbances, its parameters are the ones plant uncertainty draws, and a URDF model
+            (``source == "urdf"``) draws as the PyBullet plant does.
 
         Draws in the environment's order (:meth:`TrackingEnv.reset`): every disturbance's ``reset`` with the
         seed's generator, then the noise samples as the steps ask for them.
@@ -185,9 +189,12 @@ class TuningTask:
             raise ValueError(f"task {self.name!r}: disturbance(s) {bad} depend on the state; the torch rollout "
                              f"accepts only {list(TIME_ONLY_DISTURBANCES)} (use the env's plants: method 'spsa')")
         rng = np.random.default_rng(int(seed))
-        model = load_model(self.robot)
+        model = load_model(self.robot) if model is None else model
+        if model.robot != self.robot:
+            raise ValueError(f"task {self.name!r} is on robot {self.robot!r}, the model is the {model.robot!r}'s")
         n = self.n_dof
-        ctx = DisturbanceContext(self.robot, "analytic", n, self.dt, np.asarray(model.limits.torque, dtype=float),
+        backend = "pybullet" if model.source == "urdf" else "analytic"
+        ctx = DisturbanceContext(self.robot, backend, n, self.dt, np.asarray(model.limits.torque, dtype=float),
                                  _no_jacobian, model.params)
         dists = make_disturbances(self.disturbance_specs())
         for d in dists:  # the env's reset: every disturbance, in order, with the episode's generator

@@ -38,8 +38,12 @@ Methods:
   ``"pybullet"``) with the numpy controller: the fallback for any controller, and tuning on the URDF plant.
   Both perturbed evaluations of an iteration use the same seeds (common random numbers).
 
-The reported costs are always the exact controller on the evaluation plant (``eval_plant``; default the analytic
-seed-model plant, RK4, for ``gd``/``pso`` and the tuning plant for ``spsa``).
+The plant tuned for (``plant``, default ``"pybullet"``) fixes both the env plant of spsa and the model the torch
+rollout of gd/pso simulates: its nominal model (the URDF model with rotor inertia for PyBullet, integrated by
+semi-implicit Euler as PyBullet does; the seed model for the analytic plant). The controller's model is
+``model``: ``"plant"`` (that same nominal model, the default) or ``"paper"`` (the seed paper's closed form; on the
+P-Rob it differs from the URDF's by 13–58 %). The reported costs are always the exact controller on the
+evaluation plant (``eval_plant``; default the plant tuned for).
 
 Threads: the rollout runs with ``torch.set_num_threads(1)`` (``threads``): on a 2-core machine a 500-step
 PUMA ctc-pd rollout, forward + backward, took 2.05 s with one thread and 2.52 s with two for 8 arms, 2.46 s and
@@ -65,7 +69,7 @@ from armbench.baselines.tuning.settings import TuneSettings
 from armbench.baselines.tuning.space import GainSpace, build_space, controller_kwargs
 from armbench.baselines.tuning.tasks import TuningTask, get_task, tasks_on
 from armbench.baselines.tuning.torch_laws import TORCH_LAWS, make_torch_law
-from armbench.envs.dynamics import load_model
+from armbench.envs.dynamics import controller_model
 from tqdm.auto import tqdm
 
 
@@ -171,13 +175,15 @@ def tune(controller: str, task: str | TuningTask, settings: TuneSettings | None 
 
 @dataclasses.dataclass(frozen=True)
 class _Run:
-    """What every step of a run needs: the checked inputs, the nominal model, the gain space and the controller's
-    keyword arguments that are not tuned (``fixed``)."""
+    """What every step of a run needs: the checked inputs, the controller's model, the nominal model of the plant
+    tuned for (what the torch rollout simulates), the gain space and the controller's keyword arguments that are
+    not tuned (``fixed``)."""
 
     controller: str
     task: TuningTask
     settings: TuneSettings
     model: Any
+    plant: Any
     space: GainSpace
     fixed: dict[str, Any]
 
@@ -190,7 +196,8 @@ class _Run:
         """The torch rollout of the tuning seeds (``smooth_eps``: ε of the sign surrogate, ``None``: exact law)."""
         s = self.settings
         law = make_torch_law(self.controller, self.model, self.fixed, smooth_eps=smooth_eps)
-        return TorchRollout(self.task, s.tune_seeds, law, s.weights, integrator=s.integrator, threads=s.threads)
+        return TorchRollout(self.task, s.tune_seeds, law, s.weights, integrator=s.integrator, threads=s.threads,
+                            plant=self.plant)
 
     def env_objective(self, env: Any) -> Callable[[np.ndarray], float]:
         """x ↦ the mean cost over the tuning seeds on ``env`` (the tuning plant) with the numpy controller."""
@@ -212,7 +219,8 @@ def _set_up(controller: str, task: str | TuningTask, settings: TuneSettings) -> 
     if settings.method == "gd" and not has_law:
         raise ValueError(f"method 'gd' needs a torch law; controllers with one: {list(TORCH_LAWS)}. Tune "
                          f"{controller!r} with method 'pso' or 'spsa'")
-    model = load_model(task.robot)
+    model = controller_model(task.robot, settings.model, backend=settings.plant)
+    plant = controller_model(task.robot, "plant", backend=settings.plant)
     kwargs = controller_kwargs(task.robot, controller, settings.fixed)
     space = build_space(controller, kwargs, model.n_dof, settings.gains, settings.per_joint, settings.bound_factor)
     use_torch = settings.method == "gd" or (settings.method == "pso" and has_law)
@@ -220,7 +228,7 @@ def _set_up(controller: str, task: str | TuningTask, settings: TuneSettings) -> 
         raise ValueError(f"task {task.name!r} has state-dependent disturbances the torch rollout cannot draw in "
                          f"advance; use method 'spsa' (or pso on a controller without a torch law)")
     fixed = {k: v for k, v in kwargs.items() if k not in space.names}
-    return _Run(controller, task, settings, model, space, fixed)
+    return _Run(controller, task, settings, model, plant, space, fixed)
 
 
 def _optimise(run: _Run) -> tuple[np.ndarray, list[dict[str, Any]], dict[str, Any]]:

@@ -13,6 +13,9 @@ from typing import Any, ClassVar
 import numpy as np
 from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, Range, parameter
 
+#: the longest input delay, physics steps (100 s at 1 ms; the delay line holds one torque per step)
+MAX_DELAY_STEPS = 100_000
+
 
 @dataclasses.dataclass
 class TorqueSaturation(Disturbance):
@@ -67,12 +70,12 @@ class InputDelay(Disturbance):
     their default initial output 0): nothing has reached the actuators yet. The delay is counted in calls of
     :meth:`command`, which the environment makes exactly once per physics step.
 
-    :param steps: physics steps, integer >= 0 (default 1). A :class:`Range` of integers draws an integer
-        uniformly in {low, …, high} at each reset.
+    :param steps: physics steps, integer from 0 to :data:`MAX_DELAY_STEPS` (default 1). A :class:`Range` of
+        integers draws an integer uniformly in {low, …, high} at each reset.
     """
 
-    steps: int | Range = parameter(1, "physics steps, integer >= 0 (a Range draws an integer)", minimum=0.0,
-                                   integer=True)
+    steps: int | Range = parameter(1, f"physics steps, integer from 0 to {MAX_DELAY_STEPS} (a Range draws an "
+                                      "integer)", minimum=0.0, integer=True, maximum=MAX_DELAY_STEPS)
 
     name: ClassVar[str] = "delay"
     kind: ClassVar[str] = "command"

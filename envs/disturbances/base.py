@@ -43,7 +43,17 @@ class Range:
     high: Any
 
     def __post_init__(self):
-        lo, hi = np.asarray(self.low, dtype=np.float64), np.asarray(self.high, dtype=np.float64)
+        ends = []
+        for end in (self.low, self.high):
+            try:
+                raw = np.asarray(end)
+            except (TypeError, ValueError):  # e.g. a ragged list
+                raw = np.asarray(None)
+            if raw.dtype.kind not in "iuf" or raw.ndim > 1:
+                raise ValueError(f"Range needs real numbers (or flat lists of them) as low and high, got low="
+                                 f"{self.low!r}, high={self.high!r}")
+            ends.append(np.asarray(raw, dtype=np.float64))
+        lo, hi = ends
         if lo.shape != hi.shape or np.any(~np.isfinite(lo)) or np.any(~np.isfinite(hi)) or np.any(lo > hi):
             raise ValueError(f"Range needs finite low <= high of the same shape, got low={self.low}, high={self.high}")
 
@@ -66,6 +76,7 @@ class Check:
     :param minimum: lower bound (``strict``: exclusive); ``None``: none.
     :param integer: only Python/NumPy integers.
     :param optional: ``None`` is accepted.
+    :param maximum: upper bound (inclusive); ``None``: none.
     """
 
     shape: str = "scalar"
@@ -73,14 +84,16 @@ class Check:
     strict: bool = False
     integer: bool = False
     optional: bool = False
+    maximum: float | None = None
 
 
 def parameter(default: Any, unit: str, *, shape: str | None = "scalar", minimum: float | None = None,
-              strict: bool = False, integer: bool = False, optional: bool = False) -> Any:
+              strict: bool = False, integer: bool = False, optional: bool = False,
+              maximum: float | None = None) -> Any:
     """The dataclass field of a disturbance parameter: its default, its unit and meaning (listed in error messages
     by :meth:`Disturbance.describe_parameters`) and its :class:`Check` (the keyword arguments).
     ``shape=None``: not a number, the class checks it itself (e.g. ``joints``)."""
-    check = None if shape is None else Check(shape, minimum, strict, integer, optional)
+    check = None if shape is None else Check(shape, minimum, strict, integer, optional, maximum)
     return dataclasses.field(default=default, metadata={"unit": unit, "check": check})
 
 
@@ -200,6 +213,8 @@ class Disturbance:
                 self._fail(field, f"must be > {check.minimum:g}{where}; got {value!r}")
             if not check.strict and np.any(num < check.minimum):
                 self._fail(field, f"must be >= {check.minimum:g}{where}; got {value!r}")
+        if check.maximum is not None and np.any(num > check.maximum):
+            self._fail(field, f"must be <= {check.maximum:g}{where}; got {value!r}")
 
     # -- per episode --------------------------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:

@@ -19,7 +19,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from armbench.envs.disturbances import actuator, plant, sensor, torque
-from armbench.envs.disturbances.base import Disturbance, Range
+from armbench.envs.disturbances.base import KINDS, Disturbance, Range
 
 #: every disturbance by its registry name
 DISTURBANCES: dict[str, type[Disturbance]] = {
@@ -65,6 +65,9 @@ def _to_range(name: str, key: str, value: Any, cls: type[Disturbance]) -> Any:
 def make_disturbance(spec: Disturbance | str | Mapping[str, Any]) -> Disturbance:
     """One :class:`Disturbance` from a spec (see the module docstring)."""
     if isinstance(spec, Disturbance):
+        if getattr(spec, "kind", None) not in KINDS:
+            raise ValueError(f"disturbance {type(spec).__name__}: kind must be one of {list(KINDS)} (what the "
+                             f"environment applies it as), got {getattr(spec, 'kind', None)!r}")
         return spec
     if isinstance(spec, str):
         name, params = spec, {}

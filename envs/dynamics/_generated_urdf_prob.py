@@ -3,11 +3,18 @@
 Rigid-body dynamics of prob.urdf plus rotor inertia (method: armbench.envs.dynamics.urdf_symbolic).
 ``name(..., p, xp)``: array namespace ``xp`` (numpy or torch), state arrays of shape (..., 6), parameter
 vector p of shape (12,) or (..., 12) in the order of PARAMS.
-``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) lists.
+``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) tuples.
+``name_one(..., k)``: name_floats on one state of shape (6,), new arrays out.
+``name_batch(..., k, out)``: name_floats over states of shape (B, 6), written into out (B, ...).
+The _floats, _one and _batch functions are compiled by numba (armbench.envs.dynamics.jit).
 SI units, radians; gravity GRAVITY m/s² along -z of the base frame.
 """
 
 from math import cos, sin
+
+import numpy as np
+
+from armbench.envs.dynamics.jit import jit
 
 N_DOF = 6
 PARAMS = ('mass_scale_1', 'mass_scale_2', 'mass_scale_3', 'mass_scale_4', 'mass_scale_5', 'mass_scale_6', 'rotor_1', 'rotor_2', 'rotor_3', 'rotor_4', 'rotor_5', 'rotor_6')
@@ -199,8 +206,9 @@ def mass_matrix(q, p, xp):
     ], -2)
 
 
+@jit
 def mass_matrix_floats(q, k):
-    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57 = k
     c2 = cos(q2)
@@ -310,14 +318,37 @@ def mass_matrix_floats(q, k):
     r2 = r2
     r7 = r7 + ro3
     r4 = r4 + ro4
-    return [
-        [r0, r17, r15, r6, r19, r8],
-        [r17, r21, r20, r16, r5, r2],
-        [r15, r20, r7, r1, r14, r2],
-        [r6, r16, r1, r4, 0, r3],
-        [r19, r5, r14, 0, k55, 0],
-        [r8, r2, r2, r3, 0, k57],
-    ]
+    return (
+        (r0, r17, r15, r6, r19, r8),
+        (r17, r21, r20, r16, r5, r2),
+        (r15, r20, r7, r1, r14, r2),
+        (r6, r16, r1, r4, 0.0, r3),
+        (r19, r5, r14, 0.0, k55, 0.0),
+        (r8, r2, r2, r3, 0.0, k57),
+    )
+
+
+@jit
+def mass_matrix_one(q, k):
+    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). One state (n,): new arrays out."""
+    r = mass_matrix_floats(q, k)
+    out0 = np.empty((6, 6))
+    for i in range(6):
+        row = r[i]
+        for j in range(6):
+            out0[i, j] = row[j]
+    return out0
+
+
+@jit
+def mass_matrix_batch(q, k, out):
+    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = mass_matrix_floats(q[b], k)
+        for i in range(6):
+            row = r[i]
+            for j in range(6):
+                out[b, i, j] = row[j]
 
 
 def gravity(q, p, xp):
@@ -377,8 +408,9 @@ def gravity(q, p, xp):
     return xp.stack([zero, 9.8*r5, 9.8*r4, -9.8*r3, 9.8*r0, zero], -1)
 
 
+@jit
 def gravity_floats(q, k):
-    """G(q) = dV/dq, N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """G(q) = dV/dq, N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57 = k
     c2 = cos(q2)
@@ -409,7 +441,26 @@ def gravity_floats(q, k):
     r1 = c3*r2 + r0*s3
     r0 = c3*r0 - r2*s3
     r0 = c2*r0 - r1*s2
-    return [0, 9.8*r5, 9.8*r4, -9.8*r3, 9.8*r0, 0]
+    return (0.0, 9.8*r5, 9.8*r4, -9.8*r3, 9.8*r0, 0.0)
+
+
+@jit
+def gravity_one(q, k):
+    """G(q) = dV/dq, N·m, shape (..., n). One state (n,): new arrays out."""
+    r = gravity_floats(q, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def gravity_batch(q, k, out):
+    """G(q) = dV/dq, N·m, shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = gravity_floats(q[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def potential(q, p, xp):
@@ -461,8 +512,9 @@ def potential(q, p, xp):
     return r1
 
 
+@jit
 def potential_floats(q, k):
-    """V(q) = g sum m z over the non-base links, J, shape (...,). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """V(q) = g sum m z over the non-base links, J, shape (...,). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57 = k
     c2 = cos(q2)
@@ -483,6 +535,21 @@ def potential_floats(q, k):
     r1 = c2*r2 + r1*s2
     r1 = 9.8*k50 + 9.8*r1
     return r1
+
+
+@jit
+def potential_one(q, k):
+    """V(q) = g sum m z over the non-base links, J, shape (...,). One state (n,): new arrays out."""
+    r = potential_floats(q, k)
+    return r
+
+
+@jit
+def potential_batch(q, k, out):
+    """V(q) = g sum m z over the non-base links, J, shape (...,). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = potential_floats(q[b], k)
+        out[b] = r
 
 
 def bias(q, qd, p, xp):
@@ -708,8 +775,9 @@ def bias(q, qd, p, xp):
     return xp.stack([r8, r22, r18, r36, r38, r21], -1)
 
 
+@jit
 def bias_floats(q, qd, k):
-    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57 = k
@@ -871,7 +939,26 @@ def bias_floats(q, qd, k):
     r22 = r22 + r31
     r22 = c3*r22 - r24*s3
     r22 = r18 - 0.2*r22 + r28
-    return [r8, r22, r18, r36, r38, r21]
+    return (r8, r22, r18, r36, r38, r21)
+
+
+@jit
+def bias_one(q, qd, k):
+    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). One state (n,): new arrays out."""
+    r = bias_floats(q, qd, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def bias_batch(q, qd, k, out):
+    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = bias_floats(q[b], qd[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def inverse_dynamics(q, qd, qdd, p, xp):
@@ -1131,8 +1218,9 @@ def inverse_dynamics(q, qd, qdd, p, xp):
     return xp.stack([r8, r25, r20, r38, r40, r24], -1)
 
 
+@jit
 def inverse_dynamics_floats(q, qd, qdd, k):
-    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     qdd1, qdd2, qdd3, qdd4, qdd5, qdd6 = qdd
@@ -1314,7 +1402,26 @@ def inverse_dynamics_floats(q, qd, qdd, k):
     r38 = qdd4*ro4 + r38
     r40 = qdd5*ro5 - r40
     r24 = qdd6*ro6 + r24
-    return [r8, r25, r20, r38, r40, r24]
+    return (r8, r25, r20, r38, r40, r24)
+
+
+@jit
+def inverse_dynamics_one(q, qd, qdd, k):
+    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). One state (n,): new arrays out."""
+    r = inverse_dynamics_floats(q, qd, qdd, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def inverse_dynamics_batch(q, qd, qdd, k, out):
+    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = inverse_dynamics_floats(q[b], qd[b], qdd[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def mass_matrix_and_bias(q, qd, p, xp):
@@ -1659,8 +1766,9 @@ def mass_matrix_and_bias(q, qd, p, xp):
     ], -2), xp.stack([r24, r38, r34, r52, r54, r37], -1)
 
 
+@jit
 def mass_matrix_and_bias_floats(q, qd, k):
-    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57 = k
@@ -1921,14 +2029,42 @@ def mass_matrix_and_bias_floats(q, qd, k):
     r38 = r38 + r47
     r38 = c3*r38 - r40*s3
     r38 = r34 - 0.2*r38 + r44
-    return [
-        [r0, r17, r15, r6, r19, r8],
-        [r17, r21, r20, r16, r5, r2],
-        [r15, r20, r7, r1, r14, r2],
-        [r6, r16, r1, r4, 0, r3],
-        [r19, r5, r14, 0, k55, 0],
-        [r8, r2, r2, r3, 0, k57],
-    ], [r24, r38, r34, r52, r54, r37]
+    return (
+        (r0, r17, r15, r6, r19, r8),
+        (r17, r21, r20, r16, r5, r2),
+        (r15, r20, r7, r1, r14, r2),
+        (r6, r16, r1, r4, 0.0, r3),
+        (r19, r5, r14, 0.0, k55, 0.0),
+        (r8, r2, r2, r3, 0.0, k57),
+    ), (r24, r38, r34, r52, r54, r37)
+
+
+@jit
+def mass_matrix_and_bias_one(q, qd, k):
+    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). One state (n,): new arrays out."""
+    r0, r1 = mass_matrix_and_bias_floats(q, qd, k)
+    out0 = np.empty((6, 6))
+    for i in range(6):
+        row = r0[i]
+        for j in range(6):
+            out0[i, j] = row[j]
+    out1 = np.empty((6,))
+    for i in range(6):
+        out1[i] = r1[i]
+    return out0, out1
+
+
+@jit
+def mass_matrix_and_bias_batch(q, qd, k, out0, out1):
+    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). Batch of states (B, n): written into out0, out1 of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r0, r1 = mass_matrix_and_bias_floats(q[b], qd[b], k)
+        for i in range(6):
+            row = r0[i]
+            for j in range(6):
+                out0[b, i, j] = row[j]
+        for i in range(6):
+            out1[b, i] = r1[i]
 
 
 def forward_dynamics(q, qd, tau, p, xp):
@@ -2327,8 +2463,9 @@ def forward_dynamics(q, qd, tau, p, xp):
     return xp.stack([r34, r22, r18, r36, r38, r21], -1)
 
 
+@jit
 def forward_dynamics_floats(q, qd, tau, k):
-    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     tau1, tau2, tau3, tau4, tau5, tau6 = tau
@@ -2646,7 +2783,26 @@ def forward_dynamics_floats(q, qd, tau, k):
     r18 = r16*r36 + r18*r45 + r21*r3 + r38*r44
     r22 = r19*r36 - r13*r21 - r15*r22 - r18*r42 + r38*r40
     r34 = r17*r38 + r18*r41 - r21*r34 + r22*r35 - r36*r9 + r7*r8
-    return [r34, r22, r18, r36, r38, r21]
+    return (r34, r22, r18, r36, r38, r21)
+
+
+@jit
+def forward_dynamics_one(q, qd, tau, k):
+    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). One state (n,): new arrays out."""
+    r = forward_dynamics_floats(q, qd, tau, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def forward_dynamics_batch(q, qd, tau, k, out):
+    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = forward_dynamics_floats(q[b], qd[b], tau[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def coriolis(q, qd, p, xp):
@@ -3033,8 +3189,9 @@ def coriolis(q, qd, p, xp):
     ], -2)
 
 
+@jit
 def coriolis_floats(q, qd, k):
-    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57 = k
@@ -3354,14 +3511,37 @@ def coriolis_floats(q, qd, k):
     r6 = (1/2)*r6 - 1/2*qd1*r55
     r59 = (1/2)*r30 + (1/2)*r54 + (1/2)*r59 - 1/2*r8
     r53 = -1/2*r53
-    return [
-        [r10, r34, r32, r20, r43, r45],
-        [r58, r1, r26, r37, r29, r22],
-        [r33, r21, r9, r46, r25, r19],
-        [r18, r28, r56, r51, r35, r44],
-        [r4, r47, r5, r13, 0, r62],
-        [r45, r57, r6, r59, r53, 0],
-    ]
+    return (
+        (r10, r34, r32, r20, r43, r45),
+        (r58, r1, r26, r37, r29, r22),
+        (r33, r21, r9, r46, r25, r19),
+        (r18, r28, r56, r51, r35, r44),
+        (r4, r47, r5, r13, 0.0, r62),
+        (r45, r57, r6, r59, r53, 0.0),
+    )
+
+
+@jit
+def coriolis_one(q, qd, k):
+    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). One state (n,): new arrays out."""
+    r = coriolis_floats(q, qd, k)
+    out0 = np.empty((6, 6))
+    for i in range(6):
+        row = r[i]
+        for j in range(6):
+            out0[i, j] = row[j]
+    return out0
+
+
+@jit
+def coriolis_batch(q, qd, k, out):
+    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = coriolis_floats(q[b], qd[b], k)
+        for i in range(6):
+            row = r[i]
+            for j in range(6):
+                out[b, i, j] = row[j]
 
 
 def constants_floats(p):

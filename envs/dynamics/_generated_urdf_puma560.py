@@ -3,11 +3,18 @@
 Rigid-body dynamics of puma560.urdf plus rotor inertia (method: armbench.envs.dynamics.urdf_symbolic).
 ``name(..., p, xp)``: array namespace ``xp`` (numpy or torch), state arrays of shape (..., 6), parameter
 vector p of shape (12,) or (..., 12) in the order of PARAMS.
-``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) lists.
+``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) tuples.
+``name_one(..., k)``: name_floats on one state of shape (6,), new arrays out.
+``name_batch(..., k, out)``: name_floats over states of shape (B, 6), written into out (B, ...).
+The _floats, _one and _batch functions are compiled by numba (armbench.envs.dynamics.jit).
 SI units, radians; gravity GRAVITY m/s² along -z of the base frame.
 """
 
 from math import cos, sin
+
+import numpy as np
+
+from armbench.envs.dynamics.jit import jit
 
 N_DOF = 6
 PARAMS = ('mass_scale_1', 'mass_scale_2', 'mass_scale_3', 'mass_scale_4', 'mass_scale_5', 'mass_scale_6', 'rotor_1', 'rotor_2', 'rotor_3', 'rotor_4', 'rotor_5', 'rotor_6')
@@ -350,8 +357,9 @@ def mass_matrix(q, p, xp):
     ], -2)
 
 
+@jit
 def mass_matrix_floats(q, k):
-    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101 = k
     c2 = cos(q2)
@@ -571,14 +579,37 @@ def mass_matrix_floats(q, k):
     r29 = r29 + ro3
     r26 = r26 + ro4
     r16 = r16 + ro5
-    return [
-        [r19, r10, r18, r7, r4, r14],
-        [r10, r34, r9, r32, r31, r13],
-        [r18, r9, r29, r33, r6, r8],
-        [r7, r32, r33, r26, r21, r5],
-        [r4, r31, r6, r21, r16, r23],
-        [r14, r13, r8, r5, r23, k101],
-    ]
+    return (
+        (r19, r10, r18, r7, r4, r14),
+        (r10, r34, r9, r32, r31, r13),
+        (r18, r9, r29, r33, r6, r8),
+        (r7, r32, r33, r26, r21, r5),
+        (r4, r31, r6, r21, r16, r23),
+        (r14, r13, r8, r5, r23, k101),
+    )
+
+
+@jit
+def mass_matrix_one(q, k):
+    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). One state (n,): new arrays out."""
+    r = mass_matrix_floats(q, k)
+    out0 = np.empty((6, 6))
+    for i in range(6):
+        row = r[i]
+        for j in range(6):
+            out0[i, j] = row[j]
+    return out0
+
+
+@jit
+def mass_matrix_batch(q, k, out):
+    """M(q) = M_rb(q) + diag(rotor), kg·m², shape (..., n, n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = mass_matrix_floats(q[b], k)
+        for i in range(6):
+            row = r[i]
+            for j in range(6):
+                out[b, i, j] = row[j]
 
 
 def gravity(q, p, xp):
@@ -691,8 +722,9 @@ def gravity(q, p, xp):
     return xp.stack([zero, -9.81*r8, -9.81*r6, 9.81*r7, 9.81*r5, 9.81*r3], -1)
 
 
+@jit
 def gravity_floats(q, k):
-    """G(q) = dV/dq, N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """G(q) = dV/dq, N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101 = k
     c2 = cos(q2)
@@ -758,7 +790,26 @@ def gravity_floats(q, k):
     r3 = c3*r3 + r0*s3
     r3 = c2*r3 + r1*s2
     r3 = 2.0510342851533115e-10*r2 + r3
-    return [0, -9.81*r8, -9.81*r6, 9.81*r7, 9.81*r5, 9.81*r3]
+    return (0.0, -9.81*r8, -9.81*r6, 9.81*r7, 9.81*r5, 9.81*r3)
+
+
+@jit
+def gravity_one(q, k):
+    """G(q) = dV/dq, N·m, shape (..., n). One state (n,): new arrays out."""
+    r = gravity_floats(q, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def gravity_batch(q, k, out):
+    """G(q) = dV/dq, N·m, shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = gravity_floats(q[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def potential(q, p, xp):
@@ -847,8 +898,9 @@ def potential(q, p, xp):
     return r1
 
 
+@jit
 def potential_floats(q, k):
-    """V(q) = g sum m z over the non-base links, J, shape (...,). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """V(q) = g sum m z over the non-base links, J, shape (...,). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101 = k
     c2 = cos(q2)
@@ -886,6 +938,21 @@ def potential_floats(q, k):
     r1 = 2.0510342851533115e-10*r0 + r1
     r1 = 9.81*k94 - 9.81*r1
     return r1
+
+
+@jit
+def potential_one(q, k):
+    """V(q) = g sum m z over the non-base links, J, shape (...,). One state (n,): new arrays out."""
+    r = potential_floats(q, k)
+    return r
+
+
+@jit
+def potential_batch(q, k, out):
+    """V(q) = g sum m z over the non-base links, J, shape (...,). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = potential_floats(q[b], k)
+        out[b] = r
 
 
 def bias(q, qd, p, xp):
@@ -1243,8 +1310,9 @@ def bias(q, qd, p, xp):
     return xp.stack([r44, r4, r13, r52, r37, r9], -1)
 
 
+@jit
 def bias_floats(q, qd, k):
-    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101 = k
@@ -1495,7 +1563,26 @@ def bias_floats(q, qd, k):
     r44 = 0.4318*r40 + r44 + 0.14909*r45 - r50
     r44 = c2*r44 + r3*s2
     r44 = r44 - 2.0510342851533115e-10*r4
-    return [r44, r4, r13, r52, r37, r9]
+    return (r44, r4, r13, r52, r37, r9)
+
+
+@jit
+def bias_one(q, qd, k):
+    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). One state (n,): new arrays out."""
+    r = bias_floats(q, qd, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def bias_batch(q, qd, k, out):
+    """C(q, qd) qd + G(q) (Newton-Euler with qdd = 0), N·m, shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = bias_floats(q[b], qd[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def inverse_dynamics(q, qd, qdd, p, xp):
@@ -1887,8 +1974,9 @@ def inverse_dynamics(q, qd, qdd, p, xp):
     return xp.stack([r48, r6, r15, r57, r47, r11], -1)
 
 
+@jit
 def inverse_dynamics_floats(q, qd, qdd, k):
-    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     qdd1, qdd2, qdd3, qdd4, qdd5, qdd6 = qdd
@@ -2159,7 +2247,26 @@ def inverse_dynamics_floats(q, qd, qdd, k):
     r57 = qdd4*ro4 + r57
     r47 = qdd5*ro5 - r47
     r11 = qdd6*ro6 + r11
-    return [r48, r6, r15, r57, r47, r11]
+    return (r48, r6, r15, r57, r47, r11)
+
+
+@jit
+def inverse_dynamics_one(q, qd, qdd, k):
+    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). One state (n,): new arrays out."""
+    r = inverse_dynamics_floats(q, qd, qdd, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def inverse_dynamics_batch(q, qd, qdd, k, out):
+    """tau = M(q) qdd + C(q, qd) qd + G(q) (Newton-Euler, plus rotor qdd), N·m, shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = inverse_dynamics_floats(q[b], qd[b], qdd[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def mass_matrix_and_bias(q, qd, p, xp):
@@ -2742,8 +2849,9 @@ def mass_matrix_and_bias(q, qd, p, xp):
     ], -2), xp.stack([r64, r2, r20, r72, r57, r15], -1)
 
 
+@jit
 def mass_matrix_and_bias_floats(q, qd, k):
-    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101 = k
@@ -3201,14 +3309,42 @@ def mass_matrix_and_bias_floats(q, qd, k):
     r64 = 0.4318*r60 - r64 - 0.14909*r65 + r70
     r64 = c2*r64 - r24*s2
     r64 = -2.0510342851533115e-10*r2 - r64
-    return [
-        [r19, r10, r18, r7, r4, r14],
-        [r10, r34, r9, r32, r31, r13],
-        [r18, r9, r29, r33, r6, r8],
-        [r7, r32, r33, r26, r21, r5],
-        [r4, r31, r6, r21, r16, r23],
-        [r14, r13, r8, r5, r23, k101],
-    ], [r64, r2, r20, r72, r57, r15]
+    return (
+        (r19, r10, r18, r7, r4, r14),
+        (r10, r34, r9, r32, r31, r13),
+        (r18, r9, r29, r33, r6, r8),
+        (r7, r32, r33, r26, r21, r5),
+        (r4, r31, r6, r21, r16, r23),
+        (r14, r13, r8, r5, r23, k101),
+    ), (r64, r2, r20, r72, r57, r15)
+
+
+@jit
+def mass_matrix_and_bias_one(q, qd, k):
+    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). One state (n,): new arrays out."""
+    r0, r1 = mass_matrix_and_bias_floats(q, qd, k)
+    out0 = np.empty((6, 6))
+    for i in range(6):
+        row = r0[i]
+        for j in range(6):
+            out0[i, j] = row[j]
+    out1 = np.empty((6,))
+    for i in range(6):
+        out1[i] = r1[i]
+    return out0, out1
+
+
+@jit
+def mass_matrix_and_bias_batch(q, qd, k, out0, out1):
+    """(M(q), C(q, qd) qd + G(q)) in one pass, shapes (..., n, n) and (..., n). Batch of states (B, n): written into out0, out1 of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r0, r1 = mass_matrix_and_bias_floats(q[b], qd[b], k)
+        for i in range(6):
+            row = r0[i]
+            for j in range(6):
+                out0[b, i, j] = row[j]
+        for i in range(6):
+            out1[b, i] = r1[i]
 
 
 def forward_dynamics(q, qd, tau, p, xp):
@@ -3847,8 +3983,9 @@ def forward_dynamics(q, qd, tau, p, xp):
     return xp.stack([r49, r4, r13, r52, r37, r9], -1)
 
 
+@jit
 def forward_dynamics_floats(q, qd, tau, k):
-    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     tau1, tau2, tau3, tau4, tau5, tau6 = tau
@@ -4365,7 +4502,26 @@ def forward_dynamics_floats(q, qd, tau, k):
     r13 = r13*r40 - r37*r48 - r52*r55 - r8*r9
     r4 = r3*r4 - r0*r9 - r13*r18 - r37*r51 - r46*r52
     r49 = r11*r44 + r13*r19 + r14*r52 + r25*r37 + r4*r6 - r49*r9
-    return [r49, r4, r13, r52, r37, r9]
+    return (r49, r4, r13, r52, r37, r9)
+
+
+@jit
+def forward_dynamics_one(q, qd, tau, k):
+    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). One state (n,): new arrays out."""
+    r = forward_dynamics_floats(q, qd, tau, k)
+    out0 = np.empty((6,))
+    for i in range(6):
+        out0[i] = r[i]
+    return out0
+
+
+@jit
+def forward_dynamics_batch(q, qd, tau, k, out):
+    """qdd = M(q)^-1 (tau - C(q, qd) qd - G(q)) (unrolled LDL^T solve), rad/s², shape (..., n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = forward_dynamics_floats(q[b], qd[b], tau[b], k)
+        for i in range(6):
+            out[b, i] = r[i]
 
 
 def coriolis(q, qd, p, xp):
@@ -5194,8 +5350,9 @@ def coriolis(q, qd, p, xp):
     ], -2)
 
 
+@jit
 def coriolis_floats(q, qd, k):
-    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). One state: float sequences in (k = constants_floats(p)), lists out."""
+    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). One state: float sequences in (k = constants_floats(p)), tuples out."""
     q1, q2, q3, q4, q5, q6 = q
     qd1, qd2, qd3, qd4, qd5, qd6 = qd
     ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101 = k
@@ -5916,14 +6073,37 @@ def coriolis_floats(q, qd, k):
     r78 = (1/2)*qd4*r84 - 1/2*qd5*r78 - 1/2*r2 - 1/2*r21 - 1/2*r27
     r20 = (1/2)*r20 - 1/2*qd4*r82 - 1/2*qd5*r5 - 1/2*r34 + (1/2)*r41
     r3 = (1/2)*r15 - 1/2*qd4*r5 - 1/2*qd5*r0 - 1/2*r3 - 1/2*r46
-    return [
-        [r76, r47, r59, r50, r7, r31],
-        [r56, r89, r40, r49, r96, r97],
-        [r23, r35, r95, r60, r37, r54],
-        [r55, r61, r28, r58, r4, r8],
-        [r62, r70, r74, r48, r98, r13],
-        [r63, r18, r78, r20, r3, 0],
-    ]
+    return (
+        (r76, r47, r59, r50, r7, r31),
+        (r56, r89, r40, r49, r96, r97),
+        (r23, r35, r95, r60, r37, r54),
+        (r55, r61, r28, r58, r4, r8),
+        (r62, r70, r74, r48, r98, r13),
+        (r63, r18, r78, r20, r3, 0.0),
+    )
+
+
+@jit
+def coriolis_one(q, qd, k):
+    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). One state (n,): new arrays out."""
+    r = coriolis_floats(q, qd, k)
+    out0 = np.empty((6, 6))
+    for i in range(6):
+        row = r[i]
+        for j in range(6):
+            out0[i, j] = row[j]
+    return out0
+
+
+@jit
+def coriolis_batch(q, qd, k, out):
+    """C(q, qd) (Christoffel symbols of M), N·m·s, shape (..., n, n). Batch of states (B, n): written into out of shape (B, ...)."""
+    for b in range(q.shape[0]):
+        r = coriolis_floats(q[b], qd[b], k)
+        for i in range(6):
+            row = r[i]
+            for j in range(6):
+                out[b, i, j] = row[j]
 
 
 def constants_floats(p):

@@ -8,7 +8,8 @@ algorithms; C from the Christoffel symbols of M; G = ∂V/∂q). The parameters 
 code, so :meth:`~GeneratedUrdfModel.with_params` costs nothing.
 
 Conventions: SI units, radians; ``M(q) q̈ + C(q, q̇) q̇ + G(q) = τ``; gravity along −z of the base frame. Every
-method takes one state ``(n,)`` (plain-float code, no array overhead) or a batch ``(B, n)`` (vectorised numpy).
+method takes one state ``(n,)`` or a batch ``(B, n)``; both run the generated code compiled by numba
+(:mod:`armbench.envs.dynamics.jit`: a loop over the states of the one-state code, no array temporaries).
 It is a :class:`~armbench.envs.dynamics.seed_model.SymbolicRobotModel`, so the torch batched backend and the torch
 control laws accept it: :meth:`~GeneratedUrdfModel.torch_functions` gives ``(mass_matrix, bias)`` on tensors.
 
@@ -196,14 +197,21 @@ class GeneratedUrdfModel(SymbolicRobotModel):
         self.g = float(gen.GRAVITY)
         self.urdf_path: Path = urdf_path
         self.rotor = rotor
-        self._k = gen.constants_floats(params.array.tolist())
-        self._single_shape = (self.n_dof,)
+        self._k = np.array(gen.constants_floats(params.array.tolist()), dtype=np.float64)
+        self._single_shape = (n,)
+        n_, m_ = (n,), (n, n)
+        self._out_shapes = {"mass_matrix": (m_,), "gravity": (n_,), "potential": ((),), "bias": (n_,),
+                            "inverse_dynamics": (n_,), "mass_matrix_and_bias": (m_, n_), "forward_dynamics": (n_,),
+                            "coriolis": (m_,)}
+        self._one = {fn: getattr(gen, fn + "_one") for fn in self._out_shapes}
 
     def with_params(self, params: ParameterSet) -> GeneratedUrdfModel:
         return GeneratedUrdfModel(self.robot, params)
 
     # -- evaluation ------------------------------------------------------------------------------------------
-    def _arrays(self, names: tuple[str, ...], values: tuple[Any, ...]) -> tuple[np.ndarray, ...]:
+    def _arrays(self, names: tuple[str, ...], values: tuple[Any, ...]) -> list[np.ndarray]:
+        """The inputs as writable C-contiguous float64 arrays of one shape, (n,) or (B, n) (the compiled kernels
+        take exactly that type: any other layout would compile another specialisation)."""
         out = []
         for name, v in zip(names, values, strict=True):
             a = v if type(v) is np.ndarray and v.dtype == np.float64 else np.asarray(v, dtype=np.float64)
@@ -213,26 +221,28 @@ class GeneratedUrdfModel(SymbolicRobotModel):
             out.append(a)
         if len({a.shape for a in out}) > 1:  # one configuration with a batch of speeds/torques, or similar
             out = list(np.broadcast_arrays(*out))
-        return tuple(out)
+        return [a if a.flags.c_contiguous and a.flags.writeable else np.array(a) for a in out]
 
-    def _eval(self, fn: str, names: tuple[str, ...], *values: Any):
-        """``(result, single)``: the generated ``fn`` on one state (plain floats, lists out) or on a batch."""
-        lists = []
-        for v in values:  # fast path: float64 arrays of shape (n,)
+    def _eval(self, fn: str, names: tuple[str, ...], *values: Any) -> tuple[np.ndarray, ...]:
+        """The outputs of the generated ``fn_one`` kernel on one state (shapes as declared) or of ``fn_batch`` on a
+        batch (B, ...)."""
+        for v in values:  # fast path: one state as float64 arrays of shape (n,)
             if type(v) is not np.ndarray or v.shape != self._single_shape or v.dtype != np.float64:
                 break
-            lists.append(v.tolist())
         else:
-            return getattr(self._gen, fn + "_floats")(*lists, self._k), True
+            out = self._one[fn](*values, self._k)
+            return out if type(out) is tuple else (out,)
         arrays = self._arrays(names, values)
-        if arrays[0].ndim == 1:
-            return getattr(self._gen, fn + "_floats")(*(a.tolist() for a in arrays), self._k), True
-        # the parameters as Python floats: the per-call constants are then float arithmetic, not numpy scalars
-        return getattr(self._gen, fn)(*arrays, self._p_floats, np), False
+        single = arrays[0].ndim == 1
+        if single:
+            arrays = [a.reshape(1, self.n_dof) for a in arrays]
+        n_states = arrays[0].shape[0]
+        outs = tuple(np.empty((n_states, *shape)) for shape in self._out_shapes[fn])
+        getattr(self._gen, fn + "_batch")(*arrays, self._k, *outs)
+        return tuple(o[0] for o in outs) if single else outs
 
     def _array(self, fn: str, names: tuple[str, ...], *values: Any) -> np.ndarray:
-        out, single = self._eval(fn, names, *values)
-        return np.array(out) if single else out
+        return self._eval(fn, names, *values)[0]
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) = M_rb(q) + diag(rotor), kg·m², shape (n, n) or (B, n, n)."""
@@ -256,8 +266,8 @@ class GeneratedUrdfModel(SymbolicRobotModel):
 
     def mass_matrix_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(M(q), h(q, q̇))`` in one pass (kg·m², N·m)."""
-        (m, h), single = self._eval("mass_matrix_and_bias", ("q", "qd"), q, qd)
-        return (np.array(m), np.array(h)) if single else (m, h)
+        m, h = self._eval("mass_matrix_and_bias", ("q", "qd"), q, qd)
+        return m, h
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """τ = M(q) q̈ + C(q, q̇) q̇ + G(q), N·m (Newton–Euler, plus rotor·q̈)."""
@@ -269,8 +279,8 @@ class GeneratedUrdfModel(SymbolicRobotModel):
 
     def potential_energy(self, q: np.ndarray) -> np.ndarray:
         """V(q) = g Σ m z over the non-base links, J (zero of z at the base frame), as UrdfRobotModel."""
-        out, single = self._eval("potential", ("q",), q)
-        return np.float64(out) if single else out
+        out = self._array("potential", ("q",), q)
+        return np.float64(out) if np.ndim(out) == 0 else out
 
     # -- torch -----------------------------------------------------------------------------------------------
     def torch_forward_dynamics(self) -> Callable[..., Any]:

@@ -51,11 +51,13 @@ each function's whole program; signs are propagated into the users of a definiti
 temporaries are printed as reusable names (a value is freed as soon as it is dead). Deriving and printing takes
 about 6 s (P-Rob) and 17 s (PUMA 560) of CPU time, most of it in C and the fused functions.
 
-The printed module has two variants of each function: ``name(..., p, xp)`` for an array namespace ``xp``
+The printed module has three variants of each function: ``name(..., p, xp)`` for an array namespace ``xp``
 (``numpy`` or ``torch``; arrays of shape (..., n), p of shape (P,) or (..., P)), as the seed models' generated
-code, and ``name_floats(..., k)`` on plain sequences of Python floats with ``math.sin``/``math.cos`` (one state,
-no array overhead; ``k = constants_floats(p)``, computed once per parameter set), returning (nested) lists.
-Units: SI, radians.
+code; ``name_floats(..., k)`` on one state (sequences of floats, ``math.sin``/``math.cos``; ``k =
+constants_floats(p)``, computed once per parameter set), returning (nested) tuples of floats; ``name_one(..., k)``,
+the same with new arrays out; and ``name_batch(..., k, out)``, a loop of ``name_floats`` over a batch of states
+``(B, n)`` that writes into preallocated arrays. The last three are compiled by numba
+(:mod:`armbench.envs.dynamics.jit`) and run as plain Python where numba is disabled. Units: SI, radians.
 """
 
 from __future__ import annotations
@@ -857,11 +859,12 @@ class FunctionPrinter:
         state_args = [a for a in args if a in self.inputs]
         if floats:
             sig = [*state_args, "k"]
-            doc = doc + " One state: float sequences in (k = constants_floats(p)), lists out."
+            doc = doc + " One state: float sequences in (k = constants_floats(p)), tuples out."
             fname = fname + "_floats"
         else:
             sig = [*state_args, "p", "xp"]
-        lines = [f"def {fname}({', '.join(sig)}):", f'    """{doc}"""']
+        lines = ["@jit"] if floats else []
+        lines += [f"def {fname}({', '.join(sig)}):", f'    """{doc}"""']
         trig_needed = [s for s in self.trig if s in used]
         q_needed = {self.trig[s][1] for s in trig_needed}
         for a in state_args:
@@ -886,6 +889,8 @@ class FunctionPrinter:
         def entry(e, is_batched):
             nonlocal uses_zero
             e = sp.sympify(e)
+            if floats and e.is_Number:
+                return repr(float(e))  # a float, so that the returned tuples are homogeneous
             if floats or is_batched:
                 return printer.doprint(e)
             uses_zero = True
@@ -900,13 +905,13 @@ class FunctionPrinter:
             if o.shape == ():
                 returns.append(ents[0])
             elif len(o.shape) == 1:
-                returns.append(("[" + ", ".join(ents) + "]") if floats else "xp.stack([" + ", ".join(ents) + "], -1)")
+                returns.append(("(" + ", ".join(ents) + ")") if floats else "xp.stack([" + ", ".join(ents) + "], -1)")
             else:
                 r, c = o.shape
                 rows = [ents[i * c: (i + 1) * c] for i in range(r)]
                 if floats:
-                    body = ",\n        ".join("[" + ", ".join(x) + "]" for x in rows)
-                    returns.append("[\n        " + body + ",\n    ]")
+                    body = ",\n        ".join("(" + ", ".join(x) + ")" for x in rows)
+                    returns.append("(\n        " + body + ",\n    )")
                 else:
                     body = ",\n        ".join("xp.stack([" + ", ".join(x) + "], -1)" for x in rows)
                     returns.append("xp.stack([\n        " + body + ",\n    ], -2)")
@@ -915,6 +920,50 @@ class FunctionPrinter:
         lines.append("    return " + ", ".join(returns))
         return "\n".join(lines) + "\n"
 
+
+
+def one_source(fname: str, doc: str, args: Sequence[str], outputs: Sequence[_Output]) -> str:
+    """``name_one(*states, k)``: ``name_floats`` on one state of shape (n,), its results as new float64 arrays
+    (a tuple of them for several outputs; a float for a scalar)."""
+    results = ["r"] if len(outputs) == 1 else [f"r{i}" for i in range(len(outputs))]
+    lines = ["@jit", f"def {fname}_one({', '.join([*args, 'k'])}):",
+             f'    """{doc} One state (n,): new arrays out."""',
+             f"    {', '.join(results)} = {fname}_floats({', '.join(args)}, k)"]
+    outs = []
+    for i, (res, o) in enumerate(zip(results, outputs, strict=True)):
+        if o.shape == ():
+            outs.append(res)
+            continue
+        out = f"out{i}"
+        outs.append(out)
+        lines.append(f"    {out} = np.empty({o.shape!r})")
+        if len(o.shape) == 1:
+            lines += [f"    for i in range({o.shape[0]}):", f"        {out}[i] = {res}[i]"]
+        else:
+            lines += [f"    for i in range({o.shape[0]}):", f"        row = {res}[i]",
+                      f"        for j in range({o.shape[1]}):", f"            {out}[i, j] = row[j]"]
+    lines.append(f"    return {', '.join(outs)}")
+    return "\n".join(lines) + "\n"
+
+
+def batch_source(fname: str, doc: str, args: Sequence[str], outputs: Sequence[_Output]) -> str:
+    """``name_batch(*states, k, *outs)``: ``name_floats`` on each row of states of shape (B, n), its results
+    written into ``outs`` (one preallocated float64 array per output, shape (B, *output shape))."""
+    outs = ["out"] if len(outputs) == 1 else [f"out{i}" for i in range(len(outputs))]
+    results = ["r"] if len(outputs) == 1 else [f"r{i}" for i in range(len(outputs))]
+    lines = ["@jit", f"def {fname}_batch({', '.join([*args, 'k', *outs])}):",
+             f'    """{doc} Batch of states (B, n): written into {", ".join(outs)} of shape (B, ...)."""',
+             f"    for b in range({args[0]}.shape[0]):",
+             f"        {', '.join(results)} = {fname}_floats({', '.join(f'{a}[b]' for a in args)}, k)"]
+    for out, res, o in zip(outs, results, outputs, strict=True):
+        if o.shape == ():
+            lines.append(f"        {out}[b] = {res}")
+        elif len(o.shape) == 1:
+            lines += [f"        for i in range({o.shape[0]}):", f"            {out}[b, i] = {res}[i]"]
+        else:
+            lines += [f"        for i in range({o.shape[0]}):", f"            row = {res}[i]",
+                      f"            for j in range({o.shape[1]}):", f"                {out}[b, i, j] = row[j]"]
+    return "\n".join(lines) + "\n"
 
 
 def constants_source(constants: ConstantRegistry) -> str:
@@ -977,9 +1026,9 @@ FUNCTIONS = {
 
 
 def function_sources(robot: str, names: Sequence[str] | None = None) -> tuple[dict[str, str], ConstantRegistry]:
-    """The printed functions (``xp`` and ``_floats`` variants, name -> source, the ``_floats`` unpacking of k
-    left as :data:`CONSTANTS_UNPACK`) of ``robot``, for :data:`FUNCTIONS` in order up to the last of ``names``
-    (default all), and the constants they use."""
+    """The printed functions (``xp``, ``_floats``, ``_one`` and ``_batch`` variants, name -> source, the
+    ``_floats`` unpacking of k left as :data:`CONSTANTS_UNPACK`) of ``robot``, for :data:`FUNCTIONS` in order up
+    to the last of ``names`` (default all), and the constants they use."""
     chain = serial_chain(robot)
     constants = ConstantRegistry(chain.n_dof)
     order = list(FUNCTIONS)
@@ -992,8 +1041,11 @@ def function_sources(robot: str, names: Sequence[str] | None = None) -> tuple[di
     for fname in order:
         doc, args, outputs = FUNCTIONS[fname]
         dyn = ChainDynamics(chain, constants)  # a fresh program per function (shared constants)
-        xp_src, float_src = FunctionPrinter(dyn).function(fname, doc, args, outputs(dyn))
+        results = outputs(dyn)
+        xp_src, float_src = FunctionPrinter(dyn).function(fname, doc, args, results)
         out[fname], out[fname + "_floats"] = xp_src, float_src
+        out[fname + "_one"] = one_source(fname, doc, args, results)
+        out[fname + "_batch"] = batch_source(fname, doc, args, results)
     return out, constants
 
 
@@ -1012,11 +1064,18 @@ def generate_module(robot: str) -> str:
         Rigid-body dynamics of {robot}.urdf plus rotor inertia (method: armbench.envs.dynamics.urdf_symbolic).
         ``name(..., p, xp)``: array namespace ``xp`` (numpy or torch), state arrays of shape (..., {n}), parameter
         vector p of shape ({len(PARAM_NAMES)},) or (..., {len(PARAM_NAMES)}) in the order of PARAMS.
-        ``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) lists.
+        ``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) tuples.
+        ``name_one(..., k)``: name_floats on one state of shape ({n},), new arrays out.
+        ``name_batch(..., k, out)``: name_floats over states of shape (B, {n}), written into out (B, ...).
+        The _floats, _one and _batch functions are compiled by numba (armbench.envs.dynamics.jit).
         SI units, radians; gravity GRAVITY m/s² along -z of the base frame.
         """
 
         from math import cos, sin
+
+        import numpy as np
+
+        from armbench.envs.dynamics.jit import jit
 
         N_DOF = {n}
         PARAMS = {PARAM_NAMES!r}

@@ -86,9 +86,16 @@ def load_gains_file(path: str | Path) -> dict[str, Any]:
     it is not one for the PUMA 560."""
     import yaml
 
-    doc = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
-    if not isinstance(doc, dict) or "gains" not in doc or "controller" not in doc:
-        raise ValueError(f"{path}: not a gains file of `armbench tune` (needs 'controller' and 'gains')")
+    try:
+        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: malformed YAML ({' '.join(str(exc).split())})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("gains"), dict) or "controller" not in doc:
+        raise ValueError(f"{path}: not a gains file of `armbench tune` (needs 'controller' and a 'gains' mapping)")
+    if doc["controller"] != CONTROLLER:
+        raise ValueError(f"{path}: gains of controller {doc['controller']!r}; {NAME} tunes {CONTROLLER!r}")
+    if not isinstance(doc.get("task") or doc.get("scenario") or {}, dict):
+        raise ValueError(f"{path}: 'task' must be the mapping `armbench tune` writes")
     if doc.get("robot", ROBOT) != ROBOT:
         raise ValueError(f"{path}: tuned for robot {doc.get('robot')!r}, {NAME} runs on {ROBOT!r}")
     method = doc.get("method", "?")

@@ -225,12 +225,19 @@ def build_report(results: dict[str, Any], budget: Budget, options: Options | Non
         rec = results[_key("d1", "pybullet")]
         per_joint = [last_exit_time(rec.t, rec.e[:, j], BAND) for j in range(rec.e.shape[1])]
         never = [j + 1 for j in range(rec.e.shape[1]) if abs(rec.e[-1, j]) > BAND]
-        rep.differences.insert(3, (
-            f"PyBullet: joint 1 behaves as on the seed model (e = {fmt(summaries[('d1', 'pybullet')]['e'])} rad); "
-            "the other joints carry the URDF-vs-seed model mismatch, which the observer only partly absorbs (time "
-            "to the band per joint under d1: " + ", ".join(f"j{j + 1} {fmt(v)} s" for j, v in enumerate(per_joint))
-            + (f"; joints {never} are still outside it at the end" if never else "") + "). The paper has no URDF "
-            "plant."))
+        text = (f"PyBullet with the paper model: joint 1 behaves as on the seed model (e = "
+                f"{fmt(summaries[('d1', 'pybullet')]['e'])} rad); the other joints carry the URDF-vs-seed model "
+                "mismatch, which the observer only partly absorbs (time to the band per joint under d1: "
+                + ", ".join(f"j{j + 1} {fmt(v)} s" for j, v in enumerate(per_joint))
+                + (f"; joints {never} are still outside it at the end" if never else "") + ").")
+        if ("d1", "pybullet-plant") in summaries:
+            plant = results[_key("d1", "pybullet-plant")]
+            worst = max(last_exit_time(plant.t, plant.e[:, j], BAND) for j in range(plant.e.shape[1]))
+            outside = [j + 1 for j in range(plant.e.shape[1]) if abs(plant.e[-1, j]) > BAND]
+            text += (f" With the plant's own model every joint is in the band from {fmt(worst)} s on."
+                     if not outside else
+                     f" With the plant's own model joints {outside} are still outside the band at the end too.")
+        rep.differences.insert(3, text + " The paper has no URDF plant.")
     rep.plots.append(("joint1_error.png", lambda path: _plot(results, budget, path)))
     return rep
 

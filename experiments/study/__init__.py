@@ -18,6 +18,7 @@ their default gains, tuned versions, residual agents on top of them and pure RL.
 from __future__ import annotations
 
 import dataclasses
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -87,10 +88,19 @@ def _log_invocation(out: Path, summary: RunSummary, command: str | None) -> None
     """Append this invocation (UTC end time, wall time, cells and jobs run) to ``out/invocations.json``."""
     import datetime
 
-    from armbench.core.files import read_json, write_json_atomically
+    from armbench.core.files import move_aside, read_json, write_json_atomically
 
     path = out / "invocations.json"
-    log = read_json(path) if path.is_file() else []
+    log: list[Any] = []
+    if path.is_file():
+        try:
+            log = read_json(path)
+        except (OSError, ValueError):
+            log = None
+        if not isinstance(log, list):  # a damaged log is kept aside; the results do not depend on it
+            print(f"warning: {path} is not a list of invocations; moved to {move_aside(path)}, starting a new one",
+                  file=sys.stderr)
+            log = []
     log.append({"finished_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
                 "seconds": round(summary.seconds, 1), "cells_run": summary.cells_run, "jobs_run": summary.jobs_run,
                 "cells_skipped": summary.cells_skipped, "failures": len(summary.failures), "command": command})

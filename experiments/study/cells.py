@@ -214,7 +214,7 @@ def run_tune_job(job: TuneJob, out: str | Path) -> dict[str, Any]:
     t0 = time.perf_counter()
     settings = TuneSettings(method=job.method, iterations=job.iterations, tune_seeds=job.tune_seeds,
                             held_out_seeds=job.held_out_seeds, plant=job.backend, eval_plant=job.backend,
-                            progress=False)
+                            model=job.model, progress=False)
     res = tune(job.controller, tuning_scenario(job.robot), settings)
     result = {"key": job.key, "robot": job.robot, "controller": job.controller, "method": job.method,
               "task": res.task.name, "description": res.task.description,
@@ -222,9 +222,7 @@ def run_tune_job(job: TuneJob, out: str | Path) -> dict[str, Any]:
               "cost": {f"{w}/{s}": res.cost(w, s) for w in ("seed", "tuned") for s in ("tune", "held_out")},
               "tune_seeds": list(res.tune_seeds), "held_out_seeds": list(res.held_out_seeds),
               "eval_plant": res.eval_plant, "iterations": job.iterations,
-              # the tuner tunes and reports with the paper model; the study's tuned cells hand the gains to the law
-              # on the cell's controller model
-              "tuner_model": "paper",
+              "tuner_model": job.model,
               "wall_s": time.perf_counter() - t0}
     write_json_atomically(Path(out) / "jobs" / f"{job.key}.json", result)
     return result

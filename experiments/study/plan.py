@@ -129,7 +129,8 @@ def _settings(cls: type, raw: Any, what: str) -> Any:
 @dataclasses.dataclass(frozen=True)
 class TuneJob:
     """Tune ``controller``'s gains on ``robot`` (the study's tuning task) with ``method`` for ``iterations``, on
-    the tuning and held-out seeds given, reporting on the plant ``backend``."""
+    the tuning and held-out seeds given, for the plant ``backend`` (the tuner's ``plant`` and ``eval_plant``),
+    the controller on ``model`` (``"plant"`` or ``"paper"``)."""
 
     robot: str
     controller: str
@@ -138,10 +139,13 @@ class TuneJob:
     tune_seeds: tuple[int, ...] = ()
     held_out_seeds: tuple[int, ...] = ()
     backend: str = "pybullet"
+    model: str = "plant"
 
     @property
     def key(self) -> str:
-        return safe_key(f"tune__{self.robot}__{self.controller}")
+        """The job's file name; it names the controller's model, so that gains tuned on another model are never
+        taken for these."""
+        return safe_key(f"tune__{self.robot}__{self.controller}__{self.model}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -360,7 +364,7 @@ def build_plan(
     for r in prof.robots:
         for e in per_robot[r]:
             if e.kind == "tuned":
-                tune_jobs.append(tune_job(prof, r, e.name or ""))
+                tune_jobs.append(tune_job(prof, r, e.name or "", e.model))
             elif e.kind in ("residual", "rl") and e.run is None:
                 train_jobs.append(TrainJob(r, e.base, e.algo or "sac", prof.train, prof.backend))
             for sc in prof.scenarios:
@@ -385,14 +389,14 @@ def build_plan(
                 tuple(cells), link)
 
 
-def tune_job(prof: Profile, robot: str, controller: str) -> TuneJob:
-    """The study's tuning job of ``controller`` on ``robot``: the profile's method (spsa on the plant for a
-    controller without a torch law), iterations and seeds."""
+def tune_job(prof: Profile, robot: str, controller: str, model: str = "plant") -> TuneJob:
+    """The study's tuning job of ``controller`` on ``robot`` with the controller on ``model``: the profile's
+    method (spsa on the plant for a controller without a torch law), iterations and seeds."""
     from armbench.baselines.tuning import TORCH_LAWS
 
     method = prof.tuned.method if controller in TORCH_LAWS else "spsa"
     return TuneJob(robot, controller, method, prof.tuned.iterations, prof.tune_seeds, prof.tune_held_out,
-                   prof.backend)
+                   prof.backend, model)
 
 
 def _reproduce_names() -> tuple[str, ...]:

@@ -46,11 +46,80 @@ _STR_COLUMNS = ("robot", "controller", "kind", "base", "model", "algo", "scenari
 
 
 # ------------------------------------------------------------------------------------------------- rows, csv
+#: metric columns every cell row has (besides the identifiers): a row without one of them is not a finished cell
+REQUIRED_METRICS = ("rms_overall", "max_abs", "steady_state_abs", "itae", "effort", "chattering_rate",
+                    "chattering_hf_fraction", "peak_torque_ratio", "diverged", "steps", "wall_s")
+
+
+def _warn(text: str) -> None:
+    import sys
+
+    print(f"warning: {text}", file=sys.stderr, flush=True)
+
+
+def _read_json_or_none(path: Path, what: str) -> Any:
+    """The JSON value of ``path``, or ``None`` (with a one-line warning) if it cannot be read or parsed."""
+    try:
+        return read_json(path)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        _warn(f"{path}: {what} unreadable ({type(exc).__name__}), ignored")
+        return None
+
+
+def read_cell(path: str | Path, key: str | None = None) -> dict[str, Any]:
+    """The row of the cell file ``path`` once validated; ``ValueError`` saying what is wrong otherwise.
+
+    Valid: JSON whose ``row`` holds the identifiers (strings; ``seed``, ``seed_index`` integers), the
+    :data:`REQUIRED_METRICS`, ``diverged`` a bool, every other value a finite number (not a bool); with ``key``,
+    the row's own key (robot, controller, scenario, seed) must be ``key`` (a file holding another cell's row
+    would duplicate it).
+    """
+    from armbench.experiments.study.plan import safe_key
+
+    path = Path(path)
+    try:
+        data = read_json(path)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        why = str(exc).splitlines()[0][:80] if str(exc) else ""
+        raise ValueError(f"not readable JSON ({type(exc).__name__}: {why})") from None
+    row = data.get("row") if isinstance(data, dict) else None
+    if not isinstance(row, dict):
+        raise ValueError("no 'row' object")
+    missing = [c for c in (*ID_COLUMNS, *REQUIRED_METRICS) if c not in row]
+    if missing:
+        raise ValueError(f"missing {missing}")
+    for k, v in row.items():
+        if k in _STR_COLUMNS:
+            ok = isinstance(v, str) and (bool(v) or k == "algo")
+        elif k == "diverged":
+            ok = isinstance(v, bool)
+        elif k in _INT_COLUMNS:
+            ok = isinstance(v, int) and not isinstance(v, bool) and v >= 0
+        else:
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok:
+            raise ValueError(f"{k} = {v!r} is not a valid value")
+    if key is not None and safe_key(f"{row['robot']}__{row['controller']}__{row['scenario']}__{row['seed']}") != key:
+        raise ValueError(f"it holds the row of another cell ({row['robot']}, {row['controller']}, {row['scenario']}, "
+                         f"{row['seed']})")
+    return row
+
+
 def load_rows(out: str | Path, keys: Sequence[str] | None = None) -> list[dict[str, Any]]:
-    """The rows of the finished cells in ``out/cells`` (only ``keys`` if given), sorted by identifiers."""
+    """The rows of the finished cells in ``out/cells`` (only ``keys`` if given, in that order; else sorted by
+    identifiers). A cell file that does not validate (:func:`read_cell`) is left out with a one-line warning (a
+    rerun of the study recomputes it)."""
     folder = Path(out) / "cells"
-    paths = [folder / f"{k}.json" for k in keys] if keys is not None else sorted(folder.glob("*.json"))
-    rows = [read_json(p)["row"] for p in paths if p.is_file()]
+    paths = [folder / f"{k}.json" for k in dict.fromkeys(keys)] if keys is not None else \
+        sorted(folder.glob("*.json"))
+    rows = []
+    for p in paths:
+        if not p.is_file():
+            continue
+        try:
+            rows.append(read_cell(p, p.stem))
+        except ValueError as exc:
+            _warn(f"{p}: not a valid cell file ({exc}); left out (a rerun recomputes it)")
     if keys is not None:  # the plan's order: robots, controllers, scenarios, seeds as the profile lists them
         return rows
     return sorted(rows, key=lambda r: (r["robot"], r["scenario"], r["controller"], r["seed"]))
@@ -304,6 +373,7 @@ def best_json(rows: Sequence[Mapping[str, Any]], out: str | Path) -> dict[str, d
     default gains, a tuned controller's full gains (defaults + tuned, from ``out/jobs``), an agent's
     run folder (and its base's default gains)."""
     from armbench.baselines import default_gains
+    from armbench.experiments.study.plan import TuneJob
 
     out = Path(out)
     result: dict[str, dict[str, Any]] = {}
@@ -314,9 +384,10 @@ def best_json(rows: Sequence[Mapping[str, Any]], out: str | Path) -> dict[str, d
         if kind == "baseline":
             gains = default_gains(robot, base)
         elif kind == "tuned":
-            job = out / "jobs" / f"tune__{robot}__{base}.json"
-            tuned = read_json(job)["gains"] if job.is_file() else None
-            if tuned is None:
+            job = out / "jobs" / f"{TuneJob(robot, base, model=b['model']).key}.json"
+            data = _read_json_or_none(job, "tuning result") if job.is_file() else None
+            tuned = data.get("gains") if isinstance(data, dict) else None
+            if not isinstance(tuned, dict):
                 raise ValueError(f"best controller of {robot} is {label!r} but its tuning result {job} is missing")
             gains = {**default_gains(robot, base), **tuned}
         else:
@@ -336,29 +407,36 @@ def _agent_run(out: Path, robot: str, label: str, rows: Sequence[Mapping[str, An
         if r["robot"] == robot and r["controller"] == label:
             key = safe_key(f"{robot}__{label}__{r['scenario']}__{r['seed']}")
             p = out / "cells" / f"{key}.json"
-            if p.is_file():
-                return read_json(p).get("run")
+            data = _read_json_or_none(p, "cell file") if p.is_file() else None
+            if isinstance(data, dict) and isinstance(data.get("run"), str):
+                return data["run"]
     return None
 
 
 # ---------------------------------------------------------------------------------------------------- report
 def _jobs(out: Path, prefix: str) -> list[dict[str, Any]]:
-    return [read_json(p) for p in sorted((out / "jobs").glob(f"{prefix}__*.json"))] if (out / "jobs").is_dir() \
-        else []
+    """The results of the finished jobs whose key starts with ``prefix`` (an unreadable file: skipped, warned)."""
+    if not (out / "jobs").is_dir():
+        return []
+    found = [_read_json_or_none(p, "job result") for p in sorted((out / "jobs").glob(f"{prefix}__*.json"))]
+    return [d for d in found if isinstance(d, dict)]
 
 
 def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapping[str, str] | None = None,
                  command: str | None = None, seconds: float | None = None) -> str:
     """report.md's markdown (module docstring)."""
     out = Path(out)
-    plan = read_json(out / "plan.json") if (out / "plan.json").is_file() else None
+    plan = _read_json_or_none(out / "plan.json", "plan") if (out / "plan.json").is_file() else None
+    plan = plan if isinstance(plan, dict) else None
     robots, scenarios = order_of(rows, "robot"), order_of(rows, "scenario")
     seeds = sorted({r["seed"] for r in rows})
     parts = ["# armbench study: classical versus learned control", ""]
     if command:
         parts += [f"Command: `{command}`", ""]
-    log = read_json(out / "invocations.json") if (out / "invocations.json").is_file() else []
-    worked = [x for x in log if x["cells_run"] or x["jobs_run"]]
+    log = _read_json_or_none(out / "invocations.json", "invocation log") \
+        if (out / "invocations.json").is_file() else []
+    log = [x for x in log if isinstance(x, dict)] if isinstance(log, list) else []
+    worked = [x for x in log if x.get("cells_run") or x.get("jobs_run")]
     if worked:
         parts += [f"Wall time: {sum(x['seconds'] for x in worked) / 60:.1f} min over {len(worked)} invocation(s) that "
                   "ran cells or jobs (" + "; ".join(f"{x['seconds'] / 60:.1f} min for {x['cells_run']} cells and "
@@ -540,6 +618,6 @@ def report_from_csv(csv_path: str | Path, out: str | Path, plots: bool = True) -
     return paths
 
 
-__all__ = ["TABLE_METRICS", "best_json", "best_per_robot", "build_report", "columns_of", "group", "load_rows",
-           "paired_comparisons", "read_results_csv", "report_from_csv", "scenario_table", "stat", "summary_table",
-           "write_outputs", "write_results_csv"]
+__all__ = ["REQUIRED_METRICS", "TABLE_METRICS", "best_json", "best_per_robot", "build_report", "columns_of", "group",
+           "load_rows", "paired_comparisons", "read_cell", "read_results_csv", "report_from_csv", "scenario_table",
+           "stat", "summary_table", "write_outputs", "write_results_csv"]

@@ -22,6 +22,12 @@ the velocity is measured, so the graph has no ``delay``): ``q_d{i}``, ``qd_d{i}`
 position, velocity, acceleration), ``q{i}``, ``qd{i}`` (measured position, velocity). Outputs ``tau{i}`` (N·m).
 Inputs the law does not use are still declared, so every robot has the same 5n ports.
 
+The controller's model (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`): these front ends lower the seed
+paper's closed form (``model="paper"``) only. The plant's own model (``"plant"``: the URDF model, a straight-line
+program from :mod:`armbench.envs.dynamics.urdf_symbolic`, not a closed form) is not lowered yet, and asking for
+it is refused with that reason, never replaced silently; on the PUMA 560 the two models differ by at most 0.14 %,
+on the P-Rob by 13–58 %.
+
 Lowering of the nominal model (the sympy expressions of :mod:`armbench.envs.dynamics.symbolic` at the nominal
 parameters, constants folded): C·q̇ is expanded and collected on the products q̇_j q̇_k (each product computed
 once, shared by all rows), then ``sympy.cse`` runs over every entry of M, the collected coefficients and G together;
@@ -289,8 +295,19 @@ def _scale(dag: Dag, a: int, k: float) -> int:
     return dag.mul(a, dag.const(k))
 
 
+def check_model(model: str, controller: str) -> None:
+    """``ValueError`` unless ``model`` is ``"paper"``, the only model these front ends lower (module docstring)."""
+    from armbench.envs.dynamics import check_controller_model
+
+    if check_controller_model(model) != "paper":
+        raise ValueError(f"the HDL front end of {controller!r} lowers the seed paper's closed-form model only "
+                         f"(model 'paper'); the plant's own model (URDF, a straight-line program) is not lowered yet. "
+                         f"Export with model 'paper' (export-hdl --model paper): it differs from the plant's by "
+                         f"<= 0.14 % on the PUMA 560 and 13-58 % on the P-Rob")
+
+
 def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
-              surface: str = "pd", switching: str = "sat", trig: str = "products") -> Dag:
+              surface: str = "pd", switching: str = "sat", trig: str = "products", model: str = "paper") -> Dag:
     """The complete "smc-cf" law (module docstring) of ``robot`` with its nominal model, as a :class:`Dag`.
 
     :param gains: overrides of the default "smc-cf" gains (``lam``, ``ka``, ``kb``, ``phi``; gains.yaml).
@@ -298,10 +315,12 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     :param surface: only ``"pd"`` (the integral of "pi"/"pid" needs an accumulator, which a Dag cannot express).
     :param switching: only ``"sat"`` (sgn(S) needs a sign op the Dag does not have).
     :param trig: ``"products"`` or ``"sums"`` (module docstring).
+    :param model: the controller's model: only ``"paper"`` (module docstring).
     """
     from armbench.baselines import make_controller
     from armbench.envs.dynamics import load_model
 
+    check_model(model, "smc-full")
     if surface != "pd":
         raise ValueError(f"surface {surface!r} is not supported by the HDL front end: its integral ∫e needs an "
                          f"accumulator state; accepted: 'pd'")
@@ -329,14 +348,16 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
 
 
 def build_ctc_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
-                  trig: str = "products") -> Dag:
+                  trig: str = "products", model: str = "paper") -> Dag:
     """"ctc-pd": τ = M̂(q)(q̈_d + Kv ė + Kp e) + Ĉ q̇ + Ĝ, clamped at the torque limits (same inputs/outputs).
 
     :param gains: overrides of the default "ctc-pd" gains (``kp`` 1/s², ``kv`` 1/s).
+    :param model: the controller's model: only ``"paper"`` (module docstring).
     """
     from armbench.baselines import make_controller
     from armbench.envs.dynamics import load_model
 
+    check_model(model, "ctc-pd")
     model = load_model(robot)
     n = _check_joints(model, joints)
     ctrl = make_controller("ctc-pd", model, **dict(gains or {}))
