@@ -231,6 +231,7 @@ def read_run_config(run: Path) -> dict[str, Any]:
     """The parsed ``config.yaml`` of run folder ``run``: a mapping with a ``config`` mapping (``ValueError`` naming
     the file if it is missing, malformed or of another shape)."""
     import yaml
+    from armbench.core.errors import yaml_problem
 
     path = Path(run) / "config.yaml"
     if not path.is_file():
@@ -239,7 +240,7 @@ def read_run_config(run: Path) -> dict[str, Any]:
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: malformed YAML ({' '.join(str(exc).split())})") from None
+        raise ValueError(f"{path}: malformed YAML ({yaml_problem(exc)})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("config"), dict):
         raise ValueError(f"{path}: expected the mapping armbench train writes (with a 'config' mapping), got "
                          f"{type(doc).__name__}")

@@ -266,8 +266,7 @@ class GeneratedUrdfModel(SymbolicRobotModel):
 
     def mass_matrix_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(M(q), h(q, q̇))`` in one pass (kg·m², N·m)."""
-        m, h = self._eval("mass_matrix_and_bias", ("q", "qd"), q, qd)
-        return m, h
+        return self._eval("mass_matrix_and_bias", ("q", "qd"), q, qd)
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """τ = M(q) q̈ + C(q, q̇) q̇ + G(q), N·m (Newton–Euler, plus rotor·q̈)."""

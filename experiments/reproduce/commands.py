@@ -10,7 +10,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from armbench.core.errors import UsageError, one_line, positive_int, yaml_problem
+from armbench.core.errors import UsageError, one_line, positive_int
 from armbench.experiments.reproduce import DEFAULT_OUT, NAMES
 
 #: the reproductions that read ``--tuned-gains``
@@ -39,7 +39,6 @@ def register(sub: Any) -> None:
 def check_tuned_gains(path: str, names: list[str]) -> None:
     """``UsageError`` unless ``path`` is a gains file of ``armbench tune`` for fuzzy-gdo and one of ``names`` reads
     it."""
-    import yaml
     from armbench.experiments.reproduce import fuzzy_gdo
 
     if not any(n in TUNED_GAINS_USERS for n in names):
@@ -53,21 +52,16 @@ def check_tuned_gains(path: str, names: list[str]) -> None:
     if not file.is_file():
         raise UsageError(f"--tuned-gains {path}: no such file (expected a gains.yaml written by `armbench tune`)")
     try:  # only the loader runs here: any of these means the file is not a usable gains file
-        loaded = fuzzy_gdo.load_gains_file(file)
+        fuzzy_gdo.load_gains_file(file)
     except OSError as exc:
         raise UsageError(f"--tuned-gains {path}: cannot be read ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
         raise UsageError(f"--tuned-gains {path}: expected a UTF-8 YAML file, got binary data") from None
-    except yaml.YAMLError as exc:
-        raise UsageError(f"--tuned-gains {path}: malformed YAML ({yaml_problem(exc)})") from None
-    except (ValueError, TypeError, AttributeError) as exc:
+    except (ValueError, TypeError, AttributeError) as exc:  # malformed YAML, another controller's gains, ...
         text = one_line(str(exc))
         if text.startswith(f"{file}: "):  # the loader's own message names the file
             raise UsageError(f"--tuned-gains {text}") from None
         raise UsageError(f"--tuned-gains {path}: not a gains file of `armbench tune` ({text})") from None
-    if loaded["controller"] != fuzzy_gdo.CONTROLLER:
-        raise UsageError(f"--tuned-gains {path}: gains of controller {loaded['controller']!r}, expected "
-                         f"{fuzzy_gdo.CONTROLLER!r} gains (fuzzy-gdo reproduces the fuzzy-hybrid paper)")
 
 
 def run_reproduce_command(args: argparse.Namespace) -> int:

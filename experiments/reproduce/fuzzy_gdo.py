@@ -85,11 +85,12 @@ def load_gains_file(path: str | Path) -> dict[str, Any]:
     """A gains file of ``armbench tune`` (``gains.yaml``): ``{"controller", "gains", "source"}``; ``ValueError`` if
     it is not one for the PUMA 560."""
     import yaml
+    from armbench.core.errors import yaml_problem
 
     try:
         doc = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
     except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: malformed YAML ({' '.join(str(exc).split())})") from None
+        raise ValueError(f"{path}: malformed YAML ({yaml_problem(exc)})") from None
     if not isinstance(doc, dict) or not isinstance(doc.get("gains"), dict) or "controller" not in doc:
         raise ValueError(f"{path}: not a gains file of `armbench tune` (needs 'controller' and a 'gains' mapping)")
     if doc["controller"] != CONTROLLER:
