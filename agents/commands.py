@@ -182,14 +182,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     """``armbench evaluate``: check the model's files and the output folder, then evaluate."""
     from pathlib import Path
 
+    from armbench.agents.config import mixture_parts
     from armbench.core.files import check_output_dir, write_text_atomically
-    from armbench.core.scenarios import scenario_names
 
     if not str(args.model).strip():
         raise UsageError("--model: expected a run folder or a model .zip, got ''")
     if args.scenario is not None:
         try:
-            scenario_names(args.scenario)
+            mixture_parts(args.scenario)
         except ValueError as exc:
             raise UsageError(f"--scenario: {exc}") from None
     out = check_output_dir(args.out) if args.out is not None else None
@@ -234,8 +234,9 @@ def register(sub: Any) -> None:
     train.add_argument("--robot", choices=["puma560", "prob"], help="default puma560")
     train.add_argument("--base", help="base controller (armbench.baselines names) or 'none'; default ctc-pd")
     train.add_argument("--algo", choices=["sac", "td3", "ppo"], help="default sac")
-    train.add_argument("--scenario", help="scenario (armbench.core.scenarios; join with '+'); "
-                                          "default uncertainty+payload")
+    train.add_argument("--scenario", help="training scenario (armbench.core.scenarios; '+' joins disturbances into "
+                                          "one scenario, '|' makes a mixture: each episode draws one part); "
+                                          "default nominal|constant|uncertainty|payload|uncertainty+payload")
     train.add_argument("--timesteps", type=positive_int, help="agent steps (default: the profile's budget)")
     train.add_argument("--seed", type=non_negative_int, help="run seed (default 0)")
     train.add_argument("--n-envs", dest="n_envs", type=positive_int,
@@ -250,6 +251,17 @@ def register(sub: Any) -> None:
                        help="residual bound in (0, 1], fraction of the torque limit (default 0.2; 1 with --base none)")
     train.add_argument("--control-dt", dest="control_dt", type=positive_float,
                        help="agent control period, s (default 0.01)")
+    train.add_argument("--residual", choices=["gated", "torque"],
+                       help="residual mode: gated (its authority vanishes with the error; default with a base) or "
+                            "torque (plain additive; pure RL)")
+    train.add_argument("--gate", type=positive_float, help="the gated residual's full-authority error, rad "
+                                                            "(default 0.01)")
+    train.add_argument("--observation", choices=["scaled", "raw"],
+                       help="observation: scaled (fixed scales, default) or raw (SI units, VecNormalize)")
+    train.add_argument("--reward", choices=["log", "quadratic"],
+                       help="tracking reward: log (-log(1 + (e/e0)^2), default) or quadratic (-100 e^2)")
+    train.add_argument("--error-scale", dest="error_scale", type=positive_float,
+                       help="e0 of the log reward, rad (default 1e-4)")
     train.add_argument("--out", required=True, help="run folder, e.g. runs/puma-ctc-sac")
     train.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     train.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -262,7 +274,8 @@ def register(sub: Any) -> None:
     ev.add_argument("--model", required=True, help="run folder or model file (model.zip, best_model.zip, checkpoint)")
     ev.add_argument("--episodes", type=int_at_least(2, "an integer >= 2 (a 95% confidence interval needs two)"),
                     default=20, help="episodes, >= 2 (default 20)")
-    ev.add_argument("--scenario", help="scenario (default: the training scenario)")
+    ev.add_argument("--scenario", help="scenario, or a mixture 'a|b' whose parts the seeds draw (default: the "
+                                       "training scenario)")
     ev.add_argument("--backend", choices=["pybullet", "analytic"], help="plant (default: the training one)")
     ev.add_argument("--robot", choices=["puma560", "prob"], help="check the model is this robot's (default: its own)")
     ev.add_argument("--seed-start", dest="seed_start", type=non_negative_int, default=EVALUATE_SEED_START,

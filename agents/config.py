@@ -1,5 +1,10 @@
 """Training configuration: :class:`TrainConfig`, the profiles of ``hyperparameters.yaml`` and the seed ranges.
 
+The training scenario may be a mixture, ``"a|b|c"``: each training episode draws one of its parts (each itself a
+scenario, possibly "+"-joined) from its reset seed (:func:`draw_scenario`). The default,
+:data:`DEFAULT_TRAIN_SCENARIO`, holds :data:`HELD_OUT_SCENARIOS` out of training (no time-varying torque, no
+band-limited noise, no sensor noise, no friction), so the study's cells on them test generalisation.
+
 The seeds a run uses come from the seed plan (:mod:`armbench.core.seeds`): training resets in [0, 80 000), the
 periodic evaluation (best-model selection) on 90 000 … 90 009, ``armbench evaluate`` from 95 000, the study from
 100 000; so training never sees an evaluation seed, and the best model is not selected on the seeds it is reported
@@ -10,10 +15,19 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from armbench.agents.residual import (
+    DEFAULT_ERROR_SCALE,
+    DEFAULT_GATE,
+    OBSERVATION_MODES,
+    RESIDUAL_MODES,
+    REWARD_MODES,
+    default_residual,
+)
 from armbench.core.robots import ROBOTS
 
 ALGOS = ("sac", "td3", "ppo")
@@ -21,7 +35,39 @@ BACKENDS = ("pybullet", "analytic")
 HYPERPARAMETERS_FILE = Path(__file__).with_name("hyperparameters.yaml")
 #: keys of hyperparameters.yaml that are armbench's, not the SB3 constructor's
 ARMBENCH_KEYS = ("timesteps", "eval_freq", "checkpoint_freq", "norm_reward", "action_noise", "torch_threads",
-                 "init_output_scale")
+                 "init_output_scale", "init_log_std", "target_log_std", "warmup", "critic_burn_in")
+WARMUPS = ("policy", "random")
+#: the default training mixture: every scenario part whose disturbances the held-out scenarios do not add
+DEFAULT_TRAIN_SCENARIO = "nominal|constant|uncertainty|payload|uncertainty+payload"
+#: scenarios of armbench.core.scenarios with a disturbance no part of DEFAULT_TRAIN_SCENARIO has
+HELD_OUT_SCENARIOS = ("time-varying", "noise40", "sensor-noise", "realistic")
+#: the seed stream of the mixture draw (apart from the env's own use of the seed)
+_MIXTURE_STREAM = 0x6D6978
+
+
+def mixture_parts(scenario: str) -> list[str]:
+    """The parts of a training scenario ``"a|b|c"`` (one part: a single scenario); ``ValueError`` naming a bad one."""
+    from armbench.core.scenarios import scenario_names
+
+    if not isinstance(scenario, str) or not scenario:
+        raise ValueError(f"scenario must be a non-empty name, got {scenario!r}")
+    parts = scenario.split("|")
+    if len(set(parts)) != len(parts):
+        raise ValueError(f"scenario mixture {scenario!r} names a part twice")
+    for part in parts:
+        scenario_names(part)
+    return parts
+
+
+def draw_scenario(scenario: str, seed: int) -> str:
+    """The part of the mixture ``scenario`` that the episode of reset seed ``seed`` runs (uniform, seeded)."""
+    import numpy as np
+
+    parts = mixture_parts(scenario)
+    if len(parts) == 1:
+        return parts[0]
+    rng = np.random.default_rng(np.random.SeedSequence([_MIXTURE_STREAM, int(seed)]))
+    return parts[int(rng.integers(len(parts)))]
 
 
 @functools.lru_cache(maxsize=1)
@@ -60,7 +106,9 @@ class TrainConfig:
     :param robot: ``"puma560"`` or ``"prob"``.
     :param base: the base controller's name (``armbench.baselines``) or ``"none"`` (pure RL).
     :param algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
-    :param scenario: a scenario name of ``armbench.core.scenarios`` (``"+"`` joins several).
+    :param scenario: the training scenario: a scenario name of ``armbench.core.scenarios`` (``"+"`` joins several
+        into one) or a mixture ``"a|b|c"`` (each episode draws one part, :func:`draw_scenario`); default
+        :data:`DEFAULT_TRAIN_SCENARIO`.
     :param timesteps: training budget in agent steps (summed over envs); ``None`` → the profile's.
     :param seed: the run's seed (SB3's, and the root of the training resets' seeds).
     :param n_envs: parallel training envs (``SubprocVecEnv`` when > 1).
@@ -72,13 +120,20 @@ class TrainConfig:
         ``model`` was trained with ``"paper"`` (:meth:`from_dict`).
     :param alpha: residual bound as a fraction of the torque limit (``None``: 0.2 with a base, 1.0 without).
     :param control_dt: the agent's control period, s (a multiple of the 1 ms physics step).
+    :param residual: ``"gated"`` (the residual's authority vanishes with the error), ``"torque"`` (plain additive)
+        or ``None`` (gated with a base, torque for pure RL); :mod:`armbench.agents.residual`.
+    :param gate: the gated residual's full-authority error, rad.
+    :param observation: ``"scaled"`` (fixed scales, no running statistics) or ``"raw"`` (SI units and phase,
+        VecNormalize).
+    :param reward: ``"log"`` (− mean log(1 + (e/e0)²)) or ``"quadratic"`` (the env's − w‖e‖²).
+    :param error_scale: e0 of the log reward, rad.
     :param overrides: hyperparameters replacing the profile's (same keys as ``hyperparameters.yaml``).
     """
 
     robot: str = "puma560"
     base: str = "ctc-pd"
     algo: str = "sac"
-    scenario: str = "uncertainty+payload"
+    scenario: str = DEFAULT_TRAIN_SCENARIO
     timesteps: int | None = None
     seed: int = 0
     n_envs: int = 1
@@ -88,11 +143,15 @@ class TrainConfig:
     model: str = "plant"
     alpha: float | None = None
     control_dt: float = 0.01
+    residual: str | None = None
+    gate: float = DEFAULT_GATE
+    observation: str = "scaled"
+    reward: str = "log"
+    error_scale: float = DEFAULT_ERROR_SCALE
     overrides: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         from armbench.baselines import CONTROLLERS
-        from armbench.core.scenarios import scenario_names
         from armbench.envs.dynamics import CONTROLLER_MODELS
 
         def choice(name: str, value: Any, accepted: tuple[str, ...]) -> None:
@@ -105,7 +164,17 @@ class TrainConfig:
         choice("profile", self.profile, tuple(PROFILES))
         choice("backend", self.backend, BACKENDS)
         choice("model", self.model, CONTROLLER_MODELS)
-        scenario_names(self.scenario)
+        mixture_parts(self.scenario)
+        if self.residual is not None:
+            choice("residual", self.residual, RESIDUAL_MODES)
+        if self.residual == "gated" and self.base == "none":
+            raise ValueError("residual 'gated' needs a base controller; pure RL (base='none') uses 'torque'")
+        choice("observation", self.observation, OBSERVATION_MODES)
+        choice("reward", self.reward, REWARD_MODES)
+        for name in ("gate", "error_scale"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be a finite number > 0 (rad), got {v!r}")
         for name in ("seed", "n_envs"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "n_envs" else 0):
@@ -126,6 +195,7 @@ class TrainConfig:
         if unknown:
             raise ValueError(f"unknown hyperparameter override(s) {unknown} for {self.algo}; accepted: "
                              f"{sorted(set(hyperparameters(self.profile, self.algo)) | set(ARMBENCH_KEYS))}")
+        check_hyperparameters(self.hyperparameters)
 
     @property
     def hyperparameters(self) -> dict[str, Any]:
@@ -145,15 +215,61 @@ class TrainConfig:
 
         return to_plain(dataclasses.asdict(self))
 
+    @property
+    def residual_mode(self) -> str:
+        """``residual`` resolved (:func:`armbench.agents.residual.default_residual`)."""
+        return self.residual if self.residual is not None else default_residual(self.base)
+
+    @property
+    def wrapper_options(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`armbench.agents.residual.make_residual_env` this config fixes."""
+        return dict(alpha=self.alpha, gains=self.gains, model=self.model, control_dt=self.control_dt,
+                    residual=self.residual_mode, gate=self.gate, observation=self.observation, reward=self.reward,
+                    error_scale=self.error_scale)
+
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> TrainConfig:
-        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``. A config written before the controller
-        model was recorded gets ``model="paper"``, the model those runs' bases used."""
+        """Inverse of :meth:`to_dict`; unknown keys raise ``ValueError``. A key missing from a config written
+        before it existed gets the value those runs used (:data:`LEGACY_DEFAULTS`: the paper model, the plain torque
+        residual, the raw observation, the quadratic reward, the old default scenario)."""
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
             raise ValueError(f"unknown TrainConfig key(s) {unknown}; accepted: {sorted(names)}")
-        return cls(**{"model": "paper", **dict(data)})
+        return cls(**{**LEGACY_DEFAULTS, **dict(data)})
 
 
-__all__ = ["ALGOS", "PROFILES", "TrainConfig", "hyperparameters"]
+#: the values of the keys a config written before them lacks (what those runs used)
+LEGACY_DEFAULTS: dict[str, Any] = {"model": "paper", "residual": "torque", "observation": "raw",
+                                   "reward": "quadratic", "scenario": "uncertainty+payload"}
+
+
+def check_hyperparameters(hp: Mapping[str, Any]) -> None:
+    """``ValueError`` (one line) for an armbench key or a discount of ``hp`` out of its range."""
+    def number(key: str, low: float, high: float, low_open: bool = False, high_open: bool = False) -> None:
+        if key not in hp:
+            return
+        v = hp[key]
+        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+        ok = ok and (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+        if not ok:
+            lo, hi = ("(" if low_open else "[") + f"{low:g}", f"{high:g}" + (")" if high_open else "]")
+            raise ValueError(f"hyperparameter {key} must be a number in {lo}, {hi}, got {v!r}")
+
+    number("gamma", 0.0, 1.0, low_open=True, high_open=True)
+    number("init_output_scale", 0.0, 1.0)
+    number("init_log_std", -20.0, 2.0)
+    number("action_noise", 0.0, 1.0)
+    if hp.get("target_log_std") is not None:
+        number("target_log_std", -20.0, 2.0)
+    if "warmup" in hp and hp["warmup"] not in WARMUPS:
+        raise ValueError(f"hyperparameter warmup must be one of {list(WARMUPS)}, got {hp['warmup']!r}")
+    burn = hp.get("critic_burn_in", 0)
+    if isinstance(burn, bool) or not isinstance(burn, int) or burn < 0:
+        raise ValueError(f"hyperparameter critic_burn_in must be an integer >= 0 (gradient steps), got {burn!r}")
+    if "norm_reward" in hp and not isinstance(hp["norm_reward"], bool):
+        raise ValueError(f"hyperparameter norm_reward must be true or false, got {hp['norm_reward']!r}")
+
+
+__all__ = ["ALGOS", "DEFAULT_TRAIN_SCENARIO", "HELD_OUT_SCENARIOS", "LEGACY_DEFAULTS", "PROFILES", "TrainConfig",
+           "check_hyperparameters", "draw_scenario", "hyperparameters", "mixture_parts"]

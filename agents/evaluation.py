@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.core.seeds import EVALUATE_SEED_START
+from armbench.core.seeds import AGENT_EVAL_SEEDS, EVALUATE_SEED_START
 
 #: the table's rows: (label, unit, reducer of summarize's dict to one number per episode)
 TABLE_METRICS: tuple[tuple[str, str, Any], ...] = (
@@ -61,6 +61,8 @@ class Evaluation:
     records: dict[str, list[Any]]
     metrics: dict[str, list[dict[str, Any]]]
     description: dict[str, str]
+    #: the scenario of each episode (the drawn part when ``scenario`` is a mixture)
+    scenarios: list[str] = dataclasses.field(default_factory=list)
 
     def values(self, who: str, row: int = 0) -> np.ndarray:
         """Per-episode values of table row ``row`` (default: RMS error) for ``who`` ("agent" or "base")."""
@@ -83,7 +85,11 @@ def base_env(agent: Any, scenario: str, backend: str) -> Any:
 
 def evaluate(agent: Any, scenario: str | None = None, episodes: int = 20, seed_start: int = EVALUATE_SEED_START,
              backend: str | None = None, progress: bool = False) -> Evaluation:
-    """Run the agent and its base alone on seeds ``seed_start … seed_start + episodes − 1`` (module docstring)."""
+    """Run the agent and its base alone on seeds ``seed_start … seed_start + episodes − 1`` (module docstring).
+
+    ``scenario``: default the training one; a mixture ``"a|b|c"`` runs each seed on the part it draws
+    (:func:`armbench.agents.config.draw_scenario`, as in training; :attr:`Evaluation.scenarios` lists them)."""
+    from armbench.agents.config import draw_scenario
     from armbench.core.episodes import record_episode
     from armbench.core.metrics import summarize
 
@@ -93,30 +99,38 @@ def evaluate(agent: Any, scenario: str | None = None, episodes: int = 20, seed_s
     scenario = scenario or cfg.scenario
     backend = backend or cfg.backend
     seeds = list(range(int(seed_start), int(seed_start) + episodes))
-    envs = {"agent": agent.make_env(scenario=scenario, backend=backend)}
-    policies: dict[str, Any] = {"agent": agent}
+    parts = [draw_scenario(scenario, s) for s in seeds]
+    whos = ["agent", *(["base"] if cfg.base != "none" else [])]
+    policies: dict[str, Any] = {"agent": agent, "base": None}
     desc = {"agent": f"{cfg.algo.upper()} residual on {cfg.base}" if cfg.base != "none" else
             f"pure {cfg.algo.upper()}"}
     if cfg.base != "none":
-        envs["base"], policies["base"] = base_env(agent, scenario, backend), None
         desc["base"] = f"{cfg.base} alone"
-    records: dict[str, list[Any]] = {k: [] for k in envs}
-    metrics: dict[str, list[dict[str, Any]]] = {k: [] for k in envs}
-    iterator = seeds
+    envs: dict[tuple[str, str], Any] = {}
+
+    def env_of(who: str, part: str) -> Any:
+        if (who, part) not in envs:
+            envs[who, part] = (agent.make_env(scenario=part, backend=backend) if who == "agent"
+                               else base_env(agent, part, backend))
+        return envs[who, part]
+
+    records: dict[str, list[Any]] = {k: [] for k in whos}
+    metrics: dict[str, list[dict[str, Any]]] = {k: [] for k in whos}
+    iterator: Any = list(zip(seeds, parts, strict=True))
     if progress:
         from tqdm import tqdm
 
-        iterator = tqdm(seeds, desc="evaluate", unit="episode")
+        iterator = tqdm(iterator, desc="evaluate", unit="episode")
     try:
-        for seed in iterator:
-            for who, env in envs.items():
-                rec = record_episode(env, policies[who], seed=seed)
+        for seed, part in iterator:
+            for who in whos:
+                rec = record_episode(env_of(who, part), policies[who], seed=seed)
                 records[who].append(rec)
                 metrics[who].append(summarize(rec.t, rec.e, rec.tau))
     finally:
         for env in envs.values():
             env.close()
-    return Evaluation(seeds, scenario, backend, records, metrics, desc)
+    return Evaluation(seeds, scenario, backend, records, metrics, desc, parts)
 
 
 def metrics_table(ev: Evaluation) -> str:
@@ -174,5 +188,106 @@ def plot_episode(ev: Evaluation, path: str | Path, index: int = 0) -> Path:
     return path
 
 
+# -- best-model selection --------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class SelectionResult:
+    """One selection evaluation: per-episode ``scores`` (log(RMS_base / RMS_agent); pure RL: −log(RMS_agent / 1
+    rad); > 0: better than the base), episode ``lengths`` (agent steps), the candidate's RMS on nominal over its
+    base's (``nan`` for pure RL) and whether it may become the best (``accepted``)."""
+
+    scores: list[float]
+    lengths: list[int]
+    nominal_ratio: float
+    accepted: bool
+
+    @property
+    def score(self) -> float:
+        """The mean score (the selection criterion)."""
+        return float(np.mean(self.scores))
+
+
+def episode_rms(env: Any, act: Any, seed: int) -> tuple[float, int, bool]:
+    """(RMS of the true tracking error over the agent steps and active joints, rad; steps; diverged) of one episode
+    of ``env`` reset with ``seed`` under ``act(obs) -> action`` (``None``: action 0, the base alone). A diverged
+    episode's remaining steps count at :data:`~armbench.agents.residual.DIVERGED_ERROR` on every joint."""
+    from armbench.agents.residual import DIVERGED_ERROR
+
+    inner = env.unwrapped
+    active = np.asarray(inner.active)
+    obs, _ = env.reset(seed=int(seed))
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    total, steps, diverged = 0.0, 0, False
+    while True:
+        obs, _, terminated, truncated, info = env.step(zero if act is None else act(obs))
+        e = np.asarray(info["tracking_error"])[active]
+        total += float(e @ e)
+        steps += 1
+        if terminated or truncated:
+            diverged = bool(info.get("diverged", False))
+            break
+    n = inner.episode_steps
+    if diverged:
+        total += (n - steps) * active.size * DIVERGED_ERROR**2
+    return float(np.sqrt(total / (max(n, steps) * active.size))), steps, diverged
+
+
+class Selection:
+    """The best-model selection of a training run, on seeds held out from training (default
+    :data:`~armbench.core.seeds.AGENT_EVAL_SEEDS`).
+
+    Each seed runs the scenario the run's training mixture draws for it
+    (:func:`~armbench.agents.config.draw_scenario`), once with the candidate and once with its base alone (action
+    0, which is exactly the base), so the comparison is paired; with a base, nominal runs too. A candidate is
+    ``accepted`` only if its RMS on nominal is not above its base's and it diverges on no more seeds than the base.
+    The base's results are computed once.
+
+    :param cfg: the run's :class:`~armbench.agents.TrainConfig`. :param seeds: the selection seeds.
+    :param env_overrides: ``TrackingEnv`` options (e.g. ``episode_seconds`` for a short test).
+    """
+
+    def __init__(self, cfg: Any, seeds: Sequence[int] = AGENT_EVAL_SEEDS, **env_overrides: Any):
+        from armbench.agents.config import draw_scenario
+
+        self.cfg, self.seeds = cfg, [int(s) for s in seeds]
+        self.has_base = cfg.base != "none"
+        self.episodes = [(draw_scenario(cfg.scenario, s), s) for s in self.seeds]
+        self._overrides = env_overrides
+        self._envs: dict[str, Any] = {}
+        self._base: tuple[list[tuple[float, int, bool]], float] | None = None
+
+    def _env(self, scenario: str) -> Any:
+        from armbench.agents.training import make_env
+
+        if scenario not in self._envs:
+            self._envs[scenario] = make_env(self.cfg, scenario=scenario, **self._overrides)
+        return self._envs[scenario]
+
+    def _runs(self, act: Any) -> tuple[list[tuple[float, int, bool]], float]:
+        runs = [episode_rms(self._env(sc), act, seed) for sc, seed in self.episodes]
+        nominal = episode_rms(self._env("nominal"), act, self.seeds[0])[0] if self.has_base else float("nan")
+        return runs, nominal
+
+    def evaluate(self, act: Any) -> SelectionResult:
+        """Score the policy ``act(obs) -> action`` (deterministic) against the base."""
+        runs, nominal = self._runs(act)
+        tiny = 1e-12  # an RMS of exactly 0 (never seen) would make the log ratio infinite
+        if not self.has_base:
+            return SelectionResult([-float(np.log(max(r, tiny))) for r, _, _ in runs], [n for _, n, _ in runs],
+                                   float("nan"), True)
+        if self._base is None:
+            self._base = self._runs(None)
+        base_runs, base_nominal = self._base
+        scores = [float(np.log(max(b[0], tiny) / max(r[0], tiny))) for r, b in zip(runs, base_runs, strict=True)]
+        ratio = max(nominal, tiny) / max(base_nominal, tiny)
+        diverged, base_diverged = sum(r[2] for r in runs), sum(b[2] for b in base_runs)
+        return SelectionResult(scores, [n for _, n, _ in runs], float(ratio), bool(ratio <= 1.0 and
+                                                                                   diverged <= base_diverged))
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+
+
 __all__ = ["TABLE_METRICS", "Evaluation", "base_env", "evaluate", "mean_ci95", "metrics_table", "paired_reduction",
-           "plot_episode"]
+           "plot_episode", "Selection", "SelectionResult", "episode_rms"]

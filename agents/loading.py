@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from armbench.agents.config import TrainConfig
+from armbench.agents.config import TrainConfig, mixture_parts
 from armbench.agents.training import _CKPT_RE, algo_class, checkpoint_of, make_env, read_run_config
 
 
@@ -60,7 +60,8 @@ class Agent:
         self.model_path, self.vecnormalize_path, self.run_dir = model_path, vecnormalize_path, run_dir
 
     def make_env(self, scenario: str | None = None, backend: str | None = None, robot: str | None = None) -> Any:
-        """A plain ``gym.Env`` wrapped exactly as in training (defaults: the training scenario, backend and robot).
+        """A plain ``gym.Env`` wrapped exactly as in training (defaults: the training scenario, backend and robot;
+        a mixture gives :class:`~armbench.agents.training.ScenarioMixture`).
 
         Raises ``ValueError`` naming both sides if the env does not match the model (robot, spaces).
         """
@@ -88,7 +89,8 @@ class Agent:
                              + "; ".join(problems))
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
-        """The observation as the policy saw it in training (VecNormalize's statistics, clipped)."""
+        """The observation as the policy saw it in training (VecNormalize's statistics, clipped; unchanged for the
+        scaled observation, whose VecNormalize does not normalise observations)."""
         obs = np.asarray(obs, dtype=np.float32)
         expected = tuple(self.model.observation_space.shape)
         if obs.shape[-len(expected):] != expected:
@@ -126,7 +128,7 @@ def load_agent(path: str | Path) -> Agent:
         vecnormalize = pickle.load(f)
     vecnormalize.training, vecnormalize.norm_reward = False, False
     agent = Agent(model, vecnormalize, cfg, model_path, vn_path, run)
-    env = make_env(cfg)
+    env = make_env(cfg, scenario=mixture_parts(cfg.scenario)[0])  # every part of a mixture has the same spaces
     try:
         agent.check_env(env)
     finally:

@@ -6,24 +6,49 @@ period (the env's ``control_dt``, 10 ms by default) and the wrapper's sub-step c
 (:class:`ResidualDrive`) applies, on each active joint j::
 
     τ_base,j  = clip(base_j(t, q_meas, q̇_meas, ref), ±τ_max,j)        (the drive saturates the base alone too)
-    τ_res,j   = alpha · τ_max,j · a_j                                    (|τ_res,j| ≤ alpha · τ_max,j always)
+    τ_res,j   = alpha · τ_max,j · a_j · g_j   (held)                     (|τ_res,j| ≤ alpha · τ_max,j always)
     τ_total,j = clip(τ_base,j + τ_res,j, ±τ_max,j)                      (the drive's saturation)
 
-and the inner env's own action is always 0, so the env's saturation never adds anything. ``base="none"`` is pure
-RL through the same interface (τ_base = 0; ``alpha`` then defaults to 1, the full torque range).
+with the gate g_j of the residual mode (:data:`RESIDUAL_MODES`):
 
-Observation (float32; :attr:`ResidualWrapper.observation_terms` lists them in order): the env's terms (default
-q, q̇, q_ref, q̇_ref, q̈_ref, e, ė, ∫e over the active joints, SI units), then τ_base / τ_max of the last physics
-step, then the base's sliding variable S (rad/s; only for bases that expose one, ``"s"`` in their
-:attr:`~armbench.baselines.Controller.signals`: smc, smc-cf, fuzzy-hybrid, dob-ismc), then the episode phase
-t / T. After a reset τ_base and S are 0 (the base has not run yet).
+- ``"gated"`` (default with a base): g_j = min(1, |e_j| / gate), e_j = q_ref,j − q_meas,j the measured error the
+  agent's observation holds at the start of the control period (g is held with the action, so sensor noise does
+  not switch the residual at every physics step). The residual's authority vanishes with the error (linearly
+  below ``gate``, 10 mrad by default): exploration noise or a small bias of the policy cannot create an error
+  floor near a precise base, while a disturbance that drives the error beyond ``gate`` meets the full bound.
+- ``"torque"``: g_j = 1, the plain additive residual (pure RL, ``base="none"``, always uses it).
 
-Reward: the env's reward with its weights, with the effort and rate terms taken on the residual action a (the env
-sees a zero action, so its own effort and rate terms are 0):
-r = − (w_error ‖e‖² + w_effort ‖a‖² + w_rate ‖Δa‖²), and on divergence the env's − 100 plus the cost of the
-remaining steps of the episode at an error of :data:`DIVERGED_ERROR` (π/2 rad) on every active joint. Without that
-term ending the episode early by divergence costs less than tracking badly for its rest (P-Rob: ~480 per step
-under ctc-pd with the payload), and a first pure-SAC run on the P-Rob scored best by diverging early.
+In either mode a zero action is exactly the base: τ_res = 0 and τ_total = τ_base, bit for bit. The inner env's own
+action is always 0, so the env's saturation never adds anything. ``base="none"`` is pure RL through the same
+interface (τ_base = 0; ``alpha`` then defaults to 1, the full torque range).
+
+Observation (float32; :attr:`ResidualWrapper.observation_terms` lists them in order):
+
+- ``"scaled"`` (default): the env's terms (q, q̇, q_ref, q̇_ref, q̈_ref, e, ė, ∫e over the active joints) with
+  fixed scales (:data:`OBSERVATION_SCALES`): q, q_ref, q̇, q̇_ref, q̈_ref divided by their scale; e, ė, ∫e and
+  the base's sliding variable S as asinh(x / scale), linear below the scale (10 µrad for e) and logarithmic above
+  it, so that a 0.03 mrad error (1.8) and a 1 rad error (12) are both a few units from 0; then τ_base / τ_max.
+  No episode phase (the agent cannot learn a time-indexed bias), no running statistics (VecNormalize does not
+  normalise it).
+- ``"raw"``: the env's terms in SI units, τ_base / τ_max, S, the episode phase t / T; normalised by VecNormalize
+  during training (the layout of runs made before the scaled observation).
+
+τ_base and S in the reset observation are those the base computes at the reset state: the wrapper calls the base
+once there and resets it again, so its internal state at the first step is the one the env's reset left.
+
+Reward (``reward``): with e the true error at the end of the step over the active joints and a, Δa the residual
+action and its change:
+
+- ``"log"`` (default): r = − mean_j log(1 + (e_j / e0)²) − w_effort ‖a‖² − w_rate ‖Δa‖², e0 = ``error_scale``
+  (0.1 mrad by default). Its slope 2e/(e0² + e²) does not vanish near a precise base the way the quadratic's does:
+  halving the error gains about log 4 ≈ 1.4 per joint and step at any error above e0.
+- ``"quadratic"``: the env's r = − (w_error ‖e‖² + w_effort ‖a‖² + w_rate ‖Δa‖²).
+
+The weights are the env's (``reward_weights``). On divergence the remaining steps of the episode (and the
+diverging one) are charged at an error of :data:`DIVERGED_ERROR` (π/2 rad) on every active joint (quadratic: plus
+the env's −100). Without that term ending the episode early by divergence costs less than tracking badly for its
+rest (P-Rob: ~480 per step under ctc-pd with the payload), and a first pure-SAC run on the P-Rob scored best by
+diverging early.
 """
 
 from __future__ import annotations
@@ -39,11 +64,48 @@ from gymnasium import spaces
 DIVERGED_ERROR = np.pi / 2
 #: default residual bound, fraction of each torque limit: residual bases / pure RL
 DEFAULT_ALPHA = {"residual": 0.2, "none": 1.0}
+RESIDUAL_MODES = ("gated", "torque")
+OBSERVATION_MODES = ("scaled", "raw")
+REWARD_MODES = ("log", "quadratic")
+#: the gated residual's full-authority error, rad
+DEFAULT_GATE = 0.01
+#: e0 of the log reward, rad
+DEFAULT_ERROR_SCALE = 1e-4
+#: the scaled observation's fixed scales (SI units of each term), the same for both robots. The asinh terms map
+#: 1 µrad … 1 rad of error to 0.1 … 12 (PUMA nominal under ctc-pd: ~0.03 mrad RMS, i.e. ~1.8; P-Rob under a
+#: constant torque: ~2 rad peak, i.e. ~13), ė over 10 µrad/s … 10 rad/s, ∫e over 1 µrad·s … 10 rad·s likewise
+OBSERVATION_SCALES: dict[str, float] = {"q": 1.0, "qd": 1.0, "q_ref": 1.0, "qd_ref": 1.0, "qdd_ref": 10.0,
+                                        "e": 1e-5, "ed": 1e-4, "ie": 1e-6, "s": 1e-4, "tau_base": 1.0}
+#: the terms of the scaled observation taken as asinh(x / scale) (the others: x / scale)
+LOG_SCALED_TERMS = ("e", "ed", "ie", "s")
 
 
 def default_alpha(base: str) -> float:
     """The default residual bound (fraction of the torque limit) for ``base``."""
     return DEFAULT_ALPHA["none"] if base == "none" else DEFAULT_ALPHA["residual"]
+
+
+def default_residual(base: str) -> str:
+    """The default residual mode for ``base``: ``"gated"`` with a base, ``"torque"`` for pure RL."""
+    return "torque" if base == "none" else "gated"
+
+
+def tracking_cost(e: np.ndarray, error_scale: float = DEFAULT_ERROR_SCALE) -> float:
+    """The log reward's tracking cost mean_j log(1 + (e_j / e0)²) of errors ``e`` (rad), ≥ 0."""
+    x = np.asarray(e, dtype=np.float64) / error_scale
+    return float(np.mean(np.log1p(x * x)))
+
+
+def _choice(name: str, value: Any, accepted: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in accepted:
+        raise ValueError(f"unknown {name} {value!r}; accepted: {list(accepted)}")
+    return value
+
+
+def _positive(name: str, value: Any, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {value!r}")
+    return float(value)
 
 
 class ResidualDrive:
@@ -57,7 +119,7 @@ class ResidualDrive:
     def __init__(self, base: Any, torque_limit: np.ndarray):
         self.base = base
         self._limit = np.asarray(torque_limit, dtype=np.float64)
-        #: the residual torque held over the control period, N·m (n,)
+        #: the residual torque held over the control period (gate applied), N·m (n,)
         self.residual = np.zeros_like(self._limit)
         #: the base's torque of the last physics step, N·m (n,)
         self.tau_base = np.zeros_like(self._limit)
@@ -90,10 +152,18 @@ class ResidualWrapper(gym.Wrapper):
     :param gains: overrides of the base's default gains (``baselines/gains.yaml``); only with a base name.
     :param model: the base's model with a base name: ``"plant"`` (the env's plant's own nominal model) or
         ``"paper"`` (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`).
+    :param residual: ``"gated"`` or ``"torque"`` (:data:`RESIDUAL_MODES`); ``None`` → gated with a base, torque
+        without (pure RL cannot be gated: its torque must hold the arm at zero error).
+    :param gate: the gated residual's full-authority error, rad.
+    :param observation: ``"scaled"`` or ``"raw"`` (:data:`OBSERVATION_MODES`).
+    :param reward: ``"log"`` or ``"quadratic"`` (:data:`REWARD_MODES`).
+    :param error_scale: e0 of the log reward, rad.
     """
 
     def __init__(self, env: gym.Env, base: Any = "ctc-pd", alpha: float | None = None,
-                 gains: Mapping[str, Any] | None = None, model: str = "plant"):
+                 gains: Mapping[str, Any] | None = None, model: str = "plant", *, residual: str | None = None,
+                 gate: float = DEFAULT_GATE, observation: str = "scaled", reward: str = "log",
+                 error_scale: float = DEFAULT_ERROR_SCALE):
         super().__init__(env)
         inner = env.unwrapped
         for attr in ("set_substep_controller", "limits", "active", "observation_terms", "reference", "episode_steps"):
@@ -105,6 +175,15 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"alpha must be a number in (0, 1] (residual bound, fraction of the torque limit), "
                              f"got {alpha!r}")
         self.alpha = float(alpha)
+        self.residual_mode = _choice("residual", default_residual(self.base_name) if residual is None else residual,
+                                     RESIDUAL_MODES)
+        if self.residual_mode == "gated" and self.controller is None:
+            raise ValueError("residual 'gated' needs a base controller (with base='none' the residual is the whole "
+                             "torque); use residual='torque'")
+        self.gate = _positive("gate", gate, "rad")
+        self.observation_mode = _choice("observation", observation, OBSERVATION_MODES)
+        self.reward_mode = _choice("reward", reward, REWARD_MODES)
+        self.error_scale = _positive("error_scale", error_scale, "rad")
         self._inner = inner
         n = inner.n_dof
         self._active = np.asarray(inner.active, dtype=np.intp)
@@ -118,15 +197,18 @@ class ResidualWrapper(gym.Wrapper):
             terms.append("tau_base")
         if self._has_s:
             terms.append("s")
-        terms.append("phase")
+        if self.observation_mode == "raw":
+            terms.append("phase")
         #: the observation's terms, in order (each over the active joints except "phase", a scalar)
         self.observation_terms = tuple(terms)
-        size = env.observation_space.shape[0] + k * (len(terms) - len(inner.observation_terms) - 1) + 1
+        size = k * sum(1 for t in terms if t != "phase") + ("phase" in terms)
         bound = float(np.max(np.abs(env.observation_space.high)))
         self.observation_space = spaces.Box(-bound, bound, (size,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (k,), dtype=np.float32)
         self._zero_action = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
         self._prev_action = np.zeros(k)
+        self._scales = self._observation_scales(k)
+        self._reset_s: np.ndarray | None = None
         base_drive = None
         if self.controller is not None:
             from armbench.baselines import ControllerDrive
@@ -154,6 +236,16 @@ class ResidualWrapper(gym.Wrapper):
             return type(base).__name__, base
         raise ValueError(f"base must be a controller name ({['none', *CONTROLLERS]}) or a Controller, got {base!r}")
 
+    def _observation_scales(self, k: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """(divisor, asinh mask) per entry of the scaled observation; ``None`` for the raw one."""
+        if self.observation_mode != "scaled":
+            return None
+        div, log = [], []
+        for term in self.observation_terms:
+            div.append(np.full(k, OBSERVATION_SCALES[term]))
+            log.append(np.full(k, term in LOG_SCALED_TERMS))
+        return np.concatenate(div), np.concatenate(log)
+
     # -- gym API --------------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         if self.controller is not None:
@@ -162,6 +254,15 @@ class ResidualWrapper(gym.Wrapper):
         self._prev_action = np.zeros(self._active.size)
         self.drive.tau_base = np.zeros_like(self._limit)
         obs, info = self.env.reset(seed=seed, options=options)
+        self._reset_s = None
+        if self.drive.base is not None:
+            # the base's torque at the reset state, then its reset again: its first step starts as the env left it
+            inner = self._inner
+            q, qd = inner.measured_state
+            self.drive.tau_base = self.drive.base.torque(0.0, np.array(q), np.array(qd), inner.reference(0.0))
+            if self._has_s:
+                self._reset_s = np.array(self.controller.s, dtype=np.float64)
+            self.drive.base.reset()
         return self._observation(obs), info
 
     def step(self, action):
@@ -170,21 +271,37 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"action must be {self.action_space.shape[0]} finite values in [-1, 1] (residual "
                              f"torque / (alpha · torque limit) of joints {self._active.tolist()}), got {action!r}")
         a = np.clip(a, -1.0, 1.0)
+        act = self._active
         residual = np.zeros_like(self._limit)
-        residual[self._active] = a * self._res_scale[self._active]
-        self.drive.residual = residual
+        residual[act] = a * self._res_scale[act]
+        gate = np.ones_like(self._limit)
+        if self.residual_mode == "gated":  # from the error the agent observed at the period's start
+            inner = self._inner
+            error = inner.reference(inner.time)[0] - inner.measured_state[0]
+            gate[act] = np.minimum(1.0, np.abs(error[act]) / self.gate)
+        self.drive.residual = residual * gate
         self.drive.log_base, self.drive.log_total = [], []
         obs, reward, terminated, truncated, info = self.env.step(self._zero_action)
-        w = self._inner.reward_weights
+        self._reset_s = None
+        inner = self._inner
+        w = inner.reward_weights
         da = a - self._prev_action
-        reward = float(reward) - w["effort"] * float(a @ a) - w["rate"] * float(da @ da)
-        if terminated and info.get("diverged", False):
-            inner = self._inner
-            remaining = inner.episode_steps - int(round(inner.time / inner.control_dt))
-            reward -= max(remaining, 0) * w["error"] * self._active.size * DIVERGED_ERROR**2
+        action_cost = w["effort"] * float(a @ a) + w["rate"] * float(da @ da)
+        diverged = bool(terminated and info.get("diverged", False))
+        remaining = max(inner.episode_steps - int(round(inner.time / inner.control_dt)), 0) if diverged else 0
+        if self.reward_mode == "log":
+            e = np.asarray(info["tracking_error"], dtype=np.float64)[self._active]
+            reward = -tracking_cost(e, self.error_scale) - action_cost
+            if diverged:
+                reward -= (remaining + 1) * tracking_cost(np.full(1, DIVERGED_ERROR), self.error_scale)
+        else:
+            reward = float(reward) - action_cost
+            if diverged:
+                reward -= remaining * w["error"] * self._active.size * DIVERGED_ERROR**2
         self._prev_action = a
         info = dict(info)
-        info["residual_torque"] = residual.copy()
+        info["residual_torque"] = self.drive.residual.copy()  # N·m, held over the period (gate applied)
+        info["residual_gate"] = gate                          # g of every joint (1 in "torque" mode)
         info["base_torque_steps"] = np.array(self.drive.log_base)    # (physics steps, n), N·m, after the base's clip
         info["total_torque_steps"] = np.array(self.drive.log_total)  # (physics steps, n), N·m, sent to the env
         return self._observation(obs), reward, terminated, truncated, info
@@ -195,11 +312,17 @@ class ResidualWrapper(gym.Wrapper):
         if self.controller is not None:
             parts.append(self.drive.tau_base[a] / self._limit[a])
         if self._has_s:
-            parts.append(np.asarray(self.controller.s, dtype=np.float64)[a])
+            s = self._reset_s if self._reset_s is not None else self.controller.s
+            parts.append(np.asarray(s, dtype=np.float64)[a])
         inner = self._inner
-        parts.append(np.array([inner.time / (inner.episode_steps * inner.control_dt)]))
-        out = np.concatenate(parts)
         bound = self.observation_space.high[0]
+        if self._scales is not None:
+            div, log = self._scales
+            x = np.concatenate(parts) / div
+            out = np.where(log, np.arcsinh(x), x)
+        else:
+            parts.append(np.array([inner.time / (inner.episode_steps * inner.control_dt)]))
+            out = np.concatenate(parts)
         return np.clip(out, -bound, bound).astype(np.float32)
 
     def close(self):
@@ -209,13 +332,18 @@ class ResidualWrapper(gym.Wrapper):
 
 def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha: float | None = None,
                       gains: Mapping[str, Any] | None = None, model: str = "plant", backend: str = "pybullet",
-                      control_dt: float = 0.01, **env_overrides: Any) -> ResidualWrapper:
+                      control_dt: float = 0.01, residual: str | None = None, gate: float = DEFAULT_GATE,
+                      observation: str = "scaled", reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE,
+                      **env_overrides: Any) -> ResidualWrapper:
     """The scenario env of ``robot`` (``armbench.envs.scenarios``) on ``backend``, wrapped by :class:`ResidualWrapper`.
     """
     from armbench.envs.scenarios import make_scenario_env
 
     env = make_scenario_env(robot, scenario, backend=backend, control_dt=control_dt, **env_overrides)
-    return ResidualWrapper(env, base=base, alpha=alpha, gains=gains, model=model)
+    return ResidualWrapper(env, base=base, alpha=alpha, gains=gains, model=model, residual=residual, gate=gate,
+                           observation=observation, reward=reward, error_scale=error_scale)
 
 
-__all__ = ["DEFAULT_ALPHA", "DIVERGED_ERROR", "ResidualDrive", "ResidualWrapper", "default_alpha", "make_residual_env"]
+__all__ = ["DEFAULT_ALPHA", "DEFAULT_ERROR_SCALE", "DEFAULT_GATE", "DIVERGED_ERROR", "LOG_SCALED_TERMS",
+           "OBSERVATION_MODES", "OBSERVATION_SCALES", "RESIDUAL_MODES", "REWARD_MODES", "ResidualDrive",
+           "ResidualWrapper", "default_alpha", "default_residual", "make_residual_env", "tracking_cost"]

@@ -4,9 +4,16 @@ A run folder holds::
 
     config.yaml            the TrainConfig, the resolved hyperparameters, seed ranges, package versions, status
     model.zip              the final model                    vecnormalize.pkl       its VecNormalize statistics
-    best_model.zip         best on AGENT_EVAL_SEEDS (periodic eval)  best_vecnormalize.pkl  the statistics at that time
+    best_model.zip         the selected model (below)         best_vecnormalize.pkl  the statistics at that time
     checkpoints/           the checkpoints (below)
-    eval/evaluations.npz   SB3's EvalCallback log            tb/                    TensorBoard logs
+    eval/evaluations.npz   the selection log                  tb/                    TensorBoard logs
+
+Selection (:class:`armbench.agents.evaluation.Selection`): at the start best_model.zip is the untrained model
+(with ``init_output_scale`` 0 exactly the base); every ``eval_freq`` steps the deterministic policy and the base
+run on AGENT_EVAL_SEEDS (each seed on the scenario the training mixture draws for it) and on nominal; the candidate
+replaces the best only if its mean paired score log(RMS_base / RMS_agent) beats the best so far (at first 0, the
+base's) and it is not worse than its base on nominal (nor diverges more often). The log holds, per evaluation,
+the timesteps, the per-seed scores (``results``), the episode lengths, ``accepted`` and ``nominal_ratio``.
 
 A checkpoint at N timesteps is a unit of files in ``checkpoints/``: ``rl_model_<N>_steps.zip`` (the model),
 ``rl_model_vecnormalize_<N>_steps.pkl``, ``rl_model_replay_buffer_<N>_steps.pkl`` (SAC, TD3) and copies of the best
@@ -67,8 +74,6 @@ MANIFEST_FORMAT = "armbench-checkpoint/1"
 #: the run folder's own files (written atomically through "."-prefixed temporary files)
 _RUN_FILES = ("config.yaml", "model.zip", "vecnormalize.pkl", "best_model.zip", "best_vecnormalize.pkl")
 EVAL_LOG = Path("eval") / "evaluations.npz"
-#: where SB3 writes the evaluation log before it is renamed to EVAL_LOG
-_EVAL_PARTIAL = ".evaluations.partial.npz"
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -109,13 +114,59 @@ class EpisodeSeeds(gym.Wrapper):
         return self.env.reset(seed=self.next_seed(), options=options)
 
 
-def make_env(cfg: TrainConfig, scenario: str | None = None, backend: str | None = None, robot: str | None = None):
-    """The plain ``gym.Env`` of a run: the scenario env wrapped by :class:`ResidualWrapper` as in training."""
+class ScenarioMixture(gym.Env):
+    """One env per part of a training mixture ``"a|b|c"``; each reset runs the part its seed draws
+    (:func:`armbench.agents.config.draw_scenario`), so the draw is fixed by the episode's seed.
+
+    :param scenario: the mixture's name. :param envs: part → its :class:`~armbench.agents.ResidualWrapper` env
+        (equal spaces).
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}
+
+    def __init__(self, scenario: str, envs: dict[str, gym.Env]):
+        self.scenario, self.envs = scenario, dict(envs)
+        first = next(iter(self.envs.values()))
+        for name, env in self.envs.items():
+            if env.observation_space != first.observation_space or env.action_space != first.action_space:
+                raise ValueError(f"mixture {scenario!r}: part {name!r} has other spaces than the first")
+        self.observation_space, self.action_space = first.observation_space, first.action_space
+        self.current, self.current_scenario = first, next(iter(self.envs))
+        self.robot = first.unwrapped.robot
+        self.observation_terms = first.observation_terms
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        from armbench.agents.config import draw_scenario
+
+        if seed is None:  # no seed: a draw from the mixture's own generator (seeded by the first seeded reset)
+            seed = int(self.np_random.integers(TRAIN_SEED_END))
+        super().reset(seed=seed)
+        self.current_scenario = draw_scenario(self.scenario, seed)
+        self.current = self.envs[self.current_scenario]
+        obs, info = self.current.reset(seed=seed, options=options)
+        return obs, {**info, "scenario": self.current_scenario}
+
+    def step(self, action):
+        return self.current.step(action)
+
+    def close(self):
+        for env in self.envs.values():
+            env.close()
+
+
+def make_env(cfg: TrainConfig, scenario: str | None = None, backend: str | None = None, robot: str | None = None,
+             **env_overrides: Any) -> gym.Env:
+    """The plain ``gym.Env`` of a run: the scenario env wrapped by :class:`ResidualWrapper` as in training
+    (``scenario`` default: the run's; a mixture gives a :class:`ScenarioMixture`). ``env_overrides``: options of
+    the ``TrackingEnv`` (e.g. ``episode_seconds`` for a short test)."""
+    from armbench.agents.config import mixture_parts
     from armbench.agents.residual import make_residual_env
 
-    return make_residual_env(robot or cfg.robot, scenario or cfg.scenario, cfg.base, alpha=cfg.alpha,
-                             gains=cfg.gains, model=cfg.model, backend=backend or cfg.backend,
-                             control_dt=cfg.control_dt)
+    name = scenario or cfg.scenario
+    parts = mixture_parts(name)
+    envs = {p: make_residual_env(robot or cfg.robot, p, cfg.base, backend=backend or cfg.backend,
+                                 **cfg.wrapper_options, **env_overrides) for p in parts}
+    return envs[parts[0]] if len(parts) == 1 else ScenarioMixture(name, envs)
 
 
 def _env_factory(cfg_dict: dict[str, Any], rank: int, start_episode: int, seeds: Sequence[int] | None) -> gym.Env:
@@ -133,11 +184,43 @@ def _vec_env(cfg: TrainConfig, n_envs: int, start_episode: int = 0, seeds: Seque
 
 
 # -- algorithm --------------------------------------------------------------------------------------------------
-def algo_class(algo: str):
-    """The SB3 class of ``algo``."""
+@functools.lru_cache(maxsize=1)
+def _algorithm_classes() -> dict[str, Any]:
+    """SAC and TD3 with the base-first warm-up and the critic burn-in (``warmup``, ``critic_burn_in``), and PPO."""
     from stable_baselines3 import PPO, SAC, TD3
 
-    return {"sac": SAC, "td3": TD3, "ppo": PPO}[algo]
+    class BaseFirst:
+        #: "policy": the untrained policy (with its noise) acts during learning_starts; "random": SB3's uniform
+        warmup: str = "random"
+        #: gradient steps that update the critics only
+        critic_burn_in: int = 0
+
+        def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1):
+            if self.warmup == "policy":
+                learning_starts = 0  # SB3 then samples the policy (plus action_noise) from the first step
+            return super()._sample_action(learning_starts, action_noise, n_envs)
+
+        def _update_learning_rate(self, optimizers: Any) -> None:
+            super()._update_learning_rate(optimizers)
+            if self._n_updates < self.critic_burn_in:  # Adam with lr 0 leaves the actor and α unchanged
+                frozen = [o for o in (self.actor.optimizer, getattr(self, "ent_coef_optimizer", None)) if o]
+                for opt in optimizers if isinstance(optimizers, list) else [optimizers]:
+                    if any(opt is f for f in frozen):
+                        for group in opt.param_groups:
+                            group["lr"] = 0.0
+
+    class ResidualSAC(BaseFirst, SAC):
+        """SAC with :class:`BaseFirst`'s warm-up and critic burn-in."""
+
+    class ResidualTD3(BaseFirst, TD3):
+        """TD3 with :class:`BaseFirst`'s warm-up and critic burn-in."""
+
+    return {"sac": ResidualSAC, "td3": ResidualTD3, "ppo": PPO}
+
+
+def algo_class(algo: str):
+    """The SB3 class of ``algo`` (SAC and TD3 subclassed for the warm-up and burn-in; their files load as SB3's)."""
+    return _algorithm_classes()[algo]
 
 
 def _sb3_kwargs(cfg: TrainConfig, n_actions: int) -> dict[str, Any]:
@@ -157,6 +240,8 @@ def _sb3_kwargs(cfg: TrainConfig, n_actions: int) -> dict[str, Any]:
 
         sigma = float(hp.get("action_noise", 0.1))
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n_actions), sigma * np.ones(n_actions))
+    if cfg.algo == "sac" and hp.get("target_log_std") is not None:  # a Gaussian's entropy, tanh's share neglected
+        kwargs["target_entropy"] = n_actions * (0.5 * np.log(2 * np.pi * np.e) + float(hp["target_log_std"]))
     return kwargs
 
 
@@ -173,18 +258,47 @@ def actor_output_layer(model: Any) -> Any:
     return [m for m in mu.modules() if isinstance(m, torch.nn.Linear)][-1]
 
 
-def scale_output_layer(model: Any, scale: float) -> None:
-    """Multiply the actor's output-layer weights by ``scale`` and zero its bias: the untrained residual ≈ 0."""
+def init_policy(model: Any, hp: dict[str, Any]) -> None:
+    """The untrained policy as the profile asks: the actor's output layer's weights × ``init_output_scale`` and its
+    bias 0 (scale 0: the deterministic action is exactly 0, the agent exactly its base), the Gaussian's log σ at
+    ``init_log_std`` (SAC: the log-std head's weights 0, its bias that value; PPO: its log-std parameter)."""
     import torch
 
-    if scale == 1.0:
-        return
-    layer = actor_output_layer(model)
+    scale = float(hp.get("init_output_scale", 1.0))
     with torch.no_grad():
-        layer.weight.mul_(scale)
-        layer.bias.zero_()
+        if scale != 1.0:
+            layer = actor_output_layer(model)
+            layer.weight.mul_(scale)
+            layer.bias.zero_()
+        log_std = hp.get("init_log_std")
+        if log_std is not None:
+            policy = model.policy
+            if hasattr(policy, "action_net"):  # PPO
+                policy.log_std.fill_(float(log_std))
+            elif isinstance(getattr(policy.actor, "log_std", None), torch.nn.Linear):  # SAC without gSDE
+                policy.actor.log_std.weight.zero_()
+                policy.actor.log_std.bias.fill_(float(log_std))
     if hasattr(model, "actor_target"):  # TD3: the target actor starts equal to the actor
         model.actor_target.load_state_dict(model.actor.state_dict())
+
+
+def configure_algorithm(model: Any, hp: dict[str, Any]) -> None:
+    """The warm-up and critic burn-in of ``hp`` on a SAC/TD3 model of :func:`algo_class` (after creating or loading
+    it); nothing for PPO."""
+    if hasattr(model, "critic_burn_in"):
+        model.warmup = str(hp.get("warmup", "random"))
+        model.critic_burn_in = int(hp.get("critic_burn_in", 0))
+
+
+def build_model(cfg: TrainConfig, venv: Any, tensorboard_log: str | None = None, verbose: int = 0) -> Any:
+    """A fresh SB3 model of ``cfg`` on ``venv``, initialised (:func:`init_policy`) and configured
+    (:func:`configure_algorithm`) as training starts it."""
+    hp = cfg.hyperparameters
+    model = algo_class(cfg.algo)("MlpPolicy", venv, seed=cfg.seed, device="cpu", tensorboard_log=tensorboard_log,
+                                 verbose=verbose, **_sb3_kwargs(cfg, venv.action_space.shape[0]))
+    init_policy(model, hp)
+    configure_algorithm(model, hp)
+    return model
 
 
 def package_versions() -> dict[str, str]:
@@ -216,6 +330,7 @@ def write_run_config(run: Path, cfg: TrainConfig, status: dict[str, Any]) -> Non
         "config": cfg.to_dict(),
         "resolved": {"total_timesteps": cfg.total_timesteps, "base_gains": gains,
                      "alpha": cfg.alpha if cfg.alpha is not None else default_alpha(cfg.base),
+                     "residual": cfg.residual_mode,
                      "hyperparameters": cfg.hyperparameters},
         "seeds": {"training_resets": f"[0, {TRAIN_SEED_END}) from SeedSequence([seed, env index, episode])",
                   "periodic_evaluation": list(AGENT_EVAL_SEEDS)},
@@ -429,12 +544,19 @@ def _copy_atomically(src: Path, dst: Path) -> None:
     _save_atomically(copy, dst)
 
 
+#: the per-evaluation lists of the selection log besides SB3's three (older logs lack them: all accepted)
+_LOG_EXTRAS = ("accepted", "nominal_ratio")
+
+
 def _evaluation_state(run: Path, evaluation: Any = None) -> dict[str, Any] | None:
-    """The periodic evaluation log (and best mean reward) so far: from the EvalCallback, else from the log file."""
+    """The selection log (and best accepted mean score) so far: from the selection callback, else from the log
+    file."""
     from armbench.core.files import to_plain
 
+    extras: dict[str, list[Any]] = {}
     if evaluation is not None:
         ts, res, lens = evaluation.evaluations_timesteps, evaluation.evaluations_results, evaluation.evaluations_length
+        extras = {k: list(getattr(evaluation, f"evaluations_{k}", [])) for k in _LOG_EXTRAS}
     else:
         log = Path(run) / EVAL_LOG
         if not log.is_file():
@@ -442,12 +564,17 @@ def _evaluation_state(run: Path, evaluation: Any = None) -> dict[str, Any] | Non
         try:
             with np.load(log) as data:
                 ts, res, lens = data["timesteps"].tolist(), data["results"].tolist(), data["ep_lengths"].tolist()
+                extras = {k: data[k].tolist() for k in _LOG_EXTRAS if k in data}
         except Exception:  # noqa: BLE001  (a damaged log: no log)
             return None
     if not len(ts):
         return None
-    best = float(np.max(np.mean(np.asarray(res, dtype=float), axis=1)))
-    return to_plain({"timesteps": [int(t) for t in ts], "results": res, "ep_lengths": lens, "best_mean_reward": best})
+    accepted = [bool(a) for a in extras.get("accepted") or [True] * len(ts)]
+    nominal = [float(x) for x in extras.get("nominal_ratio") or [float("nan")] * len(ts)]
+    means = np.mean(np.asarray(res, dtype=float), axis=1)
+    best = max((float(m) for m, a in zip(means, accepted, strict=True) if a), default=None)
+    return to_plain({"timesteps": [int(t) for t in ts], "results": res, "ep_lengths": lens, "accepted": accepted,
+                     "nominal_ratio": nominal, "best_mean_reward": best})
 
 
 def _write_evaluation_log(run: Path, ev: dict[str, Any] | None) -> None:
@@ -458,11 +585,14 @@ def _write_evaluation_log(run: Path, ev: dict[str, Any] | None) -> None:
     if not ev or not ev.get("timesteps"):
         log.unlink(missing_ok=True)
         return
+    kinds = {"accepted": bool, "nominal_ratio": float}  # a plain state holds non-finite floats as strings
+    extras = {k: np.asarray([kinds[k](x) for x in ev[k]], dtype=kinds[k]) for k in _LOG_EXTRAS if ev.get(k)}
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as fh:  # a file object: np.savez would append ".npz" to a path
             np.savez(fh, timesteps=np.asarray(ev["timesteps"], dtype=np.int64),
-                     results=np.asarray(ev["results"], dtype=float), ep_lengths=np.asarray(ev["ep_lengths"]))
+                     results=np.asarray(ev["results"], dtype=float), ep_lengths=np.asarray(ev["ep_lengths"]),
+                     **extras)
 
     write_atomically(log, write)
 
@@ -473,7 +603,7 @@ def save_checkpoint(run: str | Path, model: Any, evaluation: Any = None) -> int:
     The model, replay buffer (off-policy), VecNormalize and the current best model pair are written first (each
     atomically, flushed to disk), the manifest last; then the older checkpoints drop their replay buffer and best
     copies (their model and VecNormalize stay loadable). A complete resumable checkpoint already at these steps
-    is kept as it is. ``evaluation``: the run's EvalCallback (its log goes into the manifest).
+    is kept as it is. ``evaluation``: the run's selection callback (its log goes into the manifest).
     """
     from armbench.core.files import file_sha256, fsync_path, write_json_atomically
 
@@ -561,7 +691,7 @@ def _restore_run_state(run: Path, ckpt: Checkpoint) -> None:
         state = _evaluation_state(run)
         if state is not None:
             keep = [i for i, t in enumerate(state["timesteps"]) if t <= ckpt.steps]
-            state = {k: [state[k][i] for i in keep] for k in ("timesteps", "results", "ep_lengths")}
+            state = {k: [state[k][i] for i in keep] for k in ("timesteps", "results", "ep_lengths", *_LOG_EXTRAS)}
         elif log.is_file():
             import sys
 
@@ -588,10 +718,9 @@ def _rollout_steps(model: Any, n_envs: int) -> int | None:
 
 def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any], stop: Any = None, stop_at: int | None = None):
     import contextlib
-    import os
 
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback, EveryNTimesteps
-    from stable_baselines3.common.vec_env import VecNormalize
+    from armbench.agents.evaluation import Selection
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EveryNTimesteps
 
     hp = cfg.hyperparameters
 
@@ -619,24 +748,6 @@ def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any], stop: Any = No
                 return False
             return not (stop is not None and stop.requested)
 
-    class SaveBest(BaseCallback):
-        """best_model.zip and best_vecnormalize.pkl, each atomically, one after the other."""
-
-        def _on_step(self) -> bool:
-            with deferred():
-                _save_atomically(self.model.save, run / "best_model.zip")
-                _save_pickle_atomically(self.model.get_vec_normalize_env(), run / "best_vecnormalize.pkl")
-            return True
-
-    class PublishLog(BaseCallback):
-        """SB3 writes the evaluation log in place: into a temporary name, renamed here once whole."""
-
-        def _on_step(self) -> bool:
-            partial = Path(holder["evaluation"].log_path)
-            if partial.is_file():
-                os.replace(partial, run / EVAL_LOG)
-            return True
-
     class EveryMultiple(EveryNTimesteps):
         """Trigger at every multiple of n_steps of the run's total timesteps (so a resumed run keeps the grid)."""
 
@@ -644,24 +755,76 @@ def _callbacks(run: Path, cfg: TrainConfig, extra: Sequence[Any], stop: Any = No
             super()._init_callback()
             self.last_time_trigger = (self.model.num_timesteps // self.n_steps) * self.n_steps
 
-    eval_env = VecNormalize(_vec_env(cfg, 1, seeds=AGENT_EVAL_SEEDS), training=False, norm_obs=True, norm_reward=False,
-                            clip_obs=10.0)
-    evaluation = EvalCallback(eval_env, n_eval_episodes=len(AGENT_EVAL_SEEDS), eval_freq=1, deterministic=True,
-                              best_model_save_path=None, log_path=str(run / "eval"), callback_on_new_best=SaveBest(),
-                              callback_after_eval=PublishLog(), verbose=0)
-    evaluation.log_path = str(run / "eval" / _EVAL_PARTIAL)
+    selection = Selection(cfg)
+    evaluation = SelectionCallback(run, selection, best_floor=0.0 if cfg.base != "none" else -np.inf,
+                                   deferred=deferred)
     holder["evaluation"] = evaluation
-    log = run / EVAL_LOG
-    if log.is_file():  # resume: keep the earlier evaluations and the best so far
-        data = np.load(log)
-        evaluation.evaluations_timesteps = data["timesteps"].tolist()
-        evaluation.evaluations_results = data["results"].tolist()
-        evaluation.evaluations_length = data["ep_lengths"].tolist()
-        if len(data["results"]):
-            evaluation.best_mean_reward = float(np.max(np.mean(data["results"], axis=1)))
+    state = _evaluation_state(run)
+    if state is not None:  # resume: keep the earlier evaluations and the best so far
+        evaluation.evaluations_timesteps = list(state["timesteps"])
+        evaluation.evaluations_results = list(state["results"])
+        evaluation.evaluations_length = list(state["ep_lengths"])
+        evaluation.evaluations_accepted = list(state["accepted"])
+        evaluation.evaluations_nominal_ratio = list(state["nominal_ratio"])
+        if state["best_mean_reward"] is not None:
+            evaluation.best_mean_reward = max(evaluation.best_mean_reward, float(state["best_mean_reward"]))
     periodic = EveryMultiple(int(hp["eval_freq"]), evaluation)
     # the evaluation of a step comes before its checkpoint, so the checkpoint's log holds it
-    return CallbackList([periodic, Checkpoint(int(hp["checkpoint_freq"])), *extra]), eval_env, evaluation
+    return CallbackList([periodic, Checkpoint(int(hp["checkpoint_freq"])), *extra]), selection, evaluation
+
+
+@functools.lru_cache(maxsize=1)
+def _selection_callback_class():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SelectionCallback(BaseCallback):
+        """Each call: score the model's deterministic policy against its base (:class:`Selection`), append it to the
+        log (``eval/evaluations.npz``: timesteps, per-seed scores as ``results``, episode lengths, ``accepted``,
+        ``nominal_ratio``) and, if accepted and better than the best so far (at first ``best_floor``: 0, the base's
+        own score, which the untrained zero policy saved at the start has), save it as best_model.zip with its
+        VecNormalize statistics."""
+
+        def __init__(self, run: Path, selection: Any, best_floor: float, deferred: Any):
+            super().__init__()
+            self.run, self.selection, self.deferred = run, selection, deferred
+            self.best_mean_reward = float(best_floor)
+            self.evaluations_timesteps: list[int] = []
+            self.evaluations_results: list[list[float]] = []
+            self.evaluations_length: list[list[int]] = []
+            self.evaluations_accepted: list[bool] = []
+            self.evaluations_nominal_ratio: list[float] = []
+
+        def _on_step(self) -> bool:
+            model = self.model
+            norm = model.get_vec_normalize_env()
+
+            def act(obs: np.ndarray) -> np.ndarray:
+                x = norm.normalize_obs(obs[None]) if norm is not None else obs[None]
+                return model.predict(x, deterministic=True)[0][0]
+
+            result = self.selection.evaluate(act)
+            self.evaluations_timesteps.append(int(self.num_timesteps))
+            self.evaluations_results.append(result.scores)
+            self.evaluations_length.append(result.lengths)
+            self.evaluations_accepted.append(result.accepted)
+            self.evaluations_nominal_ratio.append(result.nominal_ratio)
+            self.logger.record("eval/score", result.score)
+            self.logger.record("eval/nominal_ratio", result.nominal_ratio)
+            self.logger.record("eval/accepted", float(result.accepted))
+            with self.deferred():
+                _write_evaluation_log(self.run, _evaluation_state(self.run, self))
+                if result.accepted and result.score > self.best_mean_reward:
+                    self.best_mean_reward = result.score
+                    _save_atomically(model.save, self.run / "best_model.zip")
+                    _save_pickle_atomically(norm, self.run / "best_vecnormalize.pkl")
+            return True
+
+    return SelectionCallback
+
+
+def SelectionCallback(*args: Any, **kwargs: Any) -> Any:  # noqa: N802  (a class built on first use: SB3 is heavy)
+    """The run's selection callback (see :func:`_selection_callback_class`)."""
+    return _selection_callback_class()(*args, **kwargs)
 
 
 def train(cfg: TrainConfig, out: str | Path, resume: bool = False, progress: bool = True,
@@ -730,22 +893,30 @@ def _train(cfg: TrainConfig, run: Path, ckpt: Checkpoint | None, scan: _Scan, st
         venv = VecNormalize.load(str(ckpt.files["vecnormalize"]),
                                  _vec_env(cfg, cfg.n_envs, start_episode=start_steps // (cfg.n_envs * episode_steps)))
         model = cls.load(ckpt.model, env=venv, device="cpu", tensorboard_log=str(run / "tb"))
+        configure_algorithm(model, hp)
         if "replay" in ckpt.files and hasattr(model, "load_replay_buffer"):
             model.load_replay_buffer(ckpt.files["replay"])
         print(f"{run}: resuming from {ckpt.model.name} ({start_steps} of {total} timesteps)")
     else:
         if (run / "config.yaml").is_file():
             print(f"{run}: no checkpoint to resume from; starting")
-        venv = VecNormalize(_vec_env(cfg, cfg.n_envs), norm_obs=True, norm_reward=bool(hp.get("norm_reward", True)),
-                            gamma=float(hp.get("gamma", 0.99)), clip_obs=10.0)
-        model = cls("MlpPolicy", venv, seed=cfg.seed, device="cpu", tensorboard_log=str(run / "tb"),
-                    verbose=verbose, **_sb3_kwargs(cfg, venv.action_space.shape[0]))
-        scale_output_layer(model, float(hp.get("init_output_scale", 1.0)))
+        # the scaled observation has fixed scales: VecNormalize then only carries the (optional) reward scaling
+        venv = VecNormalize(_vec_env(cfg, cfg.n_envs), norm_obs=cfg.observation == "raw",
+                            norm_reward=bool(hp.get("norm_reward", False)), gamma=float(hp.get("gamma", 0.99)),
+                            clip_obs=10.0)
+        if not venv.norm_obs:  # unused statistics (mean 0, variance 1), kept so the file names the observation shape
+            from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+            venv.obs_rms = RunningMeanStd(shape=venv.observation_space.shape)
+        model = build_model(cfg, venv, tensorboard_log=str(run / "tb"), verbose=verbose)
+        # the fallback best: the untrained policy (with init_output_scale 0 exactly the base)
+        _save_atomically(model.save, run / "best_model.zip")
+        _save_pickle_atomically(venv, run / "best_vecnormalize.pkl")
     write_run_config(run, cfg, {"finished": False, "num_timesteps": int(model.num_timesteps)})
     # SB3 collects whole rollouts: from a step off their grid (an interrupt's checkpoint) it would pass the total
     rollout = _rollout_steps(model, cfg.n_envs)
     aligned = rollout is not None and (total - int(model.num_timesteps)) % rollout == 0
-    callback, eval_env, evaluation = _callbacks(run, cfg, callbacks, stop, stop_at=None if aligned else total)
+    callback, selection, evaluation = _callbacks(run, cfg, callbacks, stop, stop_at=None if aligned else total)
     interrupted = False
     try:
         remaining = total - int(model.num_timesteps)
@@ -763,7 +934,7 @@ def _train(cfg: TrainConfig, run: Path, ckpt: Checkpoint | None, scan: _Scan, st
         how = f" by {stop.signal_name}" if stop.signal_name else ""
         resume = f"continue with resume=True (armbench train --resume --out {run})"
         if steps == 0:
-            _close(venv, eval_env)
+            _close(venv, selection)
             raise TrainingInterrupted(f"training interrupted{how} before its first step; nothing to save", 0,
                                       stop.signum)
         try:
@@ -778,7 +949,7 @@ def _train(cfg: TrainConfig, run: Path, ckpt: Checkpoint | None, scan: _Scan, st
                 f"training interrupted{how} at {steps} of {total} timesteps, its checkpoint aborted; the last "
                 f"complete one is {last[1].name if last else 'none'}; {resume}", steps, stop.signum) from None
         finally:
-            _close(venv, eval_env)
+            _close(venv, selection)
         raise TrainingInterrupted(f"training interrupted{how} at {steps} of {total} timesteps; checkpoint saved in "
                                   f"{run / 'checkpoints'}; {resume}", steps, stop.signum) from None
     try:
@@ -795,7 +966,7 @@ def _train(cfg: TrainConfig, run: Path, ckpt: Checkpoint | None, scan: _Scan, st
                                   f"resume=True (armbench train --resume --out {run}) writes them", steps,
                                   stop.signum) from None
     finally:
-        _close(venv, eval_env)
+        _close(venv, selection)
     return run
 
 
@@ -807,5 +978,6 @@ def _close(*envs: Any) -> None:
             pass
 
 
-__all__ = ["Checkpoint", "TrainingInterrupted", "algo_class", "checkpoint_of", "checkpoints", "latest_checkpoint",
+__all__ = ["Checkpoint", "ScenarioMixture", "TrainingInterrupted", "algo_class", "build_model", "configure_algorithm",
+           "init_policy", "checkpoint_of", "checkpoints", "latest_checkpoint",
            "make_env", "package_versions", "read_run_config", "save_checkpoint", "train", "write_run_config"]

@@ -3,6 +3,7 @@ of ``gains.yaml``; :class:`ControllerPolicy` and :func:`attach_controller` run i
 environments (``ControllerDrive``: as the env's sub-step controller)."""
 
 from armbench.baselines.base import Controller
+from armbench.baselines.batched import batched_controller, batched_drive
 from armbench.baselines.ctc import ComputedTorqueController
 from armbench.baselines.dob_ismc import DisturbanceObserver, DOBIntegralSMC
 from armbench.baselines.fuzzy_hybrid import FuzzyHybridController
@@ -25,6 +26,8 @@ __all__ = [
     "SlidingModeController",
     "accepted_gains",
     "attach_controller",
+    "batched_controller",
+    "batched_drive",
     "default_gains",
     "make_controller",
 ]

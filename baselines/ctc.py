@@ -61,4 +61,4 @@ class ComputedTorqueController(Controller):
             if dt > 0.0:
                 self.integral += e * dt
             v += self.ki * self.integral
-        return self.model.mass_matrix(q) @ v + self.model.bias(q, qd)
+        return self.model.mass_matrix(q).dot(v) + self.model.bias(q, qd)  # .dot: matmul's BLAS call, less dispatch

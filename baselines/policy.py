@@ -156,8 +156,10 @@ class ControllerDrive:
         if not isinstance(clip, (bool, np.bool_)):
             raise ValueError(f"ControllerDrive: clip must be True or False, got {clip!r}")
         self._limit = limit
+        self._neg_limit = -limit
         self._shape = limit.shape
         self._locked = [int(j) for j in locked]
+        self._locked_idx = np.array(self._locked, dtype=np.intp)
         self._clip = bool(clip)
 
     @property
@@ -190,11 +192,13 @@ class ControllerDrive:
         if tau.shape != self._shape:
             raise ValueError(f"{type(self.controller).__name__}.compute returned shape {tau.shape}; expected "
                              f"{self._shape} joint torques (N·m)")
-        if self._clip:
-            tau = np.clip(tau, -self._limit, self._limit)
-        if self._locked:
+        if self._clip:  # np.clip's values (NaN passed on), without its Python-level dispatch
+            tau = np.minimum(np.maximum(tau, self._neg_limit), self._limit)
+            if self._locked:
+                tau[self._locked_idx] = 0.0
+        elif self._locked:
             tau = tau.copy()
-            tau[self._locked] = 0.0
+            tau[self._locked_idx] = 0.0
         return tau
 
 

@@ -1,149 +1,196 @@
-"""The residual benchmark: residual SAC on ctc-pd versus ctc-pd alone, and pure SAC, on both robots.
+"""The residual benchmark: residual agents against their bases alone, and pure RL, per robot and scenario.
 
-For each robot (PyBullet plant, scenario "uncertainty+payload", quick profile): train residual SAC on ctc-pd and
-pure SAC (seed 0, the quick budget), then run the trained agents (final model.zip and best_model.zip) and ctc-pd
-alone on 10 evaluation seeds 95000–95009 (held out from training, whose seeds are in [0, 80000), and from the
-best-model selection on 90000–90009). Prints the RMS tracking error (all joints, rad) as mean and 95% CI
-(Student t over the seeds) and the paired relative reduction 1 − RMS_agent/RMS_ctc-pd with its CI. Target: a
-reduction ≥ 20% for residual SAC.
+For each robot (PyBullet plant): train (resumable, one run at a time) a residual agent on each base of ``--bases``
+(default ctc-pd and smc) and a pure RL agent (``--no-pure`` skips it), all with ``--algo`` (default SAC), the quick
+profile and the default training mixture (:data:`armbench.agents.config.DEFAULT_TRAIN_SCENARIO`, which holds
+time-varying, noise40, sensor-noise and realistic out). Then run each agent (its selected ``best_model.zip``, and
+with ``--models best final`` also ``model.zip``) and its base alone on ``--episodes`` evaluation seeds from 95 000
+(held out from training, whose seeds are in [0, 80 000), and from the selection on 90 000–90 009), on every
+scenario of ``--scenarios``.
 
-The four trainings (robot × agent) run as parallel processes (``--jobs``; one torch thread each). Every training is
-resumable: re-running the command continues unfinished runs and skips finished ones (``--out`` keeps them).
+Per robot × scenario × agent it reports, over the seeds (mean ± 95% CI, Student t): the RMS tracking error (all
+joints, mrad), the paired ratio RMS_agent / RMS_base (per seed, then mean ± CI; < 1: the agent is better), the
+paired ratio of the chattering index Σ|Δτ|/T (sum over joints) and the diverged episodes; pure RL has no base, so
+its rows give the RMS and the divergence count. Targets (:func:`verdicts` prints each, met or missed, on the
+seed-mean of the paired ratios): a residual agent never more than 3 % worse than its base in any scenario,
+nominal included; over ctc-pd at least 50 % lower RMS in constant, payload and realistic; over any other base lower
+RMS in at least two disturbed scenarios; a chattering ratio of at most 1.5 everywhere; pure RL never diverging.
 
-    .venv/bin/python benchmarks/bench_residual.py            # 4 trainings in parallel: ~20 min on 2 free cores
-    .venv/bin/python benchmarks/bench_residual.py --robots puma560 --timesteps 20000 --out runs/bench_small
+Writes ``<out>/results.json`` (every per-seed value) and ``<out>/report.md`` (the table), and prints the table.
+
+    .venv/bin/python benchmarks/bench_residual.py --robots puma560 --scenarios nominal realistic --timesteps 40000
+    .venv/bin/python benchmarks/bench_residual.py --robots puma560 --scenarios nominal noise40 --timesteps 2000 \\
+        --bases ctc-pd --set learning_starts=300 critic_burn_in=100 eval_freq=1000 --out runs/bench_tiny
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import time
 from pathlib import Path
+from typing import Any
 
-SCENARIO = "uncertainty+payload"
-BASE = "ctc-pd"
-
-
-AGENTS = {"residual-sac": BASE, "pure-sac": "none"}
+from armbench.core.seeds import EVALUATE_SEED_START
 
 
-def run_agent(robot: str, name: str, out: str, timesteps: int | None, episodes: int, seed_start: int,
-              from_checkpoint: bool = False) -> dict:
-    """Train agent ``name`` of ``robot`` (resumable), evaluate it (final and best model) on the evaluation seeds,
-    and ctc-pd alone for the residual agent; returns and writes ``<out>/<robot>/<name>/results.json``.
+def _value(text: str) -> Any:
+    import yaml
 
-    ``from_checkpoint``: no training; evaluate the run's latest checkpoint (an unfinished run) instead of model.zip.
-    """
-    from armbench.agents import TrainConfig, load_agent, train
-    from armbench.agents.evaluation import evaluate, plot_episode
-    from armbench.agents.training import latest_checkpoint
-    from armbench.core.files import write_text_atomically
+    return yaml.safe_load(text)
 
-    cfg = TrainConfig(robot=robot, base=AGENTS[name], algo="sac", scenario=SCENARIO, timesteps=timesteps, seed=0,
-                      profile="quick", backend="pybullet")
-    run = Path(out) / robot / name
-    wall_file = run / "wall_seconds.json"
+
+def train_agent(robot: str, base: str, algo: str, out: Path, timesteps: int | None, seed: int,
+                overrides: dict[str, Any]) -> tuple[Path, float]:
+    """Train (or resume, or skip a finished) run ``<out>/<robot>/<algo>+<base>``; (run folder, wall seconds)."""
+    from armbench.agents import TrainConfig, train
+
+    cfg = TrainConfig(robot=robot, base=base, algo=algo, timesteps=timesteps, seed=seed, profile="quick",
+                      backend="pybullet", overrides=overrides or None)
+    run = out / robot / f"{algo}+{base}"
     t0 = time.time()
-    if not from_checkpoint:
-        train(cfg, run, resume=True, progress=False)
-        wall = json.loads(wall_file.read_text())["seconds"] if wall_file.is_file() else 0.0
-        wall += time.time() - t0  # a resumed or skipped run adds its own time
-        write_text_atomically(wall_file, json.dumps({"seconds": wall}))
-        final = run / "model.zip"
-    else:
-        ckpt = latest_checkpoint(run)
-        if ckpt is None:
-            raise ValueError(f"{run}: no checkpoint to evaluate")
-        final = ckpt[1]
-        # config.yaml is written when training starts: wall ≈ the checkpoint's time − that
-        wall = final.stat().st_mtime - (run / "config.yaml").stat().st_mtime
-    from stable_baselines3.common.save_util import load_from_zip_file
-
-    steps = int(load_from_zip_file(final, load_data=True)[0]["num_timesteps"])
-    entry: dict = {"robot": robot, "name": name, "train_wall_s": wall, "timesteps": steps,
-                   "checkpoint": from_checkpoint, "seeds": list(range(seed_start, seed_start + episodes))}
-    for which in ("model.zip", "best_model.zip"):
-        path = final if which == "model.zip" else run / which
-        ev = evaluate(load_agent(path), episodes=episodes, seed_start=seed_start)
-        entry[which] = [float(v) for v in ev.values("agent")]
-        entry[which + ":diverged"] = sum(r.diverged for r in ev.records["agent"])
-        if "base" in ev.records:
-            entry["base_rms"] = [float(v) for v in ev.values("base")]
-        if which == "model.zip":
-            plot_episode(ev, run / "tracking.png")
-    write_text_atomically(run / "results.json", json.dumps(entry, indent=2))
-    return entry
+    train(cfg, run, resume=True, progress=False)
+    return run, time.time() - t0
 
 
-def base_alone(robot: str, episodes: int, seed_start: int) -> list[float]:
-    """RMS error of ctc-pd alone on the evaluation seeds (default gains, same env as the residual agent's)."""
-    from armbench.baselines import attach_controller, make_controller
-    from armbench.core.episodes import record_episode
-    from armbench.core.metrics import summarize
-    from armbench.envs.scenarios import make_scenario_env
+def evaluate_run(run: Path, which: str, scenarios: list[str], episodes: int, seed_start: int) -> dict[str, Any]:
+    """Per scenario, the per-seed RMS (rad), chattering (N·m/s) and divergence of the agent and its base."""
+    from armbench.agents import load_agent
+    from armbench.agents.evaluation import evaluate
 
-    env = make_scenario_env(robot, SCENARIO, backend="pybullet", control_dt=0.01)
-    attach_controller(make_controller(BASE, env.unwrapped.controller_model()), env)
-    out = []
-    for seed in range(seed_start, seed_start + episodes):
-        rec = record_episode(env, None, seed=seed)
-        out.append(float(summarize(rec.t, rec.e, rec.tau)["rms_overall"]))
-    env.close()
+    agent = load_agent(run / ("best_model.zip" if which == "best" else "model.zip"))
+    out: dict[str, Any] = {}
+    for scenario in scenarios:
+        ev = evaluate(agent, scenario=scenario, episodes=episodes, seed_start=seed_start)
+        out[scenario] = {who: {"rms": ev.values(who, 0).tolist(), "chattering": ev.values(who, 4).tolist(),
+                               "diverged": int(sum(r.diverged for r in ev.records[who]))} for who in ev.records}
     return out
 
 
-def table(entries: list[dict], bases: dict[str, list[float]]) -> str:
-    from armbench.agents.evaluation import mean_ci95, paired_reduction
+def _ci(x: list[float], scale: float = 1.0) -> str:
+    from armbench.agents.evaluation import mean_ci95
 
-    lines = ["| robot | controller | RMS error, rad (mean ± 95% CI) | reduction vs ctc-pd (paired, ± 95% CI) | "
-             "training: steps, wall |", "|---|---|---|---|---|"]
-    for robot, base in bases.items():
-        m, h = mean_ci95(base)
-        lines.append(f"| {robot} | ctc-pd alone | {m:.4f} ± {h:.2g} | — | — |")
-        for entry in (e for e in entries if e["robot"] == robot):
-            for which in ("model.zip", "best_model.zip"):
-                m, h = mean_ci95(entry[which])
-                r, rh = paired_reduction(entry[which], base)
-                div = entry[which + ":diverged"]
-                label = f"{entry['name']} ({'final' if which == 'model.zip' else 'best on AGENT_EVAL_SEEDS'})"
-                if which == "model.zip" and entry.get("checkpoint"):
-                    label = f"{entry['name']} (checkpoint)"
-                lines.append(f"| {robot} | {label} | {m:.4f} ± {h:.2g} | {100 * r:+.1f}% ± {100 * rh:.2g}%"
-                             f"{f' ({div} diverged)' if div else ''} | {entry['timesteps']}, "
-                             f"{entry['train_wall_s'] / 60:.1f} min |")
+    m, h = mean_ci95([scale * v for v in x])
+    return f"{m:.4g} ± {h:.2g}"
+
+
+def table(results: list[dict[str, Any]]) -> str:
+    """The markdown table of the entries of :func:`main`."""
+    import numpy as np
+
+    lines = ["| robot | scenario | controller | RMS, mrad | RMS / base (paired) | chattering / base (paired) | "
+             "diverged |", "|---|---|---|---|---|---|---|"]
+    seen_base: set[tuple[str, str, str]] = set()
+    for entry in results:
+        for scenario, cell in entry["scenarios"].items():
+            agent = cell["agent"]
+            if "base" in cell and (entry["robot"], scenario, entry["base"]) not in seen_base:
+                seen_base.add((entry["robot"], scenario, entry["base"]))
+                b = cell["base"]
+                lines.append(f"| {entry['robot']} | {scenario} | {entry['base']} alone | {_ci(b['rms'], 1e3)} | — | "
+                             f"— | {b['diverged']} |")
+            label = f"{entry['label']} ({entry['which']})"
+            if "base" in cell:
+                b = cell["base"]
+                ratio = list(np.asarray(agent["rms"]) / np.asarray(b["rms"]))
+                chat = list(np.asarray(agent["chattering"]) / np.maximum(np.asarray(b["chattering"]), 1e-12))
+                lines.append(f"| {entry['robot']} | {scenario} | {label} | {_ci(agent['rms'], 1e3)} | {_ci(ratio)} | "
+                             f"{_ci(chat)} | {agent['diverged']} |")
+            else:
+                lines.append(f"| {entry['robot']} | {scenario} | {label} | {_ci(agent['rms'], 1e3)} | — | — | "
+                             f"{agent['diverged']} |")
+    return "\n".join(lines)
+
+
+#: the scenarios where a residual over ctc-pd must halve the RMS
+HALVED = ("constant", "payload", "realistic")
+
+
+def verdicts(results: list[dict[str, Any]]) -> str:
+    """One line per agent and target (module docstring): the figure, the target and met / missed."""
+    import numpy as np
+
+    lines = []
+    for entry in results:
+        who = f"{entry['robot']} {entry['label']} ({entry['which']})"
+        cells = entry["scenarios"]
+        if entry["base"] == "none":
+            diverged = sum(c["agent"]["diverged"] for c in cells.values())
+            lines.append(f"- {who}: {diverged} diverged episodes (target 0): {'met' if diverged == 0 else 'missed'}")
+            continue
+        ratio = {s: float(np.mean(np.asarray(c["agent"]["rms"]) / np.asarray(c["base"]["rms"])))
+                 for s, c in cells.items()}
+        chat = {s: float(np.mean(np.asarray(c["agent"]["chattering"])
+                                 / np.maximum(np.asarray(c["base"]["chattering"]), 1e-12))) for s, c in cells.items()}
+        worst = max(ratio, key=ratio.get)
+        lines.append(f"- {who}: worst RMS ratio {ratio[worst]:.3f} ({worst}; target <= 1.03): "
+                     f"{'met' if ratio[worst] <= 1.03 else 'missed'}")
+        if entry["base"] == "ctc-pd":
+            for s in (s for s in HALVED if s in ratio):
+                lines.append(f"- {who}: RMS ratio {ratio[s]:.3f} in {s} (target <= 0.5): "
+                             f"{'met' if ratio[s] <= 0.5 else 'missed'}")
+        else:
+            better = [s for s, r in ratio.items() if s != "nominal" and r < 1.0]
+            lines.append(f"- {who}: lower RMS than its base in {len(better)} disturbed scenario(s) {better} (target "
+                         f">= 2): {'met' if len(better) >= 2 else 'missed'}")
+        top = max(chat, key=chat.get)
+        lines.append(f"- {who}: largest chattering ratio {chat[top]:.3f} ({top}; target <= 1.5): "
+                     f"{'met' if chat[top] <= 1.5 else 'missed'}")
     return "\n".join(lines)
 
 
 def main() -> None:
+    from armbench.core.files import write_text_atomically
+    from armbench.core.scenarios import SCENARIOS
+
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--robots", nargs="+", default=["puma560", "prob"], choices=["puma560", "prob"])
-    p.add_argument("--timesteps", type=int, help="training budget (default: the quick profile's)")
-    p.add_argument("--episodes", type=int, default=10, help="evaluation seeds (default 10)")
-    p.add_argument("--seed-start", type=int, default=95_000, help="first evaluation seed (default 95000)")
-    p.add_argument("--agents", nargs="+", default=list(AGENTS), choices=list(AGENTS))
-    p.add_argument("--jobs", type=int, default=4, help="trainings in parallel (default 4: one per robot × agent)")
-    p.add_argument("--out", default="runs/bench_residual", help="run folders (default runs/bench_residual)")
-    p.add_argument("--from-checkpoints", action="store_true",
-                   help="no training: evaluate each run's latest checkpoint (unfinished runs)")
+    p.add_argument("--scenarios", nargs="+", default=list(SCENARIOS), choices=list(SCENARIOS),
+                   help="evaluation scenarios (default: all)")
+    p.add_argument("--timesteps", type=int, help="training budget per agent (default: the quick profile's)")
+    p.add_argument("--algo", default="sac", choices=["sac", "td3", "ppo"])
+    p.add_argument("--bases", nargs="+", default=["ctc-pd", "smc"], help="bases of the residual agents")
+    p.add_argument("--no-pure", dest="pure", action="store_false", help="no pure RL agent")
+    p.add_argument("--models", nargs="+", default=["best"], choices=["best", "final"],
+                   help="which model of each run to evaluate (default: the selected best_model.zip)")
+    p.add_argument("--episodes", type=int, default=10, help="evaluation seeds per scenario (default 10, >= 10)")
+    p.add_argument("--seed-start", type=int, default=EVALUATE_SEED_START, help="first evaluation seed")
+    p.add_argument("--seed", type=int, default=0, help="training seed")
+    p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="hyperparameter overrides of every run, e.g. learning_starts=300 eval_freq=1000")
+    p.add_argument("--out", default="runs/bench_residual", help="run folders and results (default runs/bench_residual)")
     args = p.parse_args()
+    if args.episodes < 10:
+        p.error("--episodes must be >= 10 (the benchmark's paired confidence intervals)")
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            p.error(f"--set {item!r}: expected KEY=VALUE")
+        overrides[key] = _value(value)
+    out = Path(args.out)
     t0 = time.time()
-    jobs = [(r, a, args.out, args.timesteps, args.episodes, args.seed_start, args.from_checkpoints)
-            for r in args.robots for a in args.agents]
-    if args.jobs > 1 and len(jobs) > 1:
-        with mp.get_context("spawn").Pool(min(args.jobs, len(jobs))) as pool:
-            entries = pool.starmap(run_agent, jobs)
-    else:
-        entries = [run_agent(*j) for j in jobs]
-    bases = {}
+    results: list[dict[str, Any]] = []
     for robot in args.robots:
-        found = [e["base_rms"] for e in entries if e["robot"] == robot and "base_rms" in e]
-        bases[robot] = found[0] if found else base_alone(robot, args.episodes, args.seed_start)
-    print(f"scenario {SCENARIO}, PyBullet, quick profile, SAC seed 0; evaluation seeds "
-          f"{args.seed_start}–{args.seed_start + args.episodes - 1}\n")
-    print(table(entries, bases))
-    print(f"\nwall time {(time.time() - t0) / 60:.1f} min")
+        for base in [*args.bases, *(["none"] if args.pure else [])]:
+            run, wall = train_agent(robot, base, args.algo, out, args.timesteps, args.seed, overrides)
+            label = f"{args.algo}+{base}" if base != "none" else f"pure {args.algo}"
+            for which in args.models:
+                cells = evaluate_run(run, which, args.scenarios, args.episodes, args.seed_start)
+                results.append({"robot": robot, "base": base, "label": label, "which": which, "run": str(run),
+                                "train_wall_s": wall, "scenarios": cells})
+                print(f"{robot} {label} ({which}): trained in {wall / 60:.1f} min, evaluated "
+                      f"({(time.time() - t0) / 60:.1f} min so far)", flush=True)
+    head = (f"PyBullet plant, {args.algo.upper()} (quick profile, timesteps {args.timesteps or 'profile'}, seed "
+            f"{args.seed}, overrides {overrides or 'none'}); evaluation seeds {args.seed_start}–"
+            f"{args.seed_start + args.episodes - 1}; mean ± 95% CI (Student t) over the seeds")
+    text = head + "\n\n" + table(results) + "\n\nTargets:\n\n" + verdicts(results)
+    out.mkdir(parents=True, exist_ok=True)
+    write_text_atomically(out / "results.json", json.dumps(results, indent=1))
+    write_text_atomically(out / "report.md", text + "\n")
+    print()
+    print(text)
+    print(f"\nwall time {(time.time() - t0) / 60:.1f} min; {out / 'report.md'}, {out / 'results.json'}")
 
 
 if __name__ == "__main__":

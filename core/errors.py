@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import numbers
 from collections.abc import Callable
+from typing import Any
 
 
 class UsageError(ValueError):
@@ -24,6 +26,16 @@ class UsageError(ValueError):
     The message is one line naming the option or file and what was expected, e.g.
     ``--out runs/x: expected a folder, but it is a file``.
     """
+
+
+def is_integer(value: Any) -> bool:
+    """Whether ``value`` is an integer (Python or numpy; ``bool`` is not)."""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def is_finite_real(value: Any) -> bool:
+    """Whether ``value`` is a finite real number (Python or numpy; ``bool`` is not)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def one_line(message: str) -> str:
@@ -135,5 +147,6 @@ def unit_fraction(text: str) -> float:
     return value
 
 
-__all__ = ["UsageError", "finite_float", "float_above", "int_at_least", "int_in_range", "non_negative_int",
-           "one_line", "positive_float", "positive_int", "unit_fraction", "yaml_problem"]
+__all__ = ["UsageError", "finite_float", "float_above", "int_at_least", "int_in_range", "is_finite_real",
+           "is_integer", "non_negative_int", "one_line", "positive_float", "positive_int", "unit_fraction",
+           "yaml_problem"]

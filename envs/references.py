@@ -161,7 +161,11 @@ def quintic(q_start: np.ndarray, q_end: np.ndarray, duration: float) -> Referenc
     dq = q1 - q0
     _duration("the quintic's duration", duration)
 
+    held = (q0 + 1.0 * dq, 0.0 * dq, 0.0 * dq)  # the expressions below at s = 1 (t >= duration), computed once
+
     def reference(t: float):
+        if t >= duration:
+            return held[0].copy(), held[1].copy(), held[2].copy()
         s = min(max(t / duration, 0.0), 1.0)
         pos = 10 * s**3 - 15 * s**4 + 6 * s**5
         moving = 0 < t < duration
@@ -212,14 +216,14 @@ def waypoints(times: Sequence[float], positions: Sequence[Sequence[float]]) -> R
 
 def validated(reference: Callable, n_dof: int) -> Reference:
     """Wrap a user callable so a wrong shape or a non-finite value fails with a clear message (``ValueError``
-    naming the output and the time)."""
+    naming the output and the time). It returns fresh float64 arrays, as every reference of this module does."""
 
     def checked(t: float):
         out = reference(t)
         if not (isinstance(out, tuple | list) and len(out) == 3):
             raise ValueError(f"a reference must return (q_d, qd_d, qdd_d); got {type(out).__name__} at t={t}")
         try:
-            arrays = tuple(np.asarray(x, dtype=np.float64) for x in out)
+            arrays = tuple(np.array(x, dtype=np.float64) for x in out)  # copies: the env may write into them
         except (TypeError, ValueError):
             raise ValueError(f"a reference must return three vectors of {n_dof} real numbers (q_d, qd_d, qdd_d); "
                              f"got {show(out)} at t={t}") from None

@@ -8,6 +8,7 @@ from __future__ import annotations
 import copy
 import math
 import numbers
+import operator
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any, NoReturn
 
@@ -16,6 +17,7 @@ import numpy as np
 from armbench.core.robots import ROBOTS, robot_spec
 from armbench.envs.backends import make_backend
 from armbench.envs.backends.analytic import INTEGRATORS
+from armbench.envs.backends.pybullet_backend import ROTOR_MODELS
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
 from armbench.envs.dynamics import SOURCES, ParameterSet, RobotModel, controller_model, load_model
 from armbench.envs.references import (
@@ -193,6 +195,9 @@ class TrackingEnv(gym.Env):
     :param check_reference_limits: check the reference and the initial state against the joint limits (see Checks);
         ``False`` accepts a reference that leaves them (e.g. the PUMA 560 with ``reference="sine"``: sin(πt) takes
         joint 2 above its 0.785 rad upper limit and joint 3 below its −0.785 rad lower limit, by 0.215 rad each).
+    :param rotor_model: the PyBullet plant's rotor correction: ``"pybullet"`` (default; PyBullet's own mass matrix
+        and bias, two queries per physics step) or ``"generated"`` (the compiled generated URDF model's: faster,
+        equal to ~1e-12 relative but not bit-identical; see :mod:`armbench.envs.backends.pybullet_backend`).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 30}
@@ -220,6 +225,7 @@ class TrackingEnv(gym.Env):
         render_height: int = 240,
         substep_controller: SubStepController | None = None,
         check_reference_limits: bool = True,
+        rotor_model: str = "pybullet",
     ):
         self._reset_needed: str | None = "step() called before reset()"
         self._plant = None
@@ -235,6 +241,11 @@ class TrackingEnv(gym.Env):
             raise ValueError(f"TrackingEnv: integrator {integrator!r} is the analytic backend's option (PyBullet "
                              "integrates semi-implicitly itself); use backend='analytic'")
         self.integrator = integrator
+        _choice("rotor_model", rotor_model, ROTOR_MODELS)
+        if rotor_model != "pybullet" and backend != "pybullet":
+            raise ValueError(f"TrackingEnv: rotor_model {rotor_model!r} is the PyBullet backend's option; use "
+                             "backend='pybullet'")
+        self.rotor_model = rotor_model
         if not isinstance(check_reference_limits, (bool, np.bool_)):
             _fail("check_reference_limits", "True or False", check_reference_limits)
         self.check_reference_limits = bool(check_reference_limits)
@@ -315,6 +326,36 @@ class TrackingEnv(gym.Env):
                                                                                             render_height)
         self._plant_key = None
         self._step_count = 0
+        self._prepare_step()
+
+    def _prepare_step(self) -> None:
+        """Precompute what :meth:`step` needs at every physics step: index arrays, the disturbances of each kind
+        with their info keys, the observation's layout."""
+        n, k = self.n_dof, len(self.active)
+        self._all_active = k == n
+        self._lock_idx = np.array(self.locked, dtype=np.intp)
+        pairs = list(zip(self._disturbance_keys, self.disturbances, strict=True))
+        self._command_dist = [(key, d) for key, d in pairs if d.kind == "command"]
+        self._torque_dist = [(key, d) for key, d in pairs if d.kind == "torque"]
+        self._summed_keys = [key for key, d in pairs if d.kind in ("command", "torque")]
+        self._sensors = self._by_kind["sensor"]
+        terms = self.observation_terms
+        self._obs_e, self._obs_ed = "e" in terms, "ed" in terms
+        positions = [OBSERVATION_TERMS.index(name) for name in terms]
+        pick = operator.itemgetter(*positions)
+        self._obs_pick = pick if len(positions) > 1 else (lambda values: (pick(values),))
+        # the observation as one concatenation of whole terms, then (with locked joints) one gather
+        self._obs_index = None if self._all_active else np.concatenate(
+            [i * n + self.active for i in range(len(terms))])
+        self._speed_limit = self.divergence_speed.tolist()
+        # array operands: numpy's array-scalar operations cost more than array-array ones of the same values
+        self._zero = np.zeros(n)
+        self._dt_vec = np.full(n, self.control_dt)
+        size = k * len(terms)
+        self._obs_low, self._obs_high = np.full(size, -OBS_BOUND), np.full(size, OBS_BOUND)
+        self._ref_t: float | None = None
+        self._ref_value: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._plant_q = self._plant_qd = None
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q_d, qd_d, qdd_d) at time ``t`` (s, finite); locked joints' reference is their lock position at rest."""
@@ -326,6 +367,20 @@ class TrackingEnv(gym.Env):
             q_d, qd_d, qdd_d = q_d.copy(), qd_d.copy(), qdd_d.copy()
             q_d[lock], qd_d[lock], qdd_d[lock] = self._q_lock[lock], 0.0, 0.0
         return q_d, qd_d, qdd_d
+
+    def _reference_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`reference` at a physics-step time ``t`` (a float), evaluated once per time: the last value is
+        kept (every reference of :mod:`armbench.envs.references` returns fresh arrays, so locks are set in place)."""
+        if t == self._ref_t:
+            return self._ref_value
+        value = self._reference(t)
+        if self.locked:
+            lock = self._lock_idx
+            value[0][lock], value[1][lock], value[2][lock] = self._q_lock[lock], 0.0, 0.0
+        for x in value:  # shared by the sub-step controller, the error and the observation: nobody writes into it
+            x.flags.writeable = False
+        self._ref_t, self._ref_value = t, value
+        return value
 
     @property
     def time(self) -> float:
@@ -489,6 +544,8 @@ class TrackingEnv(gym.Env):
             options.update(d.plant_options())
         if self.locked:
             options["locked_joints"] = self.locked
+        if self.rotor_model != "pybullet":
+            options["rotor_model"] = self.rotor_model
         key = (tuple(params.array.tolist()), tuple(sorted(options.items())))
         if self._plant is not None and key == self._plant_key:
             return
@@ -517,7 +574,9 @@ class TrackingEnv(gym.Env):
         q0, qd0 = self._draw_initial(rng)
         qd0[list(self.locked)] = 0.0
         self._q_lock = q0.copy()
+        self._ref_t = self._ref_value = None
         self._plant.reset(q0, qd0)
+        self._plant_q, self._plant_qd = self._plant.state()
         if self._substep_controller is not None:
             self._substep_controller.reset()
         self._step_count = 0
@@ -533,35 +592,47 @@ class TrackingEnv(gym.Env):
         return obs, info
 
     def _measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        for d in self._by_kind["sensor"]:
+        for d in self._sensors:
             q, qd = d.measure(q, qd)
         return q, qd
 
-    def _observation(self, t: float) -> np.ndarray:
+    def _observation(self, t: float, e: np.ndarray | None = None) -> np.ndarray:
+        """The observation at ``t`` (s) from the measured state; ``e``: q_ref − q measured, if already known."""
         q, qd = self._measured
-        q_ref, qd_ref, qdd_ref = self.reference(t)
-        terms = {"q": q, "qd": qd, "q_ref": q_ref, "qd_ref": qd_ref, "qdd_ref": qdd_ref, "e": q_ref - q,
-                 "ed": qd_ref - qd, "ie": self._ie}
-        obs = np.concatenate([terms[name][self.active] for name in self.observation_terms])
+        q_ref, qd_ref, qdd_ref = self._reference_at(t)
+        if e is None and self._obs_e:
+            e = q_ref - q
+        values = (q, qd, q_ref, qd_ref, qdd_ref, e,
+                  qd_ref - qd if self._obs_ed else None, self._ie)  # in the order of OBSERVATION_TERMS
+        obs = np.concatenate(self._obs_pick(values))
+        if self._obs_index is not None:
+            obs = obs[self._obs_index]
         # every term is finite (the state is the last finite one, references are validated); the clip only bounds it
-        return np.clip(obs, -OBS_BOUND, OBS_BOUND, out=obs)
+        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
 
     def _check_action(self, action) -> tuple[np.ndarray, int]:
-        try:
-            raw = np.asarray(action)
-        except (TypeError, ValueError):  # e.g. a ragged list
-            raw = np.asarray(None)
+        if type(action) is np.ndarray:
+            raw = action
+        else:
+            try:
+                raw = np.asarray(action)
+            except (TypeError, ValueError):  # e.g. a ragged list
+                raw = np.asarray(None)
         if raw.dtype.kind not in "iuf":
             raise ValueError(f"TrackingEnv: action must be real numbers (normalised torques of joints "
                              f"{self.active.tolist()}, in [-1, 1]), got {KIND_NAMES.get(raw.dtype.kind, 'objects')}: "
                              f"{show(action)}")
-        a = np.asarray(raw, dtype=np.float64)
+        a = np.array(raw, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"TrackingEnv: action must have shape {self.action_space.shape} (normalised torques of "
                              f"joints {self.active.tolist()}), got shape {a.shape}: {show(action)}")
-        if not np.all(np.isfinite(a)):
+        values = a.tolist()
+        # a sum of finite entries is finite unless it overflows, which the elementwise check tells apart
+        if not math.isfinite(sum(values)) and not np.all(np.isfinite(a)):
             raise ValueError(f"TrackingEnv: action must be finite (values in [-1, 1] × torque limit), got "
-                             f"{a.tolist()}")
+                             f"{values}")
+        if min(values) >= -1.0 and max(values) <= 1.0:
+            return a, 0
         clipped = np.clip(a, -1.0, 1.0)
         return clipped, int(np.count_nonzero(clipped != a))
 
@@ -580,80 +651,105 @@ class TrackingEnv(gym.Env):
             raise
 
     def _step(self, a: np.ndarray, n_clipped: int):
-        n = self.n_dof
-        tau_action = np.zeros(n)
-        tau_action[self.active] = a * self.torque_scale
-        sums = {"commanded": np.zeros(n), "applied": np.zeros(n)}
-        dist_sums = {k: np.zeros(n) for k, d in zip(self._disturbance_keys, self.disturbances, strict=True)
-                     if d.kind in ("command", "torque")}
+        if self._all_active:
+            tau_action = a * self.torque_scale
+        else:
+            tau_action = np.zeros(self.n_dof)
+            tau_action[self.active] = a * self.torque_scale
+        k = self.decimation
+        controller = self._substep_controller
+        commands, torques, observers = self._command_dist, self._torque_dist, self._physics_observers
+        need_t = controller is not None or commands or torques or observers
+        # running sums over the step's physics steps, started as 0 + x (as a sum from zeros would, -0.0 included)
+        commanded_sum = applied_sum = None
+        dist_sums: dict[str, np.ndarray] = {}
         diverged = False
         plant = self._plant
-        for _ in range(self.decimation):
-            t = plant.time
-            q, qd = plant.state()
+        speed_limit = self._speed_limit
+        q, qd = self._plant_q, self._plant_qd
+        t = 0.0
+        for i in range(k):
+            if need_t:
+                t = plant.time
             tau = tau_action
-            if self._substep_controller is not None:
-                qm, qdm = self._measure(q, qd)
-                tau_sub = np.asarray(self._substep_controller.torque(t, qm, qdm, self.reference(t)), dtype=np.float64)
+            if controller is not None:
+                qm, qdm = self._measure(q, qd) if self._sensors else (q, qd)
+                tau_sub = np.asarray(controller.torque(t, qm, qdm, self._reference_at(t)), dtype=np.float64)
                 if tau_sub.shape != tau.shape:
                     raise ValueError(f"TrackingEnv: the sub-step controller's torque must have shape {tau.shape} "
                                      f"(N·m, every joint), got {tau_sub.shape}")
                 tau = tau + tau_sub
-            sums["commanded"] += tau
+            if i == 0:
+                commanded_sum = tau + self._zero
+            else:
+                commanded_sum += tau
             tau_commanded = tau
-            for key, d in zip(self._disturbance_keys, self.disturbances, strict=True):
-                if d.kind == "command":
-                    new = d.command(t, tau)
-                    dist_sums[key] += new - tau
-                    tau = new
-            for key, d in zip(self._disturbance_keys, self.disturbances, strict=True):
-                if d.kind == "torque":
-                    added = d.torque(t, q, qd)
-                    dist_sums[key] += added
-                    tau = tau + added
-            sums["applied"] += tau
-            for observer in self._physics_observers:
+            for key, d in commands:
+                new = d.command(t, tau)
+                self._accumulate(dist_sums, key, new - tau, i)
+                tau = new
+            for key, d in torques:
+                added = d.torque(t, q, qd)
+                self._accumulate(dist_sums, key, added, i)
+                tau = tau + added
+            if i == 0:
+                applied_sum = tau + self._zero
+            else:
+                applied_sum += tau
+            for observer in observers:
                 observer.observe(t, q, qd, tau_commanded, tau)
             try:
-                plant.step(tau)
+                q, qd = plant.step_state(tau)
             except (ValueError, RuntimeError, np.linalg.LinAlgError):
                 diverged = True
                 break
-            q, qd = plant.state()
-            if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))) or np.any(np.abs(qd) > self.divergence_speed):
-                diverged = True
+            self._plant_q, self._plant_qd = q, qd
+            if not ((math.isfinite(sum(q.tolist())) or np.all(np.isfinite(q)))
+                    and all(map(operator.le, map(abs, qd.tolist()), speed_limit))):
+                diverged = True  # a non-finite state, or a joint speed above its bound (NaN fails the comparison)
                 break
             self._last_finite = (q, qd)
         q, qd = self._last_finite
         self._step_count += 1
         t_end = self._step_count * self.control_dt
-        q_ref = self.reference(t_end)[0]
-        error = q_ref - q
-        self._ie = self._ie + error * self.control_dt
+        error = self._reference_at(t_end)[0] - q
+        self._ie = self._ie + error * self._dt_vec
         self._measured = self._measure(q, qd)
         w = self.reward_weights
-        e_a, da = error[self.active], a - self._prev_action
-        reward = -(w["error"] * float(e_a @ e_a) + w["effort"] * float(a @ a) + w["rate"] * float(da @ da))
+        e_a, da = (error if self._all_active else error[self.active]), a - self._prev_action
+        reward = -(w["error"] * float(e_a.dot(e_a)) + w["effort"] * float(a.dot(a)) + w["rate"] * float(da.dot(da)))
         if not math.isfinite(reward):  # cannot happen with a finite state, kept as a guard
             reward = -1e6
         if diverged:
             reward -= DIVERGED_PENALTY
         self._prev_action = a
-        k = self.decimation
+        if k == 1:  # x / 1 is x: the sums are the means
+            means = {key: dist_sums[key] for key in self._summed_keys}
+        else:
+            commanded_sum, applied_sum = commanded_sum / k, applied_sum / k
+            means = {key: dist_sums[key] / k for key in self._summed_keys}
         info = {
             "time": t_end,
             "tracking_error": error,
-            "commanded_torque": sums["commanded"] / k,
-            "applied_torque": sums["applied"] / k,
-            "disturbances": {key: v / k for key, v in dist_sums.items()},
+            "commanded_torque": commanded_sum,
+            "applied_torque": applied_sum,
+            "disturbances": means,
             "action_clipped": n_clipped,
             "diverged": diverged,
         }
         truncated = (not diverged) and self._step_count >= self.episode_steps
-        obs = self._observation(t_end)
+        obs = self._observation(t_end, None if self._sensors else error)  # no sensor: measured q is the true q
         if self.render_mode == "human":
             self.render()
         return obs, reward, diverged, truncated, info
+
+    @staticmethod
+    def _accumulate(sums: dict[str, np.ndarray], key: str, value: Any, i: int) -> None:
+        """``sums[key] += value`` from a start at 0 (physics step ``i`` of the control step)."""
+        if i == 0 or key not in sums:
+            sums[key] = np.add(value, 0.0, dtype=np.float64)
+        else:
+            sums[key] += value
 
     # -- rendering ------------------------------------------------------------------------------------------------
     def render(self):

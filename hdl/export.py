@@ -80,20 +80,15 @@ class ExportConfig:
 
     def __post_init__(self) -> None:
         """Every field checked against its range (``ValueError`` naming the first bad one)."""
-        import math
-        import numbers
-
+        from armbench.core.errors import is_finite_real, is_integer
         from armbench.core.robots import ROBOTS, check_robot
         from armbench.envs.dynamics import check_controller_model
 
         from .fixed import ROUNDINGS
         from .synth import NEXTPNR_PLACERS
 
-        def integer(v: Any) -> bool:
-            return isinstance(v, numbers.Integral) and not isinstance(v, bool)
-
         def positive(v: Any) -> bool:
-            return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+            return is_finite_real(v) and v > 0
 
         check_robot(self.robot)
         check_controller_model(self.model)
@@ -101,20 +96,20 @@ class ExportConfig:
         checks = [
             ("controller", isinstance(self.controller, str) and bool(self.controller),
              f"one of {', '.join(CONTROLLERS)}"),
-            ("joints", integer(self.joints) and 1 <= self.joints <= n_dof, f"an integer from 1 to {n_dof}"),
-            *((name, integer(getattr(self, name)) and getattr(self, name) >= 2, "a number of bits >= 2")
+            ("joints", is_integer(self.joints) and 1 <= self.joints <= n_dof, f"an integer from 1 to {n_dof}"),
+            *((name, is_integer(getattr(self, name)) and getattr(self, name) >= 2, "a number of bits >= 2")
               for name in ("input_width", "width", "output_width", "max_width")),
-            ("margin_bits", integer(self.margin_bits) and self.margin_bits >= 0, "an integer >= 0"),
+            ("margin_bits", is_integer(self.margin_bits) and self.margin_bits >= 0, "an integer >= 0"),
             ("rounding", self.rounding is None or self.rounding in ROUNDINGS, f"None or one of {ROUNDINGS}"),
-            ("gain_digits", self.gain_digits is None or (integer(self.gain_digits) and self.gain_digits >= 1),
+            ("gain_digits", self.gain_digits is None or (is_integer(self.gain_digits) and self.gain_digits >= 1),
              "None (exact gains) or an integer >= 1"),
             ("architecture", self.architecture in ARCHITECTURES, f"one of {ARCHITECTURES}"),
             ("clock_mhz", positive(self.clock_mhz), "a finite number > 0 (MHz)"),
-            ("reuse", integer(self.reuse) and self.reuse >= 1, "an integer >= 1"),
-            ("vectors", integer(self.vectors) and self.vectors >= 1, "an integer >= 1"),
+            ("reuse", is_integer(self.reuse) and self.reuse >= 1, "an integer >= 1"),
+            ("vectors", is_integer(self.vectors) and self.vectors >= 1, "an integer >= 1"),
             ("closed_loop_seconds", positive(self.closed_loop_seconds), "a finite number > 0 (s)"),
             ("range_seconds", positive(self.range_seconds), "a finite number > 0 (s)"),
-            ("seed", integer(self.seed) and self.seed >= 0, "an integer >= 0"),
+            ("seed", is_integer(self.seed) and self.seed >= 0, "an integer >= 0"),
             ("placer", self.placer is None or self.placer in NEXTPNR_PLACERS, f"None or one of {NEXTPNR_PLACERS}"),
         ]
         for name, ok, expected in checks:
@@ -355,7 +350,7 @@ def simulate_bit_exact(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, 
     result = build_dir / "result.npz"
     sim = run_cocotb([vhdl_path], design.entity, "armbench.hdl.sim.tb_vectors", build_dir / "ghdl",
                      extra_env={"ARMBENCH_TB_VECTORS": str(vec), "ARMBENCH_TB_RESULT": str(result)},
-                     testcase="bit_exact")
+                     testcase="bit_exact", build_root=build_dir / "ghdl-build")
     equal = None
     if result.exists():
         got = read_result(result)
@@ -384,7 +379,7 @@ def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path
     result = build_dir / "closed_loop.json"
     sim = run_cocotb([vhdl_path], design.entity, "armbench.hdl.sim.tb_closed_loop", build_dir / "ghdl_cl",
                      extra_env={"ARMBENCH_TB_CLOSED_LOOP": str(conf), "ARMBENCH_TB_RESULT": str(result)},
-                     testcase="closed_loop")
+                     testcase="closed_loop", build_root=build_dir / "ghdl-build")  # the bit-exact run's build
     out: dict[str, Any] = {"passed_golden": sim.passed, "seconds": cfg.closed_loop_seconds,
                            "reference": f"float graph {reference.name}"
                            + (" with the exact gains" if reference is not qdag.dag else ""),

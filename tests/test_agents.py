@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 from armbench.agents import ResidualWrapper, TrainConfig, load_agent, train
-from armbench.agents.residual import DIVERGED_ERROR
+from armbench.agents.residual import DIVERGED_ERROR, tracking_cost
 from armbench.agents.training import EpisodeSeeds, TrainingInterrupted, latest_checkpoint, read_run_config
 from armbench.core.seeds import AGENT_EVAL_SEEDS, TRAIN_SEED_END
 from stable_baselines3.common.callbacks import BaseCallback
@@ -127,7 +127,7 @@ def test_interrupted_run_resumes_to_the_same_total(tmp_path, capsys):
 def test_residual_bound_holds_on_every_physics_step(base, alpha):
     from armbench.agents import make_residual_env
 
-    env = make_residual_env("puma560", "uncertainty+payload", base, alpha=alpha)
+    env = make_residual_env("puma560", "uncertainty+payload", base, alpha=alpha, residual="torque")
     limit = env.unwrapped.limits.torque
     bound = env.alpha * limit
     from armbench.core.episodes import PhysicsLog
@@ -153,7 +153,8 @@ def test_residual_bound_holds_on_every_physics_step(base, alpha):
         if terminated:  # pure RL at random full torques may diverge; the bound held up to there
             assert base == "none" and info["diverged"]
             remaining = env.unwrapped.episode_steps - round(info["time"] / 0.01)
-            assert remaining > 0 and reward < -100 - remaining * 100 * 6 * DIVERGED_ERROR**2  # no gain in diverging
+            worst = tracking_cost(np.full(6, DIVERGED_ERROR))  # the log reward's cost of one step at π/2 rad
+            assert remaining > 0 and reward < -(remaining + 1) * worst  # no gain in diverging
             break
     env.close()
 
@@ -163,7 +164,8 @@ def test_zero_residual_is_the_base_alone():
     from armbench.baselines import attach_controller, make_controller
     from armbench.envs.scenarios import make_scenario_env
 
-    wrapped = make_residual_env("prob", "uncertainty+payload", "dob-ismc")
+    # the raw observation and quadratic reward (the layout of earlier runs): the env's own terms and reward
+    wrapped = make_residual_env("prob", "uncertainty+payload", "dob-ismc", observation="raw", reward="quadratic")
     assert wrapped.observation_terms[-3:] == ("tau_base", "s", "phase")
     plain = make_scenario_env("prob", "uncertainty+payload", control_dt=0.01)
     attach_controller(make_controller("dob-ismc", plain.unwrapped.controller_model()), plain)
@@ -202,7 +204,7 @@ def test_model_that_does_not_match_the_env_is_refused(runs, tmp_path):
     shutil.copytree(sac_run, mixed)
     config = mixed / "config.yaml"
     config.write_text(config.read_text().replace("base: ctc-pd", "base: none"))  # the run now claims pure RL
-    with pytest.raises(ValueError, match=r"observation_space: model Box.*\(55,\).*env Box.*\(49,\)"):
+    with pytest.raises(ValueError, match=r"observation_space: model Box.*\(54,\).*env Box.*\(48,\)"):
         load_agent(mixed)
     shutil.copy(td3_run / "model.zip", mixed / "model.zip")  # a TD3 model in a SAC run
     with pytest.raises(ValueError, match="cannot be loaded as a sac model"):
@@ -227,6 +229,26 @@ def test_bad_inputs_raise_clear_errors(tmp_path):
         TrainConfig(overrides={"learning_rat": 1e-3})
     with pytest.raises(ValueError, match="gains given with base='none'"):
         TrainConfig(base="none", gains={"kp": 1.0})
+    with pytest.raises(ValueError, match="residual 'gated' needs a base controller"):
+        TrainConfig(base="none", residual="gated")
+    with pytest.raises(ValueError, match="unknown residual 'reference'"):
+        TrainConfig(residual="reference")
+    with pytest.raises(ValueError, match="unknown observation 'normalised'"):
+        TrainConfig(observation="normalised")
+    with pytest.raises(ValueError, match="unknown reward 'abs'"):
+        TrainConfig(reward="abs")
+    with pytest.raises(ValueError, match="gate must be a finite number > 0"):
+        TrainConfig(gate=0.0)
+    with pytest.raises(ValueError, match=r"gamma must be a number in \(0, 1\)"):
+        TrainConfig(overrides={"gamma": 1.0})
+    with pytest.raises(ValueError, match="critic_burn_in must be an integer >= 0"):
+        TrainConfig(overrides={"critic_burn_in": -1})
+    with pytest.raises(ValueError, match="warmup must be one of"):
+        TrainConfig(overrides={"warmup": "uniform"})
+    with pytest.raises(ValueError, match="names a part twice"):
+        TrainConfig(scenario="nominal|nominal")
+    with pytest.raises(ValueError, match="residual 'gated' needs a base controller"):
+        make_residual_env("puma560", "nominal", "none", residual="gated")
     with pytest.raises(ValueError, match="alpha must be a number in"):
         make_residual_env("puma560", "nominal", "ctc-pd", alpha=0.0)
     with pytest.raises(ValueError, match="unknown gain"):
@@ -256,5 +278,11 @@ def test_run_configs_without_a_model_were_trained_on_the_paper_model():
     old = TrainConfig().to_dict()
     old.pop("model")
     assert TrainConfig.from_dict(old).model == "paper" and TrainConfig().model == "plant"
+    for key in ("residual", "observation", "reward"):  # the set-up of runs made before these options
+        old.pop(key)
+    legacy = TrainConfig.from_dict(old)
+    assert (legacy.residual_mode, legacy.observation, legacy.reward) == ("torque", "raw", "quadratic")
+    new = TrainConfig()
+    assert (new.residual_mode, new.observation, new.reward) == ("gated", "scaled", "log")
     with pytest.raises(ValueError, match="unknown model 'exact'"):
         TrainConfig(model="exact")

@@ -148,6 +148,22 @@ def test_ghdl_closed_loop_within_5_percent_of_the_exact_gain_law(carry_save_desi
     assert res["within_5_percent"], (res["rms_hdl_all"], res["rms_float_all"])
 
 
+@needs_ghdl
+def test_ghdl_closed_loop_detects_a_wrong_golden_model(tmp_path):
+    """The closed loop's comparison can fail: a 2-joint design (the one above) against a golden model that rounds
+    to nearest where the design truncates."""
+    cfg = ExportConfig(joints=2, range_seconds=1.0, closed_loop_seconds=0.2)
+    dag, overrides, _ = build_controller(cfg)
+    qdag, _, _ = quantise(dag, cfg, overrides)
+    design = generate(qdag, cfg)
+    path = tmp_path / "on_time.vhd"
+    path.write_text(design.text)
+    assert qdag.rounding == "truncate"
+    other = QuantisedDag(qdag.dag, qdag.formats, rounding="nearest")
+    res = simulate_closed_loop(other, design, path, tmp_path / "sim", cfg)
+    assert res["samples"] == 200 and not res["passed_golden"] and res["golden_mismatches"] > 0, res
+
+
 def test_defaults_and_bad_input_name_the_cause(carry_save_design):
     cfg, qdag, _, _ = carry_save_design
     # the default placer is static for this design only; an explicit one is kept

@@ -8,12 +8,11 @@ besides the controller and the task, validated on construction and round-trippin
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
 from collections.abc import Mapping
 from typing import Any
 
 from armbench.baselines.tuning.cost import CostWeights
+from armbench.core.errors import is_finite_real, is_integer
 from armbench.core.files import to_plain
 from armbench.core.robots import check_robot
 from armbench.core.seeds import TUNE_HELD_OUT_SEEDS, TUNE_SEEDS, check_seeds
@@ -113,13 +112,13 @@ class TuneSettings:
         if isinstance(self.fixed, Mapping):
             object.__setattr__(self, "fixed", dict(self.fixed))
         check("per_joint", isinstance(self.per_joint, bool), f"must be True or False, got {self.per_joint!r}")
-        check("bound_factor", _number(self.bound_factor) and self.bound_factor > 1.0,
+        check("bound_factor", is_finite_real(self.bound_factor) and self.bound_factor > 1.0,
               f"must be a number > 1, got {self.bound_factor!r}")
-        check("iterations", self.iterations is None or (_integer(self.iterations) and self.iterations >= 1),
+        check("iterations", self.iterations is None or (is_integer(self.iterations) and self.iterations >= 1),
               f"must be an integer >= 1 (or None: the method's default), got {self.iterations!r}")
-        check("lr", _number(self.lr) and self.lr > 0, f"must be a positive number, got {self.lr!r}")
-        check("eps", _number(self.eps) and self.eps > 0, f"must be a positive number (rad/s), got {self.eps!r}")
-        check("particles", _integer(self.particles) and self.particles >= 2,
+        check("lr", is_finite_real(self.lr) and self.lr > 0, f"must be a positive number, got {self.lr!r}")
+        check("eps", is_finite_real(self.eps) and self.eps > 0, f"must be a positive number (rad/s), got {self.eps!r}")
+        check("particles", is_integer(self.particles) and self.particles >= 2,
               f"must be an integer >= 2, got {self.particles!r}")
         seeds = {}
         for name in ("tune_seeds", "held_out_seeds"):
@@ -138,10 +137,10 @@ class TuneSettings:
               f"unknown controller model {self.model!r}; accepted: {list(CONTROLLER_MODELS)}")
         check("weights", isinstance(self.weights, CostWeights),
               f"must be a CostWeights, got {type(self.weights).__name__}")
-        check("seed", _integer(self.seed) and self.seed >= 0, f"must be an integer >= 0, got {self.seed!r}")
+        check("seed", is_integer(self.seed) and self.seed >= 0, f"must be an integer >= 0, got {self.seed!r}")
         check("integrator", self.integrator in INTEGRATORS,
               f"unknown integrator {self.integrator!r}; accepted: {list(INTEGRATORS)}")
-        check("threads", self.threads is None or (_integer(self.threads) and self.threads >= 1),
+        check("threads", self.threads is None or (is_integer(self.threads) and self.threads >= 1),
               f"must be an integer >= 1 (or None: unchanged), got {self.threads!r}")
         check("progress", isinstance(self.progress, bool), f"must be True or False, got {self.progress!r}")
         return out
@@ -174,14 +173,6 @@ class TuneSettings:
         if isinstance(kwargs.get("weights"), Mapping):
             kwargs["weights"] = CostWeights(**kwargs["weights"])
         return cls(**kwargs)
-
-
-def _number(v: Any) -> bool:
-    return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
-
-
-def _integer(v: Any) -> bool:
-    return isinstance(v, numbers.Integral) and not isinstance(v, bool)
 
 
 __all__ = ["DEFAULT_ITERATIONS", "INTEGRATORS", "METHODS", "PLANTS", "TuneSettings"]

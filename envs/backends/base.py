@@ -111,6 +111,12 @@ class Backend(ABC):
     def state(self) -> tuple[Any, Any]:
         """Copies of the joint positions (rad) and speeds (rad/s)."""
 
+    def step_state(self, tau: Any) -> tuple[Any, Any]:
+        """:meth:`step`, then :meth:`state`: the new joint positions (rad) and speeds (rad/s). Backends may fuse
+        the two."""
+        self.step(tau)
+        return self.state()
+
     @abstractmethod
     def get_state(self) -> BackendState:
         """A snapshot from which :meth:`set_state` restores the simulation exactly (bit for bit)."""

@@ -24,6 +24,16 @@ What the plant integrates (PyBullet's Featherstone multibody, semi-implicit Eule
 - PyBullet's default link damping (linear/angular 0.04) is set to 0 and its default velocity motors are
   disabled (``VELOCITY_CONTROL`` with force 0), so nothing else acts on the arm.
 
+Rotor correction from the generated model (``rotor_model="generated"``, opt-in): M_rb + diag(Im) and h are
+taken from the compiled generated URDF model (:class:`armbench.envs.dynamics.urdf_generated.GeneratedUrdfModel`
+with this plant's ``mass_scale_i`` and rotor inertia) instead of PyBullet's two queries: ``q̈* =`` its forward
+dynamics at ``τ'`` (plus ``Jᵀ w``), one compiled call. It agrees with PyBullet's own M_rb and h to ~1e-12
+relative, so trajectories drift from the default's only by rounding that the dynamics amplifies (a few µrad over
+a 5 s PUMA 560 episode, see ``benchmarks/bench_env.py``); they are not bit-identical. The generated model knows
+neither a payload, another URDF nor another gravity: with any of these (and with locked joints) the PyBullet
+queries are used (:attr:`PyBulletBackend.correction_source` says which). Without rotor inertia (and locks) there
+is no correction at all, and the option changes nothing.
+
 Joint limits of the URDF stay active (PyBullet enforces them with constraints), and PyBullet clamps every joint
 speed to ``maxJointVelocity`` (100 rad/s by default): the plant equation above holds exactly only while no limit
 constraint acts and the speeds stay below that clamp.
@@ -74,6 +84,8 @@ from armbench.envs.dynamics.urdf_model import (
 )
 
 FRAMES = ("world", "link")
+#: where the rotor correction takes M_rb and h from (module docstring)
+ROTOR_MODELS = ("pybullet", "generated")
 
 
 def _correction_source(n: int) -> str:
@@ -183,6 +195,8 @@ class PyBulletBackend(Backend):
     :param payload_mass: a point mass at the ``ee_link`` origin, kg (module docstring, "Payload").
     :param locked_joints: 0-based indices of joints held at their :meth:`reset` position with zero speed; the
         torque given for them is ignored (module docstring, "Locked joints").
+    :param rotor_model: ``"pybullet"`` (default: PyBullet's own M_rb and h) or ``"generated"`` (the compiled
+        generated URDF model's; faster, not bit-identical; module docstring).
     """
 
     def __init__(
@@ -198,7 +212,11 @@ class PyBulletBackend(Backend):
         params: ParameterSet | None = None,
         payload_mass: float = 0.0,
         locked_joints: Sequence[int] = (),
+        rotor_model: str = "pybullet",
     ):
+        if not isinstance(rotor_model, str) or rotor_model not in ROTOR_MODELS:
+            raise ValueError(f"unknown rotor_model {rotor_model!r}; accepted: {list(ROTOR_MODELS)}")
+        self.rotor_model = rotor_model
         self.robot = robot
         self.dt = check_dt(dt)
         urdf, meta = resolve_robot(robot, urdf_path)
@@ -270,7 +288,24 @@ class PyBulletBackend(Backend):
         self._parent = {row[0]: row[16] for row in infos}
         self._dof_of = {j: k for k, j in enumerate(a.joints)}
         self._axis_com = {row[0]: np.asarray(row[13], dtype=np.float64) for row in infos}  # in the COM frame
+        self._fd = self._generated_dynamics(robot, urdf_path, params, im) if rotor_model == "generated" else None
+        #: where the torque correction takes M_rb and h from: "generated", "pybullet", or "none" (no rotor inertia
+        #: and no locked joints: no correction)
+        self.correction_source = "generated" if self._fd is not None else "pybullet" if self._track_wrench else "none"
         self.reset(np.zeros(n))
+
+    def _generated_dynamics(self, robot: str, urdf_path: Any, params: ParameterSet, im: np.ndarray):
+        """The generated model's forward dynamics ``fd(q, qd, tau) -> q̈`` of this plant (compiled), or ``None``
+        where that model does not describe it (payload, another URDF or gravity, locked joints)."""
+        if not self._use_rotor or self.payload_mass > 0 or urdf_path is not None or self._locked:
+            return None
+        from armbench.envs.dynamics.urdf_generated import GeneratedUrdfModel
+
+        n = self.n_dof
+        model = GeneratedUrdfModel(robot, params.replace(**{f"rotor_{i + 1}": float(im[i]) for i in range(n)}))
+        if model.g != self.gravity:
+            return None
+        return model.forward_dynamics
 
     def _add_payload(self) -> None:
         """Add :attr:`payload_mass` at the ``ee_link`` origin with one ``changeDynamics`` call (mass and inertia
@@ -337,6 +372,11 @@ class PyBulletBackend(Backend):
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
         """Copies of q (rad) and q̇ (rad/s), shape (n,)."""
+        return np.array(self._q), np.array(self._qd)
+
+    def step_state(self, tau: Any) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step`, then :meth:`state` (the new q, rad, and q̇, rad/s)."""
+        self.step(tau)
         return np.array(self._q), np.array(self._qd)
 
     def get_state(self) -> BackendState:
@@ -438,7 +478,10 @@ class PyBulletBackend(Backend):
         p, cid, body = self._p, self._cid, self._body
         if self._extra_torque:
             t = t + self.joint_torque_terms(np.array(self._qd))
-        if self._use_rotor:
+        if self._fd is not None:
+            tw = t if self._wrench is None else t + self._wrench
+            forces = (t - self.rotor_inertia * self._fd(np.array(self._q), np.array(self._qd), tw)).tolist()
+        elif self._use_rotor:
             # (M_rb + diag(Im)) q̈* = τ' − h; τ_pb = τ' − diag(Im) q̈*. Positional arguments (flags = 0, client id) parse
             # faster than keywords (pybullet is pinned, and the tests check the result on clients other than 0).
             q = self._q

@@ -6,10 +6,12 @@ vector p of shape (12,) or (..., 12) in the order of PARAMS.
 ``name_floats(..., k)``: one state as float sequences, k = constants_floats(p); returns (nested) tuples.
 ``name_one(..., k)``: name_floats on one state of shape (6,), new arrays out.
 ``name_batch(..., k, out)``: name_floats over states of shape (B, 6), written into out (B, ...).
-The _floats, _one and _batch functions are compiled by numba (armbench.envs.dynamics.jit).
+``rk4_step_batch`` and ``semi_implicit_euler_step_batch``: one integrator step of a batch of arms, in place.
+The _floats, _one, _batch and _step_batch functions are compiled by numba (armbench.envs.dynamics.jit).
 SI units, radians; gravity GRAVITY m/s² along -z of the base frame.
 """
 
+import math
 from math import cos, sin
 
 import numpy as np
@@ -6212,3 +6214,69 @@ def constants_floats(p):
     k100 = k96 - k97
     k101 = k52 + ro6
     return [ms1, ms2, ms3, ms4, ms5, ms6, ro1, ro2, ro3, ro4, ro5, ro6, k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15, k16, k17, k18, k19, k20, k21, k22, k23, k24, k25, k26, k27, k28, k29, k30, k31, k32, k33, k34, k35, k36, k37, k38, k39, k40, k41, k42, k43, k44, k45, k46, k47, k48, k49, k50, k51, k52, k53, k54, k55, k56, k57, k58, k59, k60, k61, k62, k63, k64, k65, k66, k67, k68, k69, k70, k71, k72, k73, k74, k75, k76, k77, k78, k79, k80, k81, k82, k83, k84, k85, k86, k87, k88, k89, k90, k91, k92, k93, k94, k95, k96, k97, k98, k99, k100, k101]
+
+
+@jit
+def rk4_step_batch(q, qd, tau, h, k, vmax, alive):
+    """One classical Runge-Kutta (4 stages) step of h s, torque tau (B, n) held, of every arm b with alive[b], in place on q and qd (B, n); k = constants_floats(p) of shape (1, K) (every arm) or (B, K) (one per arm). An arm whose new state is not finite or has |qd_i| > vmax_i keeps its state and gets alive[b] = False; returns how many did."""
+    shared = k.shape[0] == 1
+    h2 = 0.5 * h
+    h6 = h / 6.0
+    dead = 0
+    for b in range(q.shape[0]):
+        if not alive[b]:
+            continue
+        kb = k[0] if shared else k[b]
+        x0 = (q[b, 0], q[b, 1], q[b, 2], q[b, 3], q[b, 4], q[b, 5])
+        v0 = (qd[b, 0], qd[b, 1], qd[b, 2], qd[b, 3], qd[b, 4], qd[b, 5])
+        t = (tau[b, 0], tau[b, 1], tau[b, 2], tau[b, 3], tau[b, 4], tau[b, 5])
+        a1 = forward_dynamics_floats(x0, v0, t, kb)
+        v2 = (v0[0] + h2 * a1[0], v0[1] + h2 * a1[1], v0[2] + h2 * a1[2], v0[3] + h2 * a1[3], v0[4] + h2 * a1[4], v0[5] + h2 * a1[5])
+        a2 = forward_dynamics_floats((x0[0] + h2 * v0[0], x0[1] + h2 * v0[1], x0[2] + h2 * v0[2], x0[3] + h2 * v0[3], x0[4] + h2 * v0[4], x0[5] + h2 * v0[5]), v2, t, kb)
+        v3 = (v0[0] + h2 * a2[0], v0[1] + h2 * a2[1], v0[2] + h2 * a2[2], v0[3] + h2 * a2[3], v0[4] + h2 * a2[4], v0[5] + h2 * a2[5])
+        a3 = forward_dynamics_floats((x0[0] + h2 * v2[0], x0[1] + h2 * v2[1], x0[2] + h2 * v2[2], x0[3] + h2 * v2[3], x0[4] + h2 * v2[4], x0[5] + h2 * v2[5]), v3, t, kb)
+        v4 = (v0[0] + h * a3[0], v0[1] + h * a3[1], v0[2] + h * a3[2], v0[3] + h * a3[3], v0[4] + h * a3[4], v0[5] + h * a3[5])
+        a4 = forward_dynamics_floats((x0[0] + h * v3[0], x0[1] + h * v3[1], x0[2] + h * v3[2], x0[3] + h * v3[3], x0[4] + h * v3[4], x0[5] + h * v3[5]), v4, t, kb)
+        x1 = (x0[0] + h6 * (v0[0] + 2.0 * v2[0] + 2.0 * v3[0] + v4[0]), x0[1] + h6 * (v0[1] + 2.0 * v2[1] + 2.0 * v3[1] + v4[1]), x0[2] + h6 * (v0[2] + 2.0 * v2[2] + 2.0 * v3[2] + v4[2]), x0[3] + h6 * (v0[3] + 2.0 * v2[3] + 2.0 * v3[3] + v4[3]), x0[4] + h6 * (v0[4] + 2.0 * v2[4] + 2.0 * v3[4] + v4[4]), x0[5] + h6 * (v0[5] + 2.0 * v2[5] + 2.0 * v3[5] + v4[5]))
+        v1 = (v0[0] + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0]), v0[1] + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1]), v0[2] + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2]), v0[3] + h6 * (a1[3] + 2.0 * a2[3] + 2.0 * a3[3] + a4[3]), v0[4] + h6 * (a1[4] + 2.0 * a2[4] + 2.0 * a3[4] + a4[4]), v0[5] + h6 * (a1[5] + 2.0 * a2[5] + 2.0 * a3[5] + a4[5]))
+        fine = True
+        for i in range(6):
+            if not (math.isfinite(x1[i]) and math.isfinite(v1[i]) and abs(v1[i]) <= vmax[i]):
+                fine = False
+        if not fine:
+            alive[b] = False
+            dead += 1
+            continue
+        for i in range(6):
+            q[b, i] = x1[i]
+            qd[b, i] = v1[i]
+    return dead
+
+
+@jit
+def semi_implicit_euler_step_batch(q, qd, tau, h, k, vmax, alive):
+    """One semi-implicit Euler step of h s, torque tau (B, n) held, of every arm b with alive[b], in place on q and qd (B, n); k = constants_floats(p) of shape (1, K) (every arm) or (B, K) (one per arm). An arm whose new state is not finite or has |qd_i| > vmax_i keeps its state and gets alive[b] = False; returns how many did."""
+    shared = k.shape[0] == 1
+    dead = 0
+    for b in range(q.shape[0]):
+        if not alive[b]:
+            continue
+        kb = k[0] if shared else k[b]
+        x0 = (q[b, 0], q[b, 1], q[b, 2], q[b, 3], q[b, 4], q[b, 5])
+        v0 = (qd[b, 0], qd[b, 1], qd[b, 2], qd[b, 3], qd[b, 4], qd[b, 5])
+        t = (tau[b, 0], tau[b, 1], tau[b, 2], tau[b, 3], tau[b, 4], tau[b, 5])
+        a = forward_dynamics_floats(x0, v0, t, kb)
+        v1 = (v0[0] + h * a[0], v0[1] + h * a[1], v0[2] + h * a[2], v0[3] + h * a[3], v0[4] + h * a[4], v0[5] + h * a[5])
+        x1 = (x0[0] + h * v1[0], x0[1] + h * v1[1], x0[2] + h * v1[2], x0[3] + h * v1[3], x0[4] + h * v1[4], x0[5] + h * v1[5])
+        fine = True
+        for i in range(6):
+            if not (math.isfinite(x1[i]) and math.isfinite(v1[i]) and abs(v1[i]) <= vmax[i]):
+                fine = False
+        if not fine:
+            alive[b] = False
+            dead += 1
+            continue
+        for i in range(6):
+            q[b, i] = x1[i]
+            qd[b, i] = v1[i]
+    return dead

@@ -40,7 +40,7 @@ from armbench.envs.dynamics.urdf_model import (
     resolve_robot,
 )
 
-__all__ = ["GeneratedUrdfModel", "generated_urdf_module", "load_generated_urdf_model", "parse_urdf",
+__all__ = ["STEP_KERNELS", "GeneratedUrdfModel", "generated_urdf_module", "load_generated_urdf_model", "parse_urdf",
            "urdf_joint_limits"]
 
 
@@ -158,6 +158,10 @@ def urdf_joint_limits(robot: str) -> JointLimits:
     return limits_with_overrides(rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], meta)
 
 
+#: integrator -> the generated module's fused batch step (:meth:`GeneratedUrdfModel.step_kernel`)
+STEP_KERNELS = {"rk4": "rk4_step_batch", "semi-implicit-euler": "semi_implicit_euler_step_batch"}
+
+
 @functools.cache
 def _robot_data(robot: str) -> tuple[ParameterSet, JointLimits, Path]:
     """Nominal parameters, joint limits and URDF path of ``robot`` (all immutable; read once per process)."""
@@ -207,6 +211,24 @@ class GeneratedUrdfModel(SymbolicRobotModel):
 
     def with_params(self, params: ParameterSet) -> GeneratedUrdfModel:
         return GeneratedUrdfModel(self.robot, params)
+
+    @property
+    def constants(self) -> np.ndarray:
+        """``k = constants_floats(p)`` of this parameter set, the constant vector every compiled kernel takes
+        (a copy, float64, shape (K,))."""
+        return self._k.copy()
+
+    def step_kernel(self, integrator: str) -> Callable[..., int]:
+        """The compiled batch step ``kernel(q, qd, tau, h, k, vmax, alive) -> int`` of ``integrator`` (``"rk4"`` or
+        ``"semi-implicit-euler"``): one step of ``h`` s of every live arm of a batch, in place on ``q``, ``qd``
+        (B, n), with ``tau`` (B, n, N·m) held and ``k`` of shape (1, K) (this model's :attr:`constants` for every
+        arm) or (B, K) (one parameter set per arm); each arm gets the bits of
+        :class:`~armbench.envs.backends.AnalyticBackend` on this model. An arm whose new state is not finite or has
+        some ``|qd_i| > vmax_i`` (rad/s) keeps its state and gets ``alive[b] = False``; returns how many did."""
+        name = STEP_KERNELS.get(integrator) if isinstance(integrator, str) else None
+        if name is None:
+            raise ValueError(f"unknown integrator {integrator!r}; accepted: {list(STEP_KERNELS)}")
+        return getattr(self._gen, name)
 
     # -- evaluation ------------------------------------------------------------------------------------------
     def _arrays(self, names: tuple[str, ...], values: tuple[Any, ...]) -> list[np.ndarray]:

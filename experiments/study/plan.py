@@ -29,6 +29,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from armbench.agents.config import DEFAULT_TRAIN_SCENARIO
 from armbench.core.robots import ROBOTS, robot_spec
 from armbench.core.seeds import (
     AGENT_EVAL_SEEDS,
@@ -82,7 +83,7 @@ class Cell:
 
     @property
     def key(self) -> str:
-        return safe_key(f"{self.robot}__{self.entry.label}__{self.scenario}__{self.seed}")
+        return cell_key(self.robot, self.entry.label, self.scenario, self.seed)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,7 +102,7 @@ class TrainingSettings:
     """The profile's ``train`` block: how the study trains its agents (profiles.yaml; ``timesteps`` ``None``: the
     agents' profile's budget)."""
 
-    scenario: str = "realistic"
+    scenario: str = DEFAULT_TRAIN_SCENARIO
     timesteps: int | None = None
     n_envs: int = 1
     profile: str = "quick"
@@ -227,6 +228,11 @@ class Plan:
 
     def entries_of(self, kind: str) -> list[Entry]:
         return [e for e in self.entries if e.kind == kind]
+
+
+def cell_key(robot: str, label: str, scenario: str, seed: int) -> str:
+    """The key of the cell of ``robot`` × entry ``label`` × ``scenario`` × evaluation ``seed``."""
+    return safe_key(f"{robot}__{label}__{scenario}__{seed}")
 
 
 def safe_key(text: str) -> str:
@@ -442,5 +448,5 @@ def _standard_task(robot: str) -> dict[str, Any]:
 
 
 __all__ = ["KINDS", "PROFILES_FILE", "TUNING_SCENARIOS", "Cell", "Entry", "Plan", "Profile", "ReproduceJob",
-           "TrainJob", "TrainingSettings", "TuneJob", "TuningSettings", "agent_entries", "build_plan",
+           "TrainJob", "TrainingSettings", "TuneJob", "TuningSettings", "agent_entries", "build_plan", "cell_key",
            "default_entries", "load_profile", "profile_names", "safe_key", "tune_job", "tuning_scenario"]

@@ -12,7 +12,7 @@
 #                   (200000, ...; held-out seeds of the tuner's own report 300000, ...), on a tuning scenario
 #                   built for the study's task (plan.tuning_scenario)
 #   agents          residual agents (base: a controller) and pure RL (base: none), trained by the study
-#   train           scenario the agents train on, timesteps, n_envs, agents' profile name, training seed
+#   train           scenario the agents train on (a|b|c: a mixture, one part per episode), timesteps, n_envs, agents' profile name, training seed
 #   trace_scenarios scenarios whose first seed keeps its time series (tracking / torque / DOB plots)
 #   reproduce       seed reproductions in the report: tiny | full | none (or --reproduce PATH to link a run)
 #
@@ -35,7 +35,7 @@ quick:
     - {algo: sac, base: ctc-pd}
     - {algo: sac, base: none}
   train:
-    scenario: realistic
+    scenario: nominal|constant|uncertainty|payload|uncertainty+payload   # time-varying, noise40, sensor-noise, realistic held out
     timesteps: 15000
     n_envs: 1
     profile: quick
@@ -63,7 +63,7 @@ full:
     - {algo: sac, base: dob-ismc}
     - {algo: sac, base: none}
   train:
-    scenario: realistic
+    scenario: nominal|constant|uncertainty|payload|uncertainty+payload   # time-varying, noise40, sensor-noise, realistic held out
     timesteps: 200000
     n_envs: 1
     profile: full

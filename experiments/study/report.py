@@ -401,11 +401,11 @@ def best_json(rows: Sequence[Mapping[str, Any]], out: str | Path) -> dict[str, d
 
 def _agent_run(out: Path, robot: str, label: str, rows: Sequence[Mapping[str, Any]]) -> str | None:
     """The run folder of an agent: from a cell of it (``cells/*.json`` keep their run)."""
-    from armbench.experiments.study.plan import safe_key
+    from armbench.experiments.study.plan import cell_key
 
     for r in rows:
         if r["robot"] == robot and r["controller"] == label:
-            key = safe_key(f"{robot}__{label}__{r['scenario']}__{r['seed']}")
+            key = cell_key(robot, label, r["scenario"], r["seed"])
             p = out / "cells" / f"{key}.json"
             data = _read_json_or_none(p, "cell file") if p.is_file() else None
             if isinstance(data, dict) and isinstance(data.get("run"), str):
@@ -455,14 +455,17 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
         "tuner's held-out seeds (300000…) and the agents' training and AGENT_EVAL_SEEDS.",
         "- Baselines run as the env's sub-step controller at every 1 ms physics step with the default gains of "
         "`baselines/gains.yaml`; `NAME:tuned` = the same law with gains tuned by the study (below); `ALGO+BASE` = a "
-        "residual agent whose action adds to BASE's torque; `ALGO` alone = pure RL.",
+        "residual agent whose action adds a torque to BASE's (docs/agents.md: its residual modes); `ALGO` alone = "
+        "pure RL.",
         "- Controller models (the `model` column of results.csv): " + _models_line(rows),
     ]
     train = prof.get("train") or {}
     if any(r.get("kind") in ("residual", "rl") for r in rows):
-        parts.append(f"- Agents are trained on the scenario `{train.get('scenario', 'realistic')}` only and evaluated "
-                     "on every scenario: the other scenarios are a generalisation test for them (the classical "
-                     "controllers are not trained at all).")
+        scenario = str(train.get("scenario", "realistic"))
+        what = (f"the scenario mixture `{scenario}` (each training episode one part, drawn from its seed)"
+                if "|" in scenario else f"the scenario `{scenario}` only")
+        parts.append(f"- Agents are trained on {what} and evaluated on every scenario: the others are a "
+                     "generalisation test for them (the classical controllers are not trained at all).")
     parts += ["- Table cells: mean ± half-width of the 95% t interval over the seeds; **bold**: lowest mean of the "
               "column among the controllers that never diverged in the scenario (lower is better everywhere). "
               "Metric definitions and units: `armbench.core.metrics` "

@@ -26,6 +26,11 @@ run was normalised (an armbench run, whose config has ``algo`` and ``robot``, al
 
 An armbench residual agent (:class:`armbench.agents.residual.ResidualWrapper`) adds its action to a base
 controller's torque; this front end exports the policy network alone (its action in the action box), not the sum.
+Its input is the wrapper's observation (``ResidualWrapper.observation_terms`` in order). A run with
+``observation: scaled`` (the default of armbench runs) saves VecNormalize statistics that do not normalise
+(``norm_obs`` false): the spec then has no normalisation, and the fixed scaling happens in the wrapper, before the
+network (:data:`armbench.agents.residual.OBSERVATION_SCALES`: x / scale, or asinh(x / scale) for e, ė, ∫e and S);
+hardware in front of the exported net computes it. A run with ``observation: raw`` is normalised here as above.
 
 Supported: flat Box observations (FlattenExtractor), Box actions, Linear layers with ReLU, Tanh or no activation
 between them; no gSDE. Anything else → ``ValueError`` naming it.

@@ -3,9 +3,10 @@
 Configuration (``ARMBENCH_TB_CLOSED_LOOP``, a pickle written by :func:`write_config`): the
 :class:`~armbench.hdl.golden.QuantisedDag`, the latency and the :class:`~armbench.hdl.sim.plant.PlantLoop`
 arguments. Every period: the plant's samples are quantised to the input formats, driven into the entity, the
-outputs read after ``valid`` are the torques applied for that period. The golden model runs beside it on the same
-integers and every output is compared (bit-exact in closed loop too). The per-joint RMS tracking error goes to
-``ARMBENCH_TB_RESULT`` (JSON).
+outputs read after ``valid`` are the torques applied for that period. After the run the golden model evaluates the
+recorded input integers in one vectorised pass (the same as stepping it period by period, its delays starting at 0)
+and every output of every period is compared (bit-exact in closed loop too). The per-joint RMS tracking error goes
+to ``ARMBENCH_TB_RESULT`` (JSON).
 """
 
 from __future__ import annotations
@@ -22,6 +23,17 @@ def write_config(path: str | Path, qdag, latency: int, loop_kwargs: dict) -> Pat
     with path.open("wb") as fh:
         pickle.dump({"qdag": qdag, "latency": int(latency), "loop": dict(loop_kwargs)}, fh)
     return path
+
+
+def golden_mismatches(qdag, rows: list[list[int]], outs: list[list[int]]) -> int:
+    """Periods where the outputs ``outs`` differ from the golden model's on the input integers ``rows`` (one row
+    per period, in time order, the delays starting from 0)."""
+    if not rows:
+        return 0
+    names, out_names = list(qdag.dag.inputs), list(qdag.dag.outputs)
+    res = qdag.evaluate_int({n: np.asarray([r[k] for r in rows]) for k, n in enumerate(names)})
+    want = np.stack([np.asarray(res.values[qdag.dag.outputs[n]], dtype=object) for n in out_names], axis=1)
+    return int(np.sum(np.any(np.array(outs, dtype=object) != want, axis=1)))
 
 
 try:
@@ -45,23 +57,23 @@ if cocotb is not None:
         out_names = list(qdag.dag.outputs)
         in_ports = [getattr(dut, n) for n in names]
         out_ports = [getattr(dut, n) for n in out_names]
-        golden = qdag.stepper()
         loop = PlantLoop(**cfg["loop"])
         await reset(dut)
-        mismatches = 0
+        rows, outs = [], []
         try:
             while not loop.done:
                 x = loop.observe(names)
                 ints, _ = qdag.quantise_inputs(x)
                 row = [int(ints[n][0]) for n in names]
                 out = await run_sample(dut, in_ports, row, out_ports, latency)
-                ref = golden.step_int(dict(zip(names, row, strict=True)))
-                mismatches += int(out != [ref[n] for n in out_names])
+                rows.append(row)
+                outs.append(out)
                 tau = {n: float(qdag.output_format(n).to_float(np.array([v]))[0])
                        for n, v in zip(out_names, out, strict=True)}
                 loop.apply(tau)
         finally:
             loop.close()
+        mismatches = golden_mismatches(qdag, rows, outs)
         rms = loop.rms_error()
         env_path("ARMBENCH_TB_RESULT").write_text(json.dumps({
             "rms_error": rms.tolist(), "samples": len(loop.errors), "golden_mismatches": mismatches}))

@@ -1,0 +1,123 @@
+"""A Gymnasium vector env as a Stable-Baselines3 ``VecEnv``: :class:`SB3VecEnv`.
+
+Made for :class:`armbench.envs.vector_env.TrackingVectorEnv` (``gym.make_vec(id, N,
+vectorization_mode="vector_entry_point")``), and for any Gymnasium 1.x vector env in the ``NEXT_STEP`` autoreset
+mode that accepts ``reset(options={"reset_mask": mask})`` (Gymnasium's ``SyncVectorEnv`` does).
+
+Autoreset mapping. SB3 resets a finished env within the same ``step_wait``: the returned observation is the new
+episode's first and the last one is ``infos[i]["terminal_observation"]``. Gymnasium's ``NEXT_STEP`` returns the
+last observation on the final step and resets on the next ``step`` (ignoring that action). The adapter therefore,
+after every vector step in which some arms ended, resets exactly those arms at once
+(``reset(options={"reset_mask": done})``, which also clears their pending autoreset), puts the reset observations
+in their rows and the final ones in ``terminal_observation``; the vector env never sees an action for a finished
+arm, so no step is lost. ``infos[i]["TimeLimit.truncated"]`` is ``truncated and not terminated`` (SB3's
+bootstrap flag); ``dones = terminated | truncated``.
+
+Infos: one dict per arm with the vector env's step keys for that arm (those whose ``_key`` mask is set; nested
+dicts per arm too), limited to ``info_keys`` if given (a cheaper conversion at large N). ``reset()`` returns the
+observations only; the reset infos are in :attr:`reset_infos`. Seeding: ``seed(s)`` then ``reset()`` resets the
+vector env with ``seed=s`` (arm i: ``s + i``, SB3's convention too).
+
+``get_attr``/``set_attr``/``env_method`` act on the one vector env (the same value for every index).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+__all__ = ["SB3VecEnv", "per_arm_infos"]
+
+
+def per_arm_infos(info: dict[str, Any], num_envs: int, keys: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """Gymnasium's vector info (dict of arrays with ``_key`` masks) as one dict per arm (SB3's form)."""
+    out: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    for key, value in info.items():
+        if key.startswith("_") or (keys is not None and key not in keys):
+            continue
+        mask = info.get(f"_{key}")
+        rows = range(num_envs) if mask is None else np.flatnonzero(mask)
+        if isinstance(value, dict):
+            nested = per_arm_infos(value, num_envs)
+            for i in rows:
+                out[i][key] = nested[i]
+        else:
+            for i in rows:
+                out[i][key] = value[i]
+    return out
+
+
+class SB3VecEnv(VecEnv):
+    """SB3 ``VecEnv`` view of a Gymnasium vector env (module docstring).
+
+    :param venv: a Gymnasium 1.x ``VectorEnv`` in ``NEXT_STEP`` autoreset mode.
+    :param info_keys: the step info keys copied into each arm's info (default all).
+    """
+
+    def __init__(self, venv: gym.vector.VectorEnv, info_keys: Sequence[str] | None = None):
+        if not isinstance(venv, gym.vector.VectorEnv):
+            raise ValueError(f"SB3VecEnv: venv must be a gymnasium.vector.VectorEnv (e.g. gym.make_vec(...)), got "
+                             f"{type(venv).__name__}")
+        mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)
+        if mode != AutoresetMode.NEXT_STEP:
+            raise ValueError(f"SB3VecEnv: venv's autoreset mode must be NEXT_STEP, got {mode}")
+        if isinstance(info_keys, str):
+            raise ValueError(f"SB3VecEnv: info_keys must be a list of info keys, got {info_keys!r}")
+        self.venv = venv
+        self.info_keys = None if info_keys is None else tuple(info_keys)
+        self._actions: np.ndarray | None = None
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+
+    def reset(self) -> VecEnvObs:
+        seed = self._seeds[0]
+        obs, info = self.venv.reset(seed=seed)
+        self.reset_infos = per_arm_infos(info, self.num_envs)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("SB3VecEnv: step_wait() without step_async()")
+        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        self._actions = None
+        infos = per_arm_infos(info, self.num_envs, self.info_keys)
+        dones = np.logical_or(terminated, truncated)
+        if dones.any():
+            final = obs.copy()
+            reset_obs, reset_info = self.venv.reset(options={"reset_mask": dones})
+            obs = np.where(dones[:, None], reset_obs, obs) if obs.ndim == 2 else reset_obs
+            resets = per_arm_infos(reset_info, self.num_envs)
+            for i in np.flatnonzero(dones):
+                infos[i]["terminal_observation"] = final[i]
+                infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                self.reset_infos[i] = resets[i]
+        return obs, np.asarray(reward, dtype=np.float32), dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        result = getattr(self.venv, method_name)(*method_args, **method_kwargs)
+        return [result for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
