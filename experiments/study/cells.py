@@ -134,9 +134,12 @@ def describe_run(run: str | Path) -> dict[str, str]:
 
 @functools.lru_cache(maxsize=8)
 def _agent(run: str) -> Any:
+    """The agent of run folder ``run`` as its training selected it (``best_model.zip``: never worse than its base
+    on nominal on the selection seeds), else its final ``model.zip``."""
     from armbench.agents import load_agent
 
-    return load_agent(run)
+    best = Path(run) / "best_model.zip"
+    return load_agent(best if best.is_file() else run)
 
 
 @functools.lru_cache(maxsize=16)

@@ -465,7 +465,10 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
         what = (f"the scenario mixture `{scenario}` (each training episode one part, drawn from its seed)"
                 if "|" in scenario else f"the scenario `{scenario}` only")
         parts.append(f"- Agents are trained on {what} and evaluated on every scenario: the others are a "
-                     "generalisation test for them (the classical controllers are not trained at all).")
+                     "generalisation test for them (the classical controllers are not trained at all). Each is "
+                     "evaluated as its training selected it (`best_model.zip`: the best paired score against its "
+                     "base on the selection seeds 90000–90009 among the models not worse than the base on nominal; "
+                     "the untrained model, exactly the base, when none was better).")
     parts += ["- Table cells: mean ± half-width of the 95% t interval over the seeds; **bold**: lowest mean of the "
               "column among the controllers that never diverged in the scenario (lower is better everywhere). "
               "Metric definitions and units: `armbench.core.metrics` "
