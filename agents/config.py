@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -28,6 +27,7 @@ from armbench.agents.residual import (
     REWARD_MODES,
     default_residual,
 )
+from armbench.core.errors import is_finite_real, is_integer
 from armbench.core.robots import ROBOTS
 
 ALGOS = ("sac", "td3", "ppo")
@@ -173,7 +173,7 @@ class TrainConfig:
         choice("reward", self.reward, REWARD_MODES)
         for name in ("gate", "error_scale"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            if not (is_finite_real(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0 (rad), got {v!r}")
         for name in ("seed", "n_envs"):
             v = getattr(self, name)
@@ -250,8 +250,7 @@ def check_hyperparameters(hp: Mapping[str, Any]) -> None:
         if key not in hp:
             return
         v = hp[key]
-        ok = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-        ok = ok and (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
+        ok = is_finite_real(v) and (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
         if not ok:
             lo, hi = ("(" if low_open else "[") + f"{low:g}", f"{high:g}" + (")" if high_open else "]")
             raise ValueError(f"hyperparameter {key} must be a number in {lo}, {hi}, got {v!r}")
@@ -265,7 +264,7 @@ def check_hyperparameters(hp: Mapping[str, Any]) -> None:
     if "warmup" in hp and hp["warmup"] not in WARMUPS:
         raise ValueError(f"hyperparameter warmup must be one of {list(WARMUPS)}, got {hp['warmup']!r}")
     burn = hp.get("critic_burn_in", 0)
-    if isinstance(burn, bool) or not isinstance(burn, int) or burn < 0:
+    if not (is_integer(burn) and burn >= 0):
         raise ValueError(f"hyperparameter critic_burn_in must be an integer >= 0 (gradient steps), got {burn!r}")
     if "norm_reward" in hp and not isinstance(hp["norm_reward"], bool):
         raise ValueError(f"hyperparameter norm_reward must be true or false, got {hp['norm_reward']!r}")

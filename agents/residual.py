@@ -58,6 +58,8 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from armbench.baselines.base import check_choice
+from armbench.core.errors import is_finite_real
 from gymnasium import spaces
 
 #: the error (rad, every active joint) a diverged episode is charged for each of its remaining steps
@@ -96,14 +98,8 @@ def tracking_cost(e: np.ndarray, error_scale: float = DEFAULT_ERROR_SCALE) -> fl
     return float(np.mean(np.log1p(x * x)))
 
 
-def _choice(name: str, value: Any, accepted: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in accepted:
-        raise ValueError(f"unknown {name} {value!r}; accepted: {list(accepted)}")
-    return value
-
-
 def _positive(name: str, value: Any, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+    if not (is_finite_real(value) and value > 0):
         raise ValueError(f"{name} must be a finite number > 0 ({unit}), got {value!r}")
     return float(value)
 
@@ -175,14 +171,14 @@ class ResidualWrapper(gym.Wrapper):
             raise ValueError(f"alpha must be a number in (0, 1] (residual bound, fraction of the torque limit), "
                              f"got {alpha!r}")
         self.alpha = float(alpha)
-        self.residual_mode = _choice("residual", default_residual(self.base_name) if residual is None else residual,
-                                     RESIDUAL_MODES)
+        mode = default_residual(self.base_name) if residual is None else residual
+        self.residual_mode = check_choice("residual", mode, RESIDUAL_MODES)
         if self.residual_mode == "gated" and self.controller is None:
             raise ValueError("residual 'gated' needs a base controller (with base='none' the residual is the whole "
                              "torque); use residual='torque'")
         self.gate = _positive("gate", gate, "rad")
-        self.observation_mode = _choice("observation", observation, OBSERVATION_MODES)
-        self.reward_mode = _choice("reward", reward, REWARD_MODES)
+        self.observation_mode = check_choice("observation", observation, OBSERVATION_MODES)
+        self.reward_mode = check_choice("reward", reward, REWARD_MODES)
         self.error_scale = _positive("error_scale", error_scale, "rad")
         self._inner = inner
         n = inner.n_dof

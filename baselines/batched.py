@@ -22,6 +22,7 @@ from armbench.baselines.base import Controller
 from armbench.baselines.ctc import ComputedTorqueController
 from armbench.baselines.pid import PIDController
 from armbench.baselines.policy import check_same_robot
+from armbench.core.errors import is_integer
 from armbench.envs.dynamics import RobotModel
 
 __all__ = ["BATCHED_FORMS", "BatchedComputedTorque", "BatchedController", "BatchedDrive", "BatchedPID",
@@ -38,7 +39,7 @@ class BatchedController:
     """
 
     def __init__(self, model: RobotModel, num_envs: int):
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+        if not (is_integer(num_envs) and num_envs >= 1):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.model = model
         self.n_dof = int(model.n_dof)

@@ -48,11 +48,11 @@ Locked joints (``active_joints`` a strict subset) and rendering are refused. Eit
 from __future__ import annotations
 
 import copy
-import numbers
 from typing import Any, Protocol, runtime_checkable
 
 import gymnasium as gym
 import numpy as np
+from armbench.core.errors import is_integer
 from armbench.envs.dynamics import RobotModel
 from armbench.envs.dynamics.urdf_generated import GeneratedUrdfModel
 from armbench.envs.references import KIND_NAMES, sample, show
@@ -112,7 +112,7 @@ class TrackingVectorEnv(gym.vector.VectorEnv):
 
     def __init__(self, num_envs: int = 1, robot: str = "puma560", integrator: str = "rk4",
                  substep_controller: BatchedSubStepController | None = None, **options: Any):
-        if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+        if not (is_integer(num_envs) and num_envs >= 1):
             raise ValueError(f"TrackingVectorEnv: num_envs must be an integer >= 1, got {show(num_envs)}")
         for key, fixed in FIXED_OPTIONS.items():
             if key in options and options.pop(key) != fixed:
@@ -307,7 +307,7 @@ class TrackingVectorEnv(gym.vector.VectorEnv):
         if options:
             raise ValueError(f"TrackingVectorEnv: reset() takes only the option 'reset_mask', got {show(options)}")
         if seed is not None:
-            if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, numbers.Integral) or seed < 0:
+            if not (is_integer(seed) and seed >= 0):
                 raise ValueError(f"TrackingVectorEnv: reset()'s seed must be None or an integer >= 0, got "
                                  f"{show(seed)}")
             if self._draws:  # without any draw the generators are never used

@@ -214,8 +214,3 @@ class AnalyticBackend(Backend):
                              f"qd = {self._qd.tolist()} with tau = {t.tolist()}")
         self._q, self._qd = q1, qd1
         self._steps += 1
-
-    def step_state(self, tau: Any) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`step`, then :meth:`state` (copies of the new q, rad, and q̇, rad/s)."""
-        self.step(tau)
-        return self._q.copy(), self._qd.copy()

@@ -112,8 +112,7 @@ class Backend(ABC):
         """Copies of the joint positions (rad) and speeds (rad/s)."""
 
     def step_state(self, tau: Any) -> tuple[Any, Any]:
-        """:meth:`step`, then :meth:`state`: the new joint positions (rad) and speeds (rad/s). Backends may fuse
-        the two."""
+        """:meth:`step`, then :meth:`state`: the new joint positions (rad) and speeds (rad/s), in one call."""
         self.step(tau)
         return self.state()
 

@@ -374,11 +374,6 @@ class PyBulletBackend(Backend):
         """Copies of q (rad) and q̇ (rad/s), shape (n,)."""
         return np.array(self._q), np.array(self._qd)
 
-    def step_state(self, tau: Any) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`step`, then :meth:`state` (the new q, rad, and q̇, rad/s)."""
-        self.step(tau)
-        return np.array(self._q), np.array(self._qd)
-
     def get_state(self) -> BackendState:
         """Joint positions, speeds and the step count (external wrenches pending for the next step are not
         part of the snapshot)."""
