@@ -28,10 +28,8 @@ of the error boundary in :func:`main`:
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-import threading
-from typing import Any, NoReturn
+from typing import NoReturn
 
 from armbench import __version__
 
@@ -120,39 +118,26 @@ def main(argv: list[str] | None = None) -> int:
     import yaml
 
     from armbench.core.errors import UsageError, one_line
+    from armbench.core.files import ProcessSignals
 
-    prog, show_traceback = "armbench", False
-    previous = _sigterm_as_interrupt()
-    try:
-        args = build_parser().parse_args(argv)
-        prog, show_traceback = f"armbench {args.command}", args.traceback
-        return args.func(args)
-    except KeyboardInterrupt as exc:
-        if show_traceback:
-            raise
-        print(f"{prog}: {one_line(str(exc)) or 'interrupted'}", file=sys.stderr)
-        return 130
-    except (UsageError, ValueError, OSError, yaml.YAMLError) as exc:
-        if show_traceback:
-            raise
-        print(f"{prog}: error: {describe_error(exc)}", file=sys.stderr)
-        return 2
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
-
-
-def _sigterm_as_interrupt() -> Any:
-    """Make SIGTERM (kill, a timeout, a cluster scheduler) raise ``KeyboardInterrupt`` like Ctrl-C, so that it ends
-    in the same clean exit (130) wherever it lands; the long jobs install their own handlers while they run
-    (:class:`armbench.core.files.StopSignals`). Returns the previous handler (``None``: not the main thread)."""
-    if threading.current_thread() is not threading.main_thread():
-        return None
-
-    def interrupt(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(f"stopped by signal {signal.Signals(signum).name}")
-
-    return signal.signal(signal.SIGTERM, interrupt)
+    with ProcessSignals("armbench") as signals:  # also over the exit path: a late second Ctrl-C is no traceback
+        prog, show_traceback = "armbench", False
+        try:
+            args = build_parser().parse_args(argv)
+            prog, show_traceback = f"armbench {args.command}", args.traceback
+            signals.what = prog
+            return args.func(args)
+        except KeyboardInterrupt as exc:
+            signals.request()  # stopping: a further signal is ignored while the exit goes on
+            if show_traceback:
+                raise
+            print(f"{prog}: {one_line(str(exc)) or 'interrupted'}", file=sys.stderr)
+            return 130
+        except (UsageError, ValueError, OSError, yaml.YAMLError) as exc:
+            if show_traceback:
+                raise
+            print(f"{prog}: error: {describe_error(exc)}", file=sys.stderr)
+            return 2
 
 
 if __name__ == "__main__":

@@ -76,7 +76,15 @@ def run_study_here(out: str | Path, size: str = "default") -> Any:
 
 
 def child(kind: str, out: str, size: str) -> int:
-    """A child process: the run, printing ``start`` and (train) ``step N`` lines; 130 when interrupted."""
+    """A child process: the run, printing ``start`` and (train) ``step N`` lines; 130 when interrupted. Signals are
+    guarded as the ``armbench`` command guards them (:class:`armbench.core.files.ProcessSignals`)."""
+    from armbench.core.files import ProcessSignals
+
+    with ProcessSignals(f"child {kind}"):
+        return _child(kind, out, size)
+
+
+def _child(kind: str, out: str, size: str) -> int:
     if kind == "train":
         from armbench.agents.training import TrainingInterrupted, train
         from stable_baselines3.common.callbacks import BaseCallback

@@ -259,7 +259,7 @@ class StopSignals:
         outer = getattr(self._previous.get(signal.SIGINT), "__self__", None)
         self._previous = {}
         if self.requested and isinstance(outer, StopSignals) and not outer.requested:
-            outer.requested, outer.signum = True, self.signum
+            outer.request(self.signum)
 
     @property
     def signal_name(self) -> str:
@@ -326,4 +326,34 @@ class StopSignals:
         return block()
 
 
-__all__ += ["StopSignals", "file_sha256", "fsync_path", "move_aside"]
+class ProcessSignals(StopSignals):
+    """The outermost guard of a command's process: SIGINT and SIGTERM raise ``KeyboardInterrupt`` wherever they land
+    (so a command ends in its clean exit, 130, as for Ctrl-C), and a job that stopped on a signal does not die by
+    the next one while it unwinds to that exit.
+
+    A :class:`StopSignals` guard inside passes its request on when it ends; from then on (the job is stopping) one
+    more signal is ignored with a line saying so, and the one after ends the process at once by the signal's
+    default action. Without this, a second Ctrl-C just after a checkpoint was saved would land in the exit path and
+    end the process by SIGINT with a traceback.
+    """
+
+    def __init__(self, what: str):
+        super().__init__(what, unit="command")
+        self._ignored = 0
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        import signal
+
+        name = signal.Signals(signum).name
+        if not self.requested:
+            self.request(signum)
+            raise KeyboardInterrupt(f"stopped by signal {name}")
+        self._ignored += 1
+        if self._ignored == 1:
+            _say(f"{self.what}: {name}: already stopping (signal again to end at once)")
+            return
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+
+
+__all__ += ["ProcessSignals", "StopSignals", "file_sha256", "fsync_path", "move_aside"]

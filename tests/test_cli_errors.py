@@ -422,3 +422,27 @@ def test_as_a_process(argv, tmp_path):
     assert proc.returncode == 2, proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "Traceback" not in proc.stderr
     assert proc.stdout == "" and not list(tmp_path.iterdir())
+
+
+def test_a_signal_on_the_exit_path_is_ignored_once(tmp_path):
+    """A job stops on SIGINT and unwinds; a second SIGINT on its way out (after the job's guard ended) is ignored with
+    one line, not a traceback; a third ends the process by SIGINT's default action."""
+    script = tmp_path / "job.py"
+    script.write_text(
+        "import os, signal\n"
+        "from armbench.core.files import ProcessSignals, StopSignals\n"
+        "with ProcessSignals('armbench job'):\n"
+        "    try:\n"
+        "        with StopSignals('job', unit='step') as stop:\n"
+        "            os.kill(os.getpid(), signal.SIGINT)\n"
+        "            assert stop.requested\n"
+        "            raise KeyboardInterrupt('job stopped')\n"
+        "    except KeyboardInterrupt:\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        print('exit path survived', flush=True)\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    print('not reached', flush=True)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert proc.stdout.splitlines() == ["exit path survived"], (proc.stdout, proc.stderr)
+    assert "armbench job: SIGINT: already stopping" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == -2, proc.stderr
