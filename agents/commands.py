@@ -12,6 +12,7 @@ from typing import Any
 from armbench.core.errors import (
     UsageError,
     int_at_least,
+    non_negative_float,
     non_negative_int,
     one_line,
     positive_float,
@@ -20,6 +21,11 @@ from armbench.core.errors import (
     yaml_problem,
 )
 from armbench.core.seeds import EVALUATE_SEED_START, STUDY_EVAL_SEED0
+
+
+def _gate(text: str) -> float | str:
+    """``--gate``: ``auto`` or a finite number > 0 (rad)."""
+    return "auto" if text == "auto" else positive_float(text)
 
 
 def _parse_gains(text: str | None, robot: str | None, base: str | None) -> dict[str, Any] | None:
@@ -254,8 +260,10 @@ def register(sub: Any) -> None:
     train.add_argument("--residual", choices=["gated", "torque"],
                        help="residual mode: gated (its authority vanishes with the error; default with a base) or "
                             "torque (plain additive; pure RL)")
-    train.add_argument("--gate", type=positive_float, help="the gated residual's full-authority error, rad "
-                                                            "(default 0.01)")
+    train.add_argument("--gate", type=_gate, help="the gated residual's full-authority error: auto (each joint's "
+                                                   "from the base's stiffness, default) or rad")
+    train.add_argument("--gate-integral-time", dest="gate_integral_time", type=non_negative_float,
+                       help="T_i of the gate's integral term, s (default 0.5; 0: the gate sees |e| alone)")
     train.add_argument("--observation", choices=["scaled", "raw"],
                        help="observation: scaled (fixed scales, default) or raw (SI units, VecNormalize)")
     train.add_argument("--reward", choices=["log", "quadratic"],

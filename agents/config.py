@@ -22,6 +22,7 @@ from typing import Any
 from armbench.agents.residual import (
     DEFAULT_ERROR_SCALE,
     DEFAULT_GATE,
+    DEFAULT_GATE_INTEGRAL_TIME,
     OBSERVATION_MODES,
     RESIDUAL_MODES,
     REWARD_MODES,
@@ -122,7 +123,9 @@ class TrainConfig:
     :param control_dt: the agent's control period, s (a multiple of the 1 ms physics step).
     :param residual: ``"gated"`` (the residual's authority vanishes with the error), ``"torque"`` (plain additive)
         or ``None`` (gated with a base, torque for pure RL); :mod:`armbench.agents.residual`.
-    :param gate: the gated residual's full-authority error, rad.
+    :param gate: the gated residual's full-authority error: ``"auto"`` (each joint's from the base's stiffness) or
+        rad.
+    :param gate_integral_time: T_i of the gate's integral term, s (0: the gate sees |e| alone).
     :param observation: ``"scaled"`` (fixed scales, no running statistics) or ``"raw"`` (SI units and phase,
         VecNormalize).
     :param reward: ``"log"`` (− mean log(1 + (e/e0)²)) or ``"quadratic"`` (the env's − w‖e‖²).
@@ -144,7 +147,8 @@ class TrainConfig:
     alpha: float | None = None
     control_dt: float = 0.01
     residual: str | None = None
-    gate: float = DEFAULT_GATE
+    gate: float | str = DEFAULT_GATE
+    gate_integral_time: float = DEFAULT_GATE_INTEGRAL_TIME
     observation: str = "scaled"
     reward: str = "log"
     error_scale: float = DEFAULT_ERROR_SCALE
@@ -171,10 +175,12 @@ class TrainConfig:
             raise ValueError("residual 'gated' needs a base controller; pure RL (base='none') uses 'torque'")
         choice("observation", self.observation, OBSERVATION_MODES)
         choice("reward", self.reward, REWARD_MODES)
-        for name in ("gate", "error_scale"):
-            v = getattr(self, name)
-            if not (is_finite_real(v) and v > 0):
-                raise ValueError(f"{name} must be a finite number > 0 (rad), got {v!r}")
+        if self.gate != "auto" and not (is_finite_real(self.gate) and self.gate > 0):
+            raise ValueError(f"gate must be 'auto' or a finite number > 0 (rad), got {self.gate!r}")
+        if not (is_finite_real(self.gate_integral_time) and self.gate_integral_time >= 0):
+            raise ValueError(f"gate_integral_time must be a finite number >= 0 (s), got {self.gate_integral_time!r}")
+        if not (is_finite_real(self.error_scale) and self.error_scale > 0):
+            raise ValueError(f"error_scale must be a finite number > 0 (rad), got {self.error_scale!r}")
         for name in ("seed", "n_envs"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "n_envs" else 0):
@@ -224,7 +230,8 @@ class TrainConfig:
     def wrapper_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`armbench.agents.residual.make_residual_env` this config fixes."""
         return dict(alpha=self.alpha, gains=self.gains, model=self.model, control_dt=self.control_dt,
-                    residual=self.residual_mode, gate=self.gate, observation=self.observation, reward=self.reward,
+                    residual=self.residual_mode, gate=self.gate,
+                    gate_integral_time=self.gate_integral_time, observation=self.observation, reward=self.reward,
                     error_scale=self.error_scale)
 
     @classmethod
@@ -241,7 +248,8 @@ class TrainConfig:
 
 #: the values of the keys a config written before them lacks (what those runs used)
 LEGACY_DEFAULTS: dict[str, Any] = {"model": "paper", "residual": "torque", "observation": "raw",
-                                   "reward": "quadratic", "scenario": "uncertainty+payload"}
+                                   "reward": "quadratic", "scenario": "uncertainty+payload", "gate": 0.01,
+                                   "gate_integral_time": 0.0}
 
 
 def check_hyperparameters(hp: Mapping[str, Any]) -> None:

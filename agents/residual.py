@@ -11,11 +11,18 @@ period (the env's ``control_dt``, 10 ms by default) and the wrapper's sub-step c
 
 with the gate g_j of the residual mode (:data:`RESIDUAL_MODES`):
 
-- ``"gated"`` (default with a base): g_j = min(1, |e_j| / gate), e_j = q_ref,j − q_meas,j the measured error the
-  agent's observation holds at the start of the control period (g is held with the action, so sensor noise does
-  not switch the residual at every physics step). The residual's authority vanishes with the error (linearly
-  below ``gate``, 10 mrad by default): exploration noise or a small bias of the policy cannot create an error
-  floor near a precise base, while a disturbance that drives the error beyond ``gate`` meets the full bound.
+- ``"gated"`` (default with a base): g_j = min(1, (|e_j| + |E_j| / T_i) / gate_j), e_j = q_ref,j − q_meas,j the
+  measured error the agent's observation holds at the start of the control period, E_j the sum of those errors
+  times the control period since the reset (a running ∫e), T_i = ``gate_integral_time`` (g is held with the
+  action, so sensor noise does not switch the residual at every physics step). The residual's authority vanishes
+  with the error: exploration noise or a small bias of the policy cannot create an error floor near a precise
+  base, while a disturbance that drives the error up meets a growing bound, and one that persists keeps it
+  through E after the residual has cancelled it (what an integral term does; without it the residual could only
+  stiffen the base, never remove a constant disturbance's error). ``gate="auto"`` (default) sets each joint's
+  gate from the base's own position stiffness K_j (∂τ_base,j / ∂e_j at the reference's start, by central
+  differences of 1 mrad): gate_j = alpha τ_max,j / (κ K_j), κ = :data:`GATE_STIFFNESS`, so that below the gate
+  |τ_res,j| ≤ κ K_j (|e_j| + |E_j| / T_i): the residual's proportional gain never exceeds κ times the base's,
+  whatever the policy does. A number gives one gate for all joints, rad.
 - ``"torque"``: g_j = 1, the plain additive residual (pure RL, ``base="none"``, always uses it).
 
 In either mode a zero action is exactly the base: τ_res = 0 and τ_total = τ_base, bit for bit. The inner env's own
@@ -69,8 +76,14 @@ DEFAULT_ALPHA = {"residual": 0.2, "none": 1.0}
 RESIDUAL_MODES = ("gated", "torque")
 OBSERVATION_MODES = ("scaled", "raw")
 REWARD_MODES = ("log", "quadratic")
-#: the gated residual's full-authority error, rad
-DEFAULT_GATE = 0.01
+#: the gated residual's full-authority error: "auto" (from the base's stiffness, :data:`GATE_STIFFNESS`) or rad
+DEFAULT_GATE: float | str = "auto"
+#: κ of ``gate="auto"``: the residual's largest proportional gain, as a multiple of the base's stiffness
+GATE_STIFFNESS = 1.0
+#: T_i of the gate's integral term, s (0: the gate sees |e| only, as runs made before it)
+DEFAULT_GATE_INTEGRAL_TIME = 0.5
+#: the position step of the base's stiffness estimate (central differences), rad
+STIFFNESS_STEP = 1e-3
 #: e0 of the log reward, rad
 DEFAULT_ERROR_SCALE = 1e-4
 #: the scaled observation's fixed scales (SI units of each term), the same for both robots. The asinh terms map
@@ -150,7 +163,9 @@ class ResidualWrapper(gym.Wrapper):
         ``"paper"`` (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`).
     :param residual: ``"gated"`` or ``"torque"`` (:data:`RESIDUAL_MODES`); ``None`` → gated with a base, torque
         without (pure RL cannot be gated: its torque must hold the arm at zero error).
-    :param gate: the gated residual's full-authority error, rad.
+    :param gate: the gated residual's full-authority error: ``"auto"`` (each joint's from the base's stiffness) or
+        a number, rad.
+    :param gate_integral_time: T_i of the gate's integral term, s (0: |e| alone).
     :param observation: ``"scaled"`` or ``"raw"`` (:data:`OBSERVATION_MODES`).
     :param reward: ``"log"`` or ``"quadratic"`` (:data:`REWARD_MODES`).
     :param error_scale: e0 of the log reward, rad.
@@ -158,8 +173,8 @@ class ResidualWrapper(gym.Wrapper):
 
     def __init__(self, env: gym.Env, base: Any = "ctc-pd", alpha: float | None = None,
                  gains: Mapping[str, Any] | None = None, model: str = "plant", *, residual: str | None = None,
-                 gate: float = DEFAULT_GATE, observation: str = "scaled", reward: str = "log",
-                 error_scale: float = DEFAULT_ERROR_SCALE):
+                 gate: float | str = DEFAULT_GATE, gate_integral_time: float = DEFAULT_GATE_INTEGRAL_TIME,
+                 observation: str = "scaled", reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE):
         super().__init__(env)
         inner = env.unwrapped
         for attr in ("set_substep_controller", "limits", "active", "observation_terms", "reference", "episode_steps"):
@@ -176,7 +191,11 @@ class ResidualWrapper(gym.Wrapper):
         if self.residual_mode == "gated" and self.controller is None:
             raise ValueError("residual 'gated' needs a base controller (with base='none' the residual is the whole "
                              "torque); use residual='torque'")
-        self.gate = _positive("gate", gate, "rad")
+        if gate != "auto":
+            _positive("gate", gate, "rad, or 'auto'")
+        if not (is_finite_real(gate_integral_time) and gate_integral_time >= 0):
+            raise ValueError(f"gate_integral_time must be a finite number >= 0 (s), got {gate_integral_time!r}")
+        self.gate_integral_time = float(gate_integral_time)
         self.observation_mode = check_choice("observation", observation, OBSERVATION_MODES)
         self.reward_mode = check_choice("reward", reward, REWARD_MODES)
         self.error_scale = _positive("error_scale", error_scale, "rad")
@@ -211,6 +230,12 @@ class ResidualWrapper(gym.Wrapper):
 
             base_drive = ControllerDrive.for_env(self.controller, env)
         self.drive = ResidualDrive(base_drive, self._limit)
+        #: each joint's gate, rad (n,): the full-authority error of the gated residual (inf on inactive joints)
+        self.gate = np.full(n, np.inf)
+        if self.residual_mode == "gated":
+            self.gate[self._active] = self._auto_gate() if gate == "auto" else float(gate)
+        #: the gate's running ∫e (rad·s, n): the errors seen at the control periods' starts times the period
+        self._gate_integral = np.zeros(n)
         inner.set_substep_controller(self.drive)
 
     # -- construction ---------------------------------------------------------------------------------------------
@@ -232,6 +257,38 @@ class ResidualWrapper(gym.Wrapper):
             return type(base).__name__, base
         raise ValueError(f"base must be a controller name ({['none', *CONTROLLERS]}) or a Controller, got {base!r}")
 
+    def base_stiffness(self) -> np.ndarray:
+        """The base's position stiffness K_j = ∂τ_base,j / ∂e_j on the active joints (N·m/rad, (k,)): the base,
+        reset, computes once on the reference's start (at rest on it, zero error), then one physics step later on
+        that reference with joint j's measured position moved by ±:data:`STIFFNESS_STEP` (central differences). The
+        first call sets what a law initialises from the first sample (an integral sliding surface starts at 0
+        whatever the error), so K is the law's response to an error that appears, as a disturbance makes one."""
+        inner, drive = self._inner, self.drive.base
+        dt = float(inner.physics_dt)
+        ref0, ref1 = inner.reference(0.0), inner.reference(dt)
+        q0, qd0 = np.array(ref0[0], dtype=np.float64), np.array(ref0[1], dtype=np.float64)
+        k = np.empty(self._active.size)
+        for m, j in enumerate(self._active):
+            tau = []
+            for sign in (1.0, -1.0):  # e_j = −sign·step
+                drive.reset()
+                drive.torque(0.0, q0.copy(), qd0.copy(), ref0)
+                q = np.array(ref1[0], dtype=np.float64)
+                q[j] += sign * STIFFNESS_STEP
+                tau.append(float(drive.torque(dt, q, np.array(ref1[1], dtype=np.float64), ref1)[j]))
+            k[m] = (tau[1] - tau[0]) / (2.0 * STIFFNESS_STEP)
+        drive.reset()
+        return k
+
+    def _auto_gate(self) -> np.ndarray:
+        """``gate="auto"``: alpha τ_max,j / (κ K_j) on the active joints, rad."""
+        k = self.base_stiffness()
+        bad = [int(j) for j, v in zip(self._active, k, strict=True) if not (np.isfinite(v) and v > 0)]
+        if bad:
+            raise ValueError(f"gate='auto': the base {self.base_name!r} has no positive position stiffness on "
+                             f"joint(s) {bad} (K = {np.round(k, 6).tolist()} N·m/rad); give the gate in rad")
+        return self._res_scale[self._active] / (GATE_STIFFNESS * k)
+
     def _observation_scales(self, k: int) -> tuple[np.ndarray, np.ndarray] | None:
         """(divisor, asinh mask) per entry of the scaled observation; ``None`` for the raw one."""
         if self.observation_mode != "scaled":
@@ -247,6 +304,7 @@ class ResidualWrapper(gym.Wrapper):
         if self.controller is not None:
             self.controller.reset()
         self.drive.residual = np.zeros_like(self._limit)
+        self._gate_integral = np.zeros_like(self._limit)
         self._prev_action = np.zeros(self._active.size)
         self.drive.tau_base = np.zeros_like(self._limit)
         obs, info = self.env.reset(seed=seed, options=options)
@@ -274,7 +332,11 @@ class ResidualWrapper(gym.Wrapper):
         if self.residual_mode == "gated":  # from the error the agent observed at the period's start
             inner = self._inner
             error = inner.reference(inner.time)[0] - inner.measured_state[0]
-            gate[act] = np.minimum(1.0, np.abs(error[act]) / self.gate)
+            self._gate_integral = self._gate_integral + error * inner.control_dt
+            size = np.abs(error[act])
+            if self.gate_integral_time > 0:
+                size = size + np.abs(self._gate_integral[act]) / self.gate_integral_time
+            gate[act] = np.minimum(1.0, size / self.gate[act])
         self.drive.residual = residual * gate
         self.drive.log_base, self.drive.log_total = [], []
         obs, reward, terminated, truncated, info = self.env.step(self._zero_action)
@@ -328,8 +390,9 @@ class ResidualWrapper(gym.Wrapper):
 
 def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha: float | None = None,
                       gains: Mapping[str, Any] | None = None, model: str = "plant", backend: str = "pybullet",
-                      control_dt: float = 0.01, residual: str | None = None, gate: float = DEFAULT_GATE,
-                      observation: str = "scaled", reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE,
+                      control_dt: float = 0.01, residual: str | None = None, gate: float | str = DEFAULT_GATE,
+                      gate_integral_time: float = DEFAULT_GATE_INTEGRAL_TIME, observation: str = "scaled",
+                      reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE,
                       **env_overrides: Any) -> ResidualWrapper:
     """The scenario env of ``robot`` (``armbench.envs.scenarios``) on ``backend``, wrapped by :class:`ResidualWrapper`.
     """
@@ -337,7 +400,8 @@ def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha:
 
     env = make_scenario_env(robot, scenario, backend=backend, control_dt=control_dt, **env_overrides)
     return ResidualWrapper(env, base=base, alpha=alpha, gains=gains, model=model, residual=residual, gate=gate,
-                           observation=observation, reward=reward, error_scale=error_scale)
+                           gate_integral_time=gate_integral_time, observation=observation, reward=reward,
+                           error_scale=error_scale)
 
 
 __all__ = ["DEFAULT_ALPHA", "DEFAULT_ERROR_SCALE", "DEFAULT_GATE", "DIVERGED_ERROR", "LOG_SCALED_TERMS",

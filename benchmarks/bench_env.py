@@ -6,11 +6,15 @@ disturbed variant runs too.
 
 Floor: on the PyBullet backend (1 ms physics step, control at every physics step), the µs per step of a bare
 PyBullet loop (``setJointMotorControlArray`` TORQUE_CONTROL + ``stepSimulation`` + ``getJointStates``), of the
-backend's step (rotor correction included), and of ``TrackingEnv.step`` with no disturbance, with a ctc-pd sub-step
-controller (the registry's default gains, on ``controller_model()``) and under the ``realistic`` scenario; each
-also with ``rotor_model="generated"``. The loops alternate within each round and are timed in process CPU time
-(the machine may be shared): the ratio to the bare step is taken per round, and the medians are printed, against
-:data:`TARGETS`.
+PyBullet floor (the bare loop plus the queries the plant cannot do without: with rotor inertia, as on the PUMA 560,
+``calculateInverseDynamics`` and ``calculateMassMatrix`` at the state read; none on the P-Rob, whose URDF plant has
+no rotor inertia), of the backend's step (rotor correction included), and of ``TrackingEnv.step`` with no
+disturbance, with a ctc-pd sub-step controller (the registry's default gains, on ``controller_model()``) and under
+the ``realistic`` scenario; each also with ``rotor_model="generated"``. The loops alternate within each round and
+are timed in process CPU time (the machine may be shared): the ratios to the bare step and to the floor are taken
+per round, and the medians are printed, against :data:`TARGETS`. What an env step costs beyond the floor is the
+Python and compiled work of the env and backend, and the slower ``stepSimulation`` it causes (its caches are colder
+when other work runs between steps).
 Drift: max |Δq| between the default plant and ``rotor_model="generated"`` over a 5 s episode.
 Vector: the native batched vector env's arm-steps/s at 1024 arms against the single envs, its fidelity to the
 PyBullet plant and its soak (``benchmarks/bench_vector_env.py``, which also runs on its own).
@@ -104,6 +108,21 @@ def floor_loops(robot: str, steps: int) -> dict:
             p.getJointStates(body, joints, cid)
         return time.process_time() - start
 
+    queries = backends["pybullet"].correction_source == "pybullet"  # the plant's rotor correction needs them
+
+    def floor() -> float:
+        bare_b.reset(q0)
+        q, qd = tuple(q0.tolist()), zero
+        start = time.process_time()
+        for _ in range(steps):
+            if queries:
+                p.calculateInverseDynamics(body, q, qd, zero, 0, cid)
+                p.calculateMassMatrix(body, q, 0, cid)
+            p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=zero, physicsClientId=cid)
+            p.stepSimulation(cid)
+            q, qd, _, _ = zip(*p.getJointStates(body, joints, cid), strict=True)
+        return time.process_time() - start
+
     def backend_loop(b):
         def run() -> float:
             b.reset(q0)
@@ -125,7 +144,7 @@ def floor_loops(robot: str, steps: int) -> dict:
             return time.process_time() - start
         return run
 
-    loops = {"bare": bare, "backend": backend_loop(backends["pybullet"]),
+    loops = {"bare": bare, "floor": floor, "backend": backend_loop(backends["pybullet"]),
              "backend generated": backend_loop(backends["generated"])}
     for (case, model), env in envs.items():
         label = "env" + ("" if case == "nominal" else f" {case}") + (" generated" if model == "generated" else "")
@@ -142,14 +161,15 @@ def floor_report(steps: int, rounds: int) -> None:
         for _ in range(rounds):
             for name, run in loops.items():
                 times[name].append(run() / steps * 1e6)
-        bare = np.array(times["bare"])
+        bare, floor = np.array(times["bare"]), np.array(times["floor"])
         print(f"\n{robot}: {steps} steps x {rounds} rounds, 1 ms physics step (median of the rounds)")
-        print(f"{'loop':26} {'us/step':>8} {'x bare':>7} {'target':>7}")
+        print(f"{'loop':26} {'us/step':>8} {'x bare':>7} {'x floor':>7} {'target':>7}")
         for name, values in times.items():
             ratio = float(np.median(np.array(values) / bare))
+            over_floor = float(np.median(np.array(values) / floor))
             target = TARGETS.get(name.removesuffix(" generated"))
             mark = "" if target is None else f"{'<=' if ratio <= target else '> '}{target:.1f}"
-            print(f"{name:26} {np.median(values):8.1f} {ratio:7.2f} {mark:>7}", flush=True)
+            print(f"{name:26} {np.median(values):8.1f} {ratio:7.2f} {over_floor:7.2f} {mark:>7}", flush=True)
 
 
 def drift_report(seconds: float = 5.0) -> None:

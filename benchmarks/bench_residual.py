@@ -41,12 +41,17 @@ def _value(text: str) -> Any:
 
 
 def train_agent(robot: str, base: str, algo: str, out: Path, timesteps: int | None, seed: int,
-                overrides: dict[str, Any]) -> tuple[Path, float]:
-    """Train (or resume, or skip a finished) run ``<out>/<robot>/<algo>+<base>``; (run folder, wall seconds)."""
+                overrides: dict[str, Any], config: dict[str, Any] | None = None) -> tuple[Path, float]:
+    """Train (or resume, or skip a finished) run ``<out>/<robot>/<algo>+<base>``; (run folder, wall seconds).
+    ``config``: further TrainConfig fields (e.g. ``gate``); pure RL (``base="none"``) takes only those that apply
+    to it (not the gate's)."""
     from armbench.agents import TrainConfig, train
 
+    config = dict(config or {})
+    if base == "none":
+        config = {k: v for k, v in config.items() if not k.startswith("gate")}
     cfg = TrainConfig(robot=robot, base=base, algo=algo, timesteps=timesteps, seed=seed, profile="quick",
-                      backend="pybullet", overrides=overrides or None)
+                      backend="pybullet", overrides=overrides or None, **config)
     run = out / robot / f"{algo}+{base}"
     t0 = time.time()
     train(cfg, run, resume=True, progress=False)
@@ -158,22 +163,25 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0, help="training seed")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="hyperparameter overrides of every run, e.g. learning_starts=300 eval_freq=1000")
+    p.add_argument("--config", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="TrainConfig fields of every run, e.g. gate=0.01 gate_integral_time=0 reward=quadratic")
     p.add_argument("--out", default="runs/bench_residual", help="run folders and results (default runs/bench_residual)")
     args = p.parse_args()
     if args.episodes < 10:
         p.error("--episodes must be >= 10 (the benchmark's paired confidence intervals)")
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            p.error(f"--set {item!r}: expected KEY=VALUE")
-        overrides[key] = _value(value)
+    overrides, config = {}, {}
+    for option, items, into in (("--set", args.set, overrides), ("--config", args.config, config)):
+        for item in items:
+            key, sep, value = item.partition("=")
+            if not sep:
+                p.error(f"{option} {item!r}: expected KEY=VALUE")
+            into[key] = _value(value)
     out = Path(args.out)
     t0 = time.time()
     results: list[dict[str, Any]] = []
     for robot in args.robots:
         for base in [*args.bases, *(["none"] if args.pure else [])]:
-            run, wall = train_agent(robot, base, args.algo, out, args.timesteps, args.seed, overrides)
+            run, wall = train_agent(robot, base, args.algo, out, args.timesteps, args.seed, overrides, config)
             label = f"{args.algo}+{base}" if base != "none" else f"pure {args.algo}"
             for which in args.models:
                 cells = evaluate_run(run, which, args.scenarios, args.episodes, args.seed_start)
@@ -182,7 +190,8 @@ def main() -> None:
                 print(f"{robot} {label} ({which}): trained in {wall / 60:.1f} min, evaluated "
                       f"({(time.time() - t0) / 60:.1f} min so far)", flush=True)
     head = (f"PyBullet plant, {args.algo.upper()} (quick profile, timesteps {args.timesteps or 'profile'}, seed "
-            f"{args.seed}, overrides {overrides or 'none'}); evaluation seeds {args.seed_start}–"
+            f"{args.seed}, overrides {overrides or 'none'}, config {config or 'defaults'}); evaluation seeds "
+            f"{args.seed_start}–"
             f"{args.seed_start + args.episodes - 1}; mean ± 95% CI (Student t) over the seeds")
     text = head + "\n\n" + table(results) + "\n\nTargets:\n\n" + verdicts(results)
     out.mkdir(parents=True, exist_ok=True)

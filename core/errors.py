@@ -138,6 +138,14 @@ def positive_float(text: str) -> float:
     return float_above(0.0, "a finite number > 0")(text)
 
 
+def non_negative_float(text: str) -> float:
+    """An ``argparse`` type: a finite number >= 0."""
+    value = _float(text, "a finite number >= 0")
+    if not value >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
+    return value
+
+
 def unit_fraction(text: str) -> float:
     """An ``argparse`` type: a number in (0, 1]."""
     expected = "a number in (0, 1]"
@@ -148,5 +156,6 @@ def unit_fraction(text: str) -> float:
 
 
 __all__ = ["UsageError", "finite_float", "float_above", "int_at_least", "int_in_range", "is_finite_real",
+           "non_negative_float",
            "is_integer", "non_negative_int", "one_line", "positive_float", "positive_int", "unit_fraction",
            "yaml_problem"]

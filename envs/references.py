@@ -7,6 +7,10 @@
 - :func:`waypoints`: a clamped cubic spline through ``(t_i, q_i)`` points (at rest at the first and last);
 - :func:`make_reference`: one of the above by name, a list of waypoints, or a user callable (validated).
 
+:func:`sine` and :func:`quintic` are affine in fixed vectors: their ``affine`` attribute ``(base, d_q, d_qd, d_qdd,
+coefficients)`` gives ``q_d = base + p·d_q``, ``qd_d = v·d_qd``, ``qdd_d = w·d_qdd`` with ``(p, v, w) =
+coefficients(t)`` (scalars), the very operations of the call, which the env evaluates in one compiled call.
+
 Every reference built here can be sampled on a whole time grid at once (:func:`sample`; the built-in ones are
 vectorised, a user callable is called at each time), which :func:`check_within_limits` uses to check a reference
 against the joint position and speed limits over an episode. Bad arguments raise ``ValueError`` naming the
@@ -142,14 +146,22 @@ def sine(n_dof: int, amplitude: float | np.ndarray = 1.0, omega: float = np.pi,
     o = _per_joint("the sine's offset", offset, n_dof)
     real_number("the sine's omega (rad/s)", omega)
 
+    # (a·ω)·c and ((−a)·ω²)·s: how ``a * omega * c`` and ``-a * omega**2 * s`` evaluate, left to right
+    d_qd, d_qdd = a * omega, -a * omega**2
+
+    def coefficients(t: float):
+        s = np.sin(omega * t)
+        return s, np.cos(omega * t), s
+
     def reference(t: float):
-        s, c = np.sin(omega * t), np.cos(omega * t)
-        return o + a * s, a * omega * c, -a * omega**2 * s
+        s, c, _ = coefficients(t)
+        return o + a * s, d_qd * c, d_qdd * s
 
     def batch(t: np.ndarray) -> Samples:
         s, c = np.sin(omega * t)[:, None], np.cos(omega * t)[:, None]
-        return o + a * s, a * omega * c, -a * omega**2 * s
+        return o + a * s, d_qd * c, d_qdd * s
 
+    reference.affine = (o, a, d_qd, d_qdd, coefficients)
     reference.batch = batch
     return reference
 
@@ -161,16 +173,18 @@ def quintic(q_start: np.ndarray, q_end: np.ndarray, duration: float) -> Referenc
     dq = q1 - q0
     _duration("the quintic's duration", duration)
 
-    held = (q0 + 1.0 * dq, 0.0 * dq, 0.0 * dq)  # the expressions below at s = 1 (t >= duration), computed once
-
-    def reference(t: float):
+    def coefficients(t: float) -> tuple[float, float, float]:
         if t >= duration:
-            return held[0].copy(), held[1].copy(), held[2].copy()
+            return 1.0, 0.0, 0.0  # the held phase: the formula at s = 1
         s = min(max(t / duration, 0.0), 1.0)
         pos = 10 * s**3 - 15 * s**4 + 6 * s**5
         moving = 0 < t < duration
         vel = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration if moving else 0.0
         acc = (60 * s - 180 * s**2 + 120 * s**3) / duration**2 if moving else 0.0
+        return pos, vel, acc
+
+    def reference(t: float):
+        pos, vel, acc = coefficients(t)
         return q0 + pos * dq, vel * dq, acc * dq
 
     def batch(t: np.ndarray) -> Samples:
@@ -181,6 +195,7 @@ def quintic(q_start: np.ndarray, q_end: np.ndarray, duration: float) -> Referenc
         acc = np.where(moving, (60 * s - 180 * s**2 + 120 * s**3) / duration**2, 0.0)
         return q0 + pos[:, None] * dq, vel[:, None] * dq, acc[:, None] * dq
 
+    reference.affine = (q0, dq, dq, dq, coefficients)
     reference.batch = batch
     return reference
 

@@ -20,6 +20,7 @@ from armbench.envs.backends.analytic import INTEGRATORS
 from armbench.envs.backends.pybullet_backend import ROTOR_MODELS
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
 from armbench.envs.dynamics import SOURCES, ParameterSet, RobotModel, controller_model, load_model
+from armbench.envs.fused import TERM_CODES, action_torque, add_torques, affine_reference, finish_step, state_ok
 from armbench.envs.references import (
     KIND_NAMES,
     REFERENCE_NAMES,
@@ -48,6 +49,8 @@ OBS_BOUND = 1e4
 POINT_TO_POINT = ("step", "ramp", "quintic")
 #: largest accepted render_width / render_height, pixels
 MAX_RENDER_SIZE = 4096
+#: action dtypes checked and scaled by one compiled call (others take the general check)
+FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 #: how far a ratio of times may be from a whole number and still count as one (float rounding)
 WHOLE_TOLERANCE = 1e-9
 
@@ -347,12 +350,19 @@ class TrackingEnv(gym.Env):
         # the observation as one concatenation of whole terms, then (with locked joints) one gather
         self._obs_index = None if self._all_active else np.concatenate(
             [i * n + self.active for i in range(len(terms))])
-        self._speed_limit = self.divergence_speed.tolist()
         # array operands: numpy's array-scalar operations cost more than array-array ones of the same values
         self._zero = np.zeros(n)
         self._dt_vec = np.full(n, self.control_dt)
         size = k * len(terms)
         self._obs_low, self._obs_high = np.full(size, -OBS_BOUND), np.full(size, OBS_BOUND)
+        self._obs_size = size
+        # operands of the compiled kernels (armbench.envs.fused)
+        self._active_idx = np.ascontiguousarray(self.active, dtype=np.intp)
+        self._term_codes = np.array([TERM_CODES[name] for name in terms], dtype=np.intp)
+        self._torque_scale = np.ascontiguousarray(self.torque_scale, dtype=np.float64)
+        self._action_shape = self.action_space.shape
+        self._n_active, self._taus_shape = k, (3, n)
+        self._affine = getattr(self._reference, "affine", None)
         self._ref_t: float | None = None
         self._ref_value: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._plant_q = self._plant_qd = None
@@ -372,6 +382,13 @@ class TrackingEnv(gym.Env):
         """:meth:`reference` at a physics-step time ``t`` (a float), evaluated once per time: the last value is
         kept (every reference of :mod:`armbench.envs.references` returns fresh arrays, so locks are set in place)."""
         if t == self._ref_t:
+            return self._ref_value
+        if self._affine is not None:  # the reference's own operations, compiled, locks included
+            base, dir_q, dir_qd, dir_qdd, coefficients = self._affine
+            out = np.empty(self._taus_shape)
+            affine_reference(base, dir_q, dir_qd, dir_qdd, *coefficients(t), self._lock_idx, self._q_lock, out)
+            out.flags.writeable = False
+            self._ref_t, self._ref_value = t, (out[0], out[1], out[2])
             return self._ref_value
         value = self._reference(t)
         if self.locked:
@@ -639,9 +656,17 @@ class TrackingEnv(gym.Env):
     def step(self, action):
         if self._reset_needed is not None:
             raise ResetNeeded(f"TrackingEnv: {self._reset_needed}")
-        a, n_clipped = self._check_action(action)  # before anything moves: a rejected action needs no reset
+        # checked before anything moves: a rejected action needs no reset
+        if type(action) is np.ndarray and action.shape == self._action_shape and action.dtype in FAST_DTYPES:
+            a, taus = np.empty(self._n_active), np.empty(self._taus_shape)
+            n_clipped = action_torque(action, self._torque_scale, self._active_idx, a, taus)
+            if n_clipped < 0:
+                self._check_action(action)  # raises, naming the action
+        else:
+            a, n_clipped = self._check_action(action)
+            taus = None
         try:
-            return self._step(a, n_clipped)
+            return self._step(a, n_clipped, taus)
         except BaseException as exc:
             plant_time = self._plant.time if self._plant is not None else math.nan
             self._reset_needed = (f"the previous step() raised {type(exc).__name__} midway (plant at t = "
@@ -650,23 +675,26 @@ class TrackingEnv(gym.Env):
             exc.add_note("TrackingEnv: the env needs reset() before it can step again")
             raise
 
-    def _step(self, a: np.ndarray, n_clipped: int):
-        if self._all_active:
-            tau_action = a * self.torque_scale
-        else:
-            tau_action = np.zeros(self.n_dof)
-            tau_action[self.active] = a * self.torque_scale
+    def _step(self, a: np.ndarray, n_clipped: int, taus: np.ndarray | None):
+        """One control step of the checked action ``a``; ``taus``: its torque and twice torque + 0 (3, n), N·m
+        (:func:`armbench.envs.fused.action_torque`), or ``None``."""
+        if taus is None:
+            taus = np.empty(self._taus_shape)
+            add_torques(self._action_torque(a), self._zero, taus)
+        tau_action = taus[0]
         k = self.decimation
         controller = self._substep_controller
         commands, torques, observers = self._command_dist, self._torque_dist, self._physics_observers
         need_t = controller is not None or commands or torques or observers
+        plain = not (commands or torques)  # the applied torque is the commanded one
         # running sums over the step's physics steps, started as 0 + x (as a sum from zeros would, -0.0 included)
         commanded_sum = applied_sum = None
         dist_sums: dict[str, np.ndarray] = {}
         diverged = False
         plant = self._plant
-        speed_limit = self._speed_limit
+        speed_limit = self.divergence_speed
         q, qd = self._plant_q, self._plant_qd
+        sums = taus
         t = 0.0
         for i in range(k):
             if need_t:
@@ -678,9 +706,11 @@ class TrackingEnv(gym.Env):
                 if tau_sub.shape != tau.shape:
                     raise ValueError(f"TrackingEnv: the sub-step controller's torque must have shape {tau.shape} "
                                      f"(N·m, every joint), got {tau_sub.shape}")
-                tau = tau + tau_sub
+                sums = np.empty(self._taus_shape)
+                add_torques(tau, tau_sub, sums)
+                tau = sums[0]
             if i == 0:
-                commanded_sum = tau + self._zero
+                commanded_sum = sums[1]
             else:
                 commanded_sum += tau
             tau_commanded = tau
@@ -693,7 +723,7 @@ class TrackingEnv(gym.Env):
                 self._accumulate(dist_sums, key, added, i)
                 tau = tau + added
             if i == 0:
-                applied_sum = tau + self._zero
+                applied_sum = sums[2] if plain else tau + self._zero
             else:
                 applied_sum += tau
             for observer in observers:
@@ -704,20 +734,21 @@ class TrackingEnv(gym.Env):
                 diverged = True
                 break
             self._plant_q, self._plant_qd = q, qd
-            if not ((math.isfinite(sum(q.tolist())) or np.all(np.isfinite(q)))
-                    and all(map(operator.le, map(abs, qd.tolist()), speed_limit))):
+            if not state_ok(q, qd, speed_limit):
                 diverged = True  # a non-finite state, or a joint speed above its bound (NaN fails the comparison)
                 break
             self._last_finite = (q, qd)
         q, qd = self._last_finite
         self._step_count += 1
         t_end = self._step_count * self.control_dt
-        error = self._reference_at(t_end)[0] - q
-        self._ie = self._ie + error * self._dt_vec
-        self._measured = self._measure(q, qd)
+        q_ref, qd_ref, qdd_ref = self._reference_at(t_end)
+        self._measured = qm, qdm = self._measure(q, qd) if self._sensors else (q, qd)
         w = self.reward_weights
-        e_a, da = (error if self._all_active else error[self.active]), a - self._prev_action
-        reward = -(w["error"] * float(e_a.dot(e_a)) + w["effort"] * float(a.dot(a)) + w["rate"] * float(da.dot(da)))
+        # error = q_ref − q (true q), ie += error·dt, the observation from the measured state, the reward
+        error, obs = np.empty(self.n_dof), np.empty(self._obs_size)
+        reward = finish_step(q, qm, qdm, q_ref, qd_ref, qdd_ref, self._ie, self._dt_vec, a, self._prev_action,
+                             w["error"], w["effort"], w["rate"], self._term_codes, self._active_idx, self._obs_low,
+                             self._obs_high, error, obs)
         if not math.isfinite(reward):  # cannot happen with a finite state, kept as a guard
             reward = -1e6
         if diverged:
@@ -738,10 +769,18 @@ class TrackingEnv(gym.Env):
             "diverged": diverged,
         }
         truncated = (not diverged) and self._step_count >= self.episode_steps
-        obs = self._observation(t_end, None if self._sensors else error)  # no sensor: measured q is the true q
         if self.render_mode == "human":
             self.render()
         return obs, reward, diverged, truncated, info
+
+    def _action_torque(self, a: np.ndarray) -> np.ndarray:
+        """The joint torque of the checked action ``a``, N·m (n,): ``a · τ_max`` on the active joints, 0 on the
+        locked ones."""
+        if self._all_active:
+            return a * self.torque_scale
+        tau = np.zeros(self.n_dof)
+        tau[self.active] = a * self.torque_scale
+        return tau
 
     @staticmethod
     def _accumulate(sums: dict[str, np.ndarray], key: str, value: Any, i: int) -> None:

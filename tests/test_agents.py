@@ -237,7 +237,7 @@ def test_bad_inputs_raise_clear_errors(tmp_path):
         TrainConfig(observation="normalised")
     with pytest.raises(ValueError, match="unknown reward 'abs'"):
         TrainConfig(reward="abs")
-    with pytest.raises(ValueError, match="gate must be a finite number > 0"):
+    with pytest.raises(ValueError, match="gate must be .auto. or a finite number > 0"):
         TrainConfig(gate=0.0)
     with pytest.raises(ValueError, match=r"gamma must be a number in \(0, 1\)"):
         TrainConfig(overrides={"gamma": 1.0})

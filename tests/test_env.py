@@ -213,3 +213,26 @@ def test_analytic_integrator_option():
         gym.make("armbench/Puma560-v0", integrator="semi-implicit-euler", disable_env_checker=True)
     with pytest.raises(ValueError, match="unknown integrator"):
         gym.make("armbench/Puma560-v0", backend="analytic", integrator="euler", disable_env_checker=True)
+
+
+@pytest.mark.parametrize("robot", ["puma560", "prob"])
+@pytest.mark.parametrize("locked", [False, True])
+def test_compiled_reference_is_the_references_own_bits(robot, locked):
+    """The env's compiled evaluation of an affine reference (sine, quintic) gives the bytes of the reference's
+    call (locks applied), at the physics times of an episode and at odd ones, the quintic's end included."""
+    from armbench.envs.references import REFERENCE_NAMES
+
+    for name in [r for r in ("sine", "quintic") if r in REFERENCE_NAMES]:
+        active = (0, 2, 3, 4, 5) if locked else None  # joint 1 locked
+        extra = {"q_final": [0.3, -0.2, 0.25, -0.1, 0.15, 0.05]} if name == "quintic" else {}
+        env = gym.make(f"armbench/{'Puma560' if robot == 'puma560' else 'PRob'}-v0", reference=name,
+                       backend="analytic", active_joints=active, check_reference_limits=False, **extra).unwrapped
+        assert env._affine is not None
+        times = [k * env.physics_dt for k in range(0, 6001, 7)] + [1e-9, 0.1234567, 2.0, 2.0 + 1e-12, 99.0]
+        for t in times:
+            fast = env._reference_at(float(t))
+            env._ref_t = None
+            expected = env.reference(float(t))
+            for x, y in zip(fast, expected, strict=True):
+                assert x.tobytes() == y.tobytes(), (name, t)
+        env.close()

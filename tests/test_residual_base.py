@@ -108,29 +108,77 @@ def test_scaled_observation_and_log_reward_resolve_sub_mrad_errors():
     assert all(b > a for a, b in zip(costs, costs[1:], strict=False))
 
 
-def test_gated_residual_vanishes_with_the_error():
-    env = make_residual_env("puma560", "nominal", "ctc-pd", episode_seconds=SHORT)
+@pytest.mark.parametrize("integral_time", [0.5, 0.0])
+def test_gated_residual_vanishes_with_the_error(integral_time):
+    env = make_residual_env("puma560", "nominal", "ctc-pd", episode_seconds=SHORT, gate_integral_time=integral_time)
     assert env.residual_mode == "gated"
     inner = env.unwrapped
     env.reset(seed=0)
     bound = env.alpha * inner.limits.torque
     a = np.linspace(-1.0, 1.0, 6)
+    running = np.zeros(6)
     for _ in range(5):
         e = inner.reference(inner.time)[0] - inner.measured_state[0]  # what the agent observes
+        running += e * inner.control_dt
         _, _, _, _, info = env.step(a)
-        expected = a * bound * np.minimum(1.0, np.abs(e) / env.gate)
+        size = np.abs(e) + (np.abs(running) / integral_time if integral_time else 0.0)
+        expected = a * bound * np.minimum(1.0, size / env.gate)
         np.testing.assert_allclose(info["residual_torque"], expected, rtol=1e-12, atol=1e-12)
-        assert np.all(np.abs(info["residual_torque"]) < 0.05 * bound)  # ~0.03 mrad errors: ~0.3% of it
+        assert np.all(np.abs(info["residual_torque"]) < 0.01 * bound)  # ~0.03 mrad errors: far below the gate
         np.testing.assert_allclose(info["total_torque_steps"], np.clip(
             info["base_torque_steps"] + expected, -inner.limits.torque, inner.limits.torque))
     env.close()
-    big = make_residual_env("puma560", "constant", "ctc-pd", episode_seconds=1.0)  # ~86 mrad: full authority
-    big.reset(seed=0)
-    for _ in range(60):
-        _, _, _, _, info = big.step(np.zeros(6))
-    _, _, _, _, info = big.step(a)
-    assert info["residual_gate"][1] == 1.0
-    big.close()
+
+
+def test_auto_gate_bounds_the_residual_gain_by_the_base_stiffness():
+    """gate="auto": K of pd is its kp exactly; of ctc-pd M̂_jj(q0)·kp up to gravity; below the gate the residual's torque
+    is at most κ K (|e| + |E|/T_i) whatever the action; under a constant disturbance the authority keeps
+    growing after the error settled."""
+    from armbench.agents.residual import GATE_STIFFNESS
+    from armbench.baselines import default_gains
+
+    pd = make_residual_env("puma560", "nominal", "pd", episode_seconds=SHORT)
+    np.testing.assert_allclose(pd.base_stiffness(), default_gains("puma560", "pd")["kp"], rtol=1e-9)
+    np.testing.assert_allclose(pd.gate, pd.alpha * pd.unwrapped.limits.torque / (GATE_STIFFNESS * pd.base_stiffness()))
+    pd.close()
+    env = make_residual_env("puma560", "constant", "ctc-pd", episode_seconds=1.0)
+    inner = env.unwrapped
+    m = inner.controller_model("plant").mass_matrix(inner.reference(0.0)[0])
+    # M̂_jj·kp and the model's gravity gradient −∂ĝ_j/∂q_j (PUMA joints 2 and 3: +4 % and +24 %)
+    np.testing.assert_allclose(env.base_stiffness(), np.diag(m) * default_gains("puma560", "ctc-pd")["kp"],
+                               rtol=0.25)
+    env.reset(seed=0)
+    k, ti, running = env.base_stiffness(), env.gate_integral_time, np.zeros(6)
+    rng = np.random.default_rng(0)
+    for _ in range(80):  # ~86 mrad of error from the constant torque
+        e = inner.reference(inner.time)[0] - inner.measured_state[0]
+        running += e * inner.control_dt
+        _, _, _, _, info = env.step(rng.choice([-1.0, 1.0], 6))
+        below = info["residual_gate"] < 1.0
+        gain_bound = GATE_STIFFNESS * k * (np.abs(e) + np.abs(running) / ti)
+        assert np.all(np.abs(info["residual_torque"])[below] <= gain_bound[below] * (1 + 1e-12))
+    env.reset(seed=0)
+    seen = []
+    for i in range(121):  # zero action: the error settles where ctc-pd leaves it, the authority keeps growing
+        e = inner.reference(inner.time)[0] - inner.measured_state[0]
+        _, _, _, _, info = env.step(np.zeros(6))
+        if i in (60, 120):
+            seen.append((np.abs(e), info["residual_gate"]))
+    (e60, g60), (e120, g120) = seen
+    assert np.all(e120 < e60) and np.all(g120 > 1.2 * g60), seen
+    env.close()
+
+
+def test_auto_gate_refuses_a_base_without_stiffness():
+    class Null:
+        def compute(self, t, q, qd, ref):
+            return np.zeros(6)
+
+        def reset(self):
+            pass
+
+    with pytest.raises(ValueError, match="no positive position stiffness"):
+        make_residual_env("puma560", "nominal", Null(), episode_seconds=SHORT)
 
 
 class Capture(BaseCallback):

@@ -84,6 +84,7 @@ from armbench.envs.dynamics.urdf_model import (
 )
 
 FRAMES = ("world", "link")
+FLOAT64 = np.dtype(np.float64)
 #: where the rotor correction takes M_rb and h from (module docstring)
 ROTOR_MODELS = ("pybullet", "generated")
 
@@ -274,9 +275,9 @@ class PyBulletBackend(Backend):
         self._shape = (n,)
         self._wrench: np.ndarray | None = None  # pending generalized force of external wrenches, N·m
         self._pending: list[tuple[int, list[float], list[float], list[float]]] = []
+        self._locked = bool(self.locked_joints)
         self._correct = rotor_correction(n)
         self._im_tuple = tuple(im.tolist())
-        self._locked = bool(self.locked_joints)
         self._active = tuple(i for i in range(n) if i not in self.locked_joints)
         self._correct_locked = locked_rotor_correction(n, self._active)
         self._im_active = tuple(float(im[i]) for i in self._active)
@@ -463,7 +464,7 @@ class PyBulletBackend(Backend):
 
     def step(self, tau: Any) -> None:
         """One physics step of :attr:`dt` with joint torque ``tau`` (N·m, shape (n,)) held."""
-        if type(tau) is np.ndarray and tau.shape == self._shape and tau.dtype == np.float64:
+        if type(tau) is np.ndarray and tau.dtype is FLOAT64 and tau.shape == self._shape:
             t = tau
         else:
             t = check_array("tau", tau, self._shape, "N·m")
@@ -478,7 +479,8 @@ class PyBulletBackend(Backend):
             forces = (t - self.rotor_inertia * self._fd(np.array(self._q), np.array(self._qd), tw)).tolist()
         elif self._use_rotor:
             # (M_rb + diag(Im)) q̈* = τ' − h; τ_pb = τ' − diag(Im) q̈*. Positional arguments (flags = 0, client id) parse
-            # faster than keywords (pybullet is pinned, and the tests check the result on clients other than 0).
+            # faster than keywords (pybullet is pinned, and the tests check the result on clients other than 0). A
+            # compiled correction is no faster: handing it PyBullet's nested tuples costs what the arithmetic does.
             q = self._q
             h = p.calculateInverseDynamics(body, q, self._qd, self._zeros, 0, cid)
             if self._wrench is not None:
@@ -490,6 +492,11 @@ class PyBulletBackend(Backend):
         else:
             forces = t.tolist()
         self._advance(forces, t, tau)
+
+    def step_state(self, tau: Any) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`step`, then :meth:`state`: the new q (rad) and q̇ (rad/s), fresh arrays of shape (n,)."""
+        self.step(tau)
+        return np.array(self._q), np.array(self._qd)
 
     def _advance(self, forces: list[float], t: np.ndarray, tau: Any) -> None:
         """Apply the joint forces (and pending wrenches), step PyBullet once, re-set locked joints, read the state."""
