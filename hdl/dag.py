@@ -17,11 +17,18 @@ Nodes (``Node.op``; ``args`` are node ids, ``param`` an op's constant data):
 | ``sin``, ``cos``, ``tanh``, ``relu`` | the function of a (rad for sin/cos) | — |
 | ``cast`` | a (identity: where the fixed-point back end may narrow a signal to its own format) | — |
 | ``delay`` | a at the previous sample (0 before the first) | — |
+| ``state`` | a register with feedback: its next value x at the previous sample (``init`` before the first) | init |
+| ``select`` | a where c ≥ 0, else b (args c, a, b) | — |
+| ``sign`` | −1, 0 or +1: the sign of a (numpy's ``sign``; an integer-valued signal) | — |
 | ``output`` | a, exported under a name | its name |
 
 Evaluation is vectorised over samples: every input is an array of shape (T,) (or a scalar), samples in time
-order (``delay`` shifts by one sample along that axis). The graph is acyclic; ``delay`` only refers to nodes
-built before it.
+order (``delay`` and ``state`` shift by one sample along that axis). Every argument is built before the node
+that uses it. The one exception is a ``state``'s next value: ``s = dag.state(init)`` makes the register (no
+args), ``dag.set_next(s, x)`` (exactly once) names the node x it loads at the end of each sample, and x may be
+built after s, through s itself (an accumulator ``set_next(s, dag.add(s, dx))``). That link is the only cycle a
+graph may have, and it goes through the register (:attr:`Dag.state_next`). ``delay(a)`` is the special case of a
+state with init 0 and next a, built after a.
 """
 
 from __future__ import annotations
@@ -33,9 +40,10 @@ from typing import Any
 
 import numpy as np
 
-UNARY = ("neg", "sin", "cos", "tanh", "relu", "delay", "clamp", "cast", "output")
+UNARY = ("neg", "sin", "cos", "tanh", "relu", "delay", "clamp", "cast", "sign", "output")
 BINARY = ("add", "sub", "mul")
-OPS = ("input", "const", *BINARY, *UNARY)
+TERNARY = ("select",)
+OPS = ("input", "const", "state", *BINARY, *UNARY, *TERNARY)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,6 +66,7 @@ class Dag:
         self._outputs: dict[str, int] = {}
         #: optional readable names of nodes (id → name), used in reports and generated code; no effect on values
         self.labels: dict[int, str] = {}
+        self._next: dict[int, int] = {}
 
     # -- building ----------------------------------------------------------------------------------------------
     def _add(self, op: str, args: tuple[int, ...] = (), param: Any = None) -> int:
@@ -122,6 +131,39 @@ class Dag:
         """``a`` one sample earlier (0 at the first sample)."""
         return self._add("delay", (a,))
 
+    def state(self, init: float = 0.0) -> int:
+        """A register with feedback, ``init`` at the first sample; its next value is named by :meth:`set_next`."""
+        init = float(init)
+        if not np.isfinite(init):
+            raise ValueError(f"state init must be finite, got {init!r}")
+        return self._add("state", (), init)
+
+    def set_next(self, state: int, x: int) -> int:
+        """Make node ``x`` the value state ``state`` takes at the next sample (once per state); returns ``state``.
+
+        :raises ValueError: ``state`` is not a state node, already has a next value, or ``x`` is not a node (or is
+            an output)."""
+        if not (isinstance(state, int) and 0 <= state < len(self.nodes) and self.nodes[state].op == "state"):
+            raise ValueError(f"set_next: {state!r} is not a state node of graph {self.name!r} (make one with "
+                             "dag.state(init))")
+        if state in self._next:
+            raise ValueError(f"set_next: state {node_label(self, state)} already has its next value "
+                             f"(node {self._next[state]}); each state is set exactly once")
+        if not (isinstance(x, int) and 0 <= x < len(self.nodes)):
+            raise ValueError(f"set_next: {x!r} is not a node id of this graph (0..{len(self.nodes) - 1})")
+        if self.nodes[x].op == "output":
+            raise ValueError(f"set_next: node {x} is an output; use the node it exports")
+        self._next[state] = x
+        return state
+
+    def select(self, c: int, a: int, b: int) -> int:
+        """``a`` where ``c`` ≥ 0, else ``b`` (in hardware: a mux on c's sign bit)."""
+        return self._add("select", (c, a, b))
+
+    def sign(self, a: int) -> int:
+        """−1, 0 or +1 as ``a`` is negative, zero or positive."""
+        return self._add("sign", (a,))
+
     def output(self, name: str, a: int) -> int:
         if name in self._outputs:
             raise ValueError(f"output {name!r} is defined twice")
@@ -148,6 +190,42 @@ class Dag:
         """Output name → node id, in build order."""
         return dict(self._outputs)
 
+    @property
+    def state_next(self) -> dict[int, int]:
+        """State node id → the node it loads at the end of each sample (its next value), in build order."""
+        return dict(self._next)
+
+    def check_states(self) -> None:
+        """``ValueError`` naming every state whose next value was never set (:meth:`set_next`)."""
+        unset = [node_label(self, i) for i, n in enumerate(self.nodes) if n.op == "state" and i not in self._next]
+        if unset:
+            raise ValueError(f"graph {self.name!r}: state(s) {', '.join(unset)} have no next value; call "
+                             "dag.set_next(state, x) once for each")
+
+    def state_partition(self) -> tuple[list[int], list[int], list[int]]:
+        """Node ids (each list in build order) split for evaluation with feedback: (nodes that depend on no state,
+        the feedback core: states and nodes that depend on a state and feed some state's next value, the rest).
+
+        The first and last groups can be evaluated over all samples at once; the core only sample by sample."""
+        self.check_states()
+        n = len(self.nodes)
+        after = [False] * n  # depends on a state (or is one)
+        for i, node in enumerate(self.nodes):
+            after[i] = node.op == "state" or any(after[j] for j in node.args)
+        feeds = [False] * n  # some state's next value depends on it
+        for x in self._next.values():
+            feeds[x] = True
+        changed = True
+        while changed:  # through the next links: a state feeds what its next feeds
+            changed = False
+            for i in range(n - 1, -1, -1):
+                if feeds[i]:
+                    for j in (*self.nodes[i].args, *((self._next[i],) if i in self._next else ())):
+                        if not feeds[j]:
+                            feeds[j] = changed = True
+        core = [i for i in range(n) if after[i] and feeds[i]]
+        return ([i for i in range(n) if not after[i]], core, [i for i in range(n) if after[i] and not feeds[i]])
+
     def op_counts(self) -> Counter:
         """How many nodes of each op."""
         return Counter(n.op for n in self.nodes)
@@ -164,41 +242,73 @@ class Dag:
                              f"expected {list(self._inputs)}")
         arrays = {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in inputs.items()}
         length = max(a.shape[0] for a in arrays.values()) if arrays else 1
-        values: list[np.ndarray] = []
-        for node in self.nodes:
-            a = [values[i] for i in node.args]
-            if node.op == "input":
-                v = np.broadcast_to(arrays[node.param], (length,)).astype(np.float64)
-            elif node.op == "const":
-                v = np.full(length, node.param)
-            elif node.op == "add":
-                v = a[0] + a[1]
-            elif node.op == "sub":
-                v = a[0] - a[1]
-            elif node.op == "mul":
-                v = a[0] * a[1]
-            elif node.op == "neg":
-                v = -a[0]
-            elif node.op == "clamp":
-                v = np.clip(a[0], *node.param)
-            elif node.op == "sin":
-                v = np.sin(a[0])
-            elif node.op == "cos":
-                v = np.cos(a[0])
-            elif node.op == "tanh":
-                v = np.tanh(a[0])
-            elif node.op == "relu":
-                v = np.maximum(a[0], 0.0)
-            elif node.op == "delay":
-                v = np.concatenate([[0.0], a[0][:-1]])
-            elif node.op in ("output", "cast"):
-                v = a[0]
-            else:  # pragma: no cover - _add only creates known ops
-                raise AssertionError(node.op)
-            values.append(v)
+        values: dict[int, np.ndarray] = {}
+        before, core, rest = self.state_partition()
+        for i in before:
+            values[i] = self._evaluate_node(i, values, arrays, length)
+        if core:  # the feedback loop, one sample at a time
+            samples: dict[int, list[float]] = {i: [] for i in core}
+            current: dict[int, np.ndarray] = {}
+            for k in range(length):
+                for i in core:
+                    node = self.nodes[i]
+                    if node.op in ("state", "delay"):  # the previous sample of the next value / argument
+                        x = self._next[i] if node.op == "state" else node.args[0]
+                        first = node.param if node.op == "state" else 0.0
+                        prev = first if k == 0 else (samples[x][k - 1] if x in samples else values[x][k - 1])
+                        v = np.array([prev])
+                    else:
+                        step = {j: current[j] if j in current else values[j][k:k + 1] for j in node.args}
+                        v = self._evaluate_node(i, step, {}, 1)
+                    current[i] = v
+                    samples[i].append(float(v[0]))
+            values.update({i: np.array(samples[i], dtype=np.float64) for i in core})
+        for i in rest:
+            node = self.nodes[i]
+            if node.op == "state":
+                values[i] = np.concatenate([[node.param], values[self._next[i]][:-1]])
+            else:
+                values[i] = self._evaluate_node(i, values, arrays, length)
         if all_nodes:
-            return {str(i): v for i, v in enumerate(values)}
+            return {str(i): values[i] for i in range(len(self.nodes))}
         return {name: values[i] for name, i in self._outputs.items()}
+
+    def _evaluate_node(self, i: int, values: Mapping[int, np.ndarray], arrays: Mapping[str, np.ndarray],
+                       length: int) -> np.ndarray:
+        """Float value of node ``i`` (not a state) from its arguments' ``values``, over ``length`` samples."""
+        node = self.nodes[i]
+        a = [values[j] for j in node.args]
+        if node.op == "input":
+            return np.broadcast_to(arrays[node.param], (length,)).astype(np.float64)
+        if node.op == "const":
+            return np.full(length, node.param)
+        if node.op == "add":
+            return a[0] + a[1]
+        if node.op == "sub":
+            return a[0] - a[1]
+        if node.op == "mul":
+            return a[0] * a[1]
+        if node.op == "neg":
+            return -a[0]
+        if node.op == "clamp":
+            return np.clip(a[0], *node.param)
+        if node.op == "sin":
+            return np.sin(a[0])
+        if node.op == "cos":
+            return np.cos(a[0])
+        if node.op == "tanh":
+            return np.tanh(a[0])
+        if node.op == "relu":
+            return np.maximum(a[0], 0.0)
+        if node.op == "delay":
+            return np.concatenate([[0.0], a[0][:-1]])
+        if node.op == "select":
+            return np.where(a[0] >= 0.0, a[1], a[2])
+        if node.op == "sign":
+            return np.sign(a[0])
+        if node.op in ("output", "cast"):
+            return a[0]
+        raise AssertionError(node.op)  # pragma: no cover - _add only creates known ops
 
 
 def node_label(dag: Dag, i: int) -> str:
@@ -211,4 +321,4 @@ def node_label(dag: Dag, i: int) -> str:
     return f"n{i}_{node.op}"
 
 
-__all__ = ["BINARY", "OPS", "UNARY", "Dag", "Node", "node_label"]
+__all__ = ["BINARY", "OPS", "TERNARY", "UNARY", "Dag", "Node", "node_label"]

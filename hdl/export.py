@@ -31,7 +31,7 @@ from .ranges import assign_formats, log_closed_loop, node_ranges
 from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
-CONTROLLERS = ("smc-cf", "smc-full", "pd", "ctc-pd", "policy:PATH", "best:STUDY_DIR")
+CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "policy:PATH", "best:STUDY_DIR")
 ARCHITECTURES = ("auto", "carry-save", "pipeline")
 # the carry-save form's golden model keeps every sum exact (up to ~50 bits for the defaults); its hardware vectors
 # are checked against ExportConfig.max_width instead (armbench.hdl.carry_save.plan_joints)
@@ -148,6 +148,23 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         if cfg.gain_digits is not None:
             params["gain_digits"] = f"{cfg.gain_digits} signed powers of two per gain (shift-add, no multipliers)"
         return dag, pd.format_overrides(dag, cfg.output_width), params
+    if spec == "pid":
+        from .frontends import pid
+
+        dag = pid.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
+        g = pid.pid_gains(cfg.robot, gains, joints=cfg.joints)
+        params = {**_gain_parameters("pid (independent-joint)", cfg, {k: v for k, v in g.items()
+                                                                     if k != "gravity_compensation"}),
+                  "gravity_compensation": g["gravity_compensation"]}
+        params["integrator"] = f"∫e ← ∫e + e·Ts, Ts = {pid.SAMPLE_TIME:g} s, {pid.INTEGRAL_WIDTH}-bit accumulators"
+        return dag, pid.format_overrides(dag), params
+    if spec in ("ctc-pid", "smc"):
+        from .frontends import ctc_pid, smc
+
+        front = ctc_pid if spec == "ctc-pid" else smc
+        dag = front.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
+        return dag, front.format_overrides(dag), {"controller": spec, "robot": cfg.robot, "joints": cfg.joints,
+                                                  "model": "paper (the seed paper's closed form)"}
     if spec in ("ctc-pd", "smc-full"):
         from .frontends import smc_full
 
@@ -232,8 +249,8 @@ def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
 def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | None, str]:
     """(HDL controller spec, gains, controller model) of ``robot``'s best controller in ``study_dir/best.json``,
     with the study's gains and model: the study's "smc-cf" (:mod:`armbench.baselines.smc`, with τ_eq) is the HDL's
-    "smc-full", "pd" and "ctc-pd" are themselves; a residual/rl agent is ``policy:RUN``. A best.json written before
-    the study recorded the model gives ``"paper"`` (the model those studies used)."""
+    "smc-full"; "pd", "pid", "ctc-pd", "ctc-pid" and "smc" are themselves; a residual/rl agent is ``policy:RUN``. A
+    best.json written before the study recorded the model gives ``"paper"`` (the model those studies used)."""
     path = study_dir / "best.json"
     if not path.exists():
         raise ValueError(f"best:{study_dir}: no best.json there (written by the study)")
@@ -248,14 +265,15 @@ def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | Non
     entry = best[robot]
     name, kind, run = entry.get("controller"), entry.get("kind"), entry.get("run")
     model = entry.get("model", "paper")
-    hdl_names = {"smc-cf": "smc-full", "pd": "pd", "ctc-pd": "ctc-pd"}
+    hdl_names = {"smc-cf": "smc-full", "pd": "pd", "pid": "pid", "ctc-pd": "ctc-pd", "ctc-pid": "ctc-pid",
+                 "smc": "smc"}
     if name in hdl_names and kind not in ("residual", "rl"):
         return hdl_names[name], dict(entry.get("gains") or {}) or None, model
     if kind in ("residual", "rl") and run:
         return f"policy:{run}", None, model
     raise ValueError(f"best:{study_dir}: the best controller of {robot} is {name!r} (kind {kind!r}), which the HDL "
-                     "generator cannot map; mapped: smc-cf (as smc-full), pd, ctc-pd, and residual/rl policies with a "
-                     "run directory")
+                     "generator cannot map; mapped: smc-cf (as smc-full), pd, pid, ctc-pd, ctc-pid, smc, and "
+                     "residual/rl policies with a run directory")
 
 
 def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = None

@@ -15,10 +15,16 @@ to the node's format with the design's rounding and saturated (:func:`~armbench.
 | ``sin``/``cos``/``tanh`` | a ROM of 2^A entries, A = min(table_bits, wa), addressed by the top A bits of |
 | | a − min_int(a); entry k: f(centre of its bin) quantised to the node's format |
 | ``delay`` | the argument's integer at the previous sample (0 after reset); its format is the argument's |
+| ``state`` | its next value's integer at the previous sample (``init`` quantised, nearest, after reset); a state |
+| | and its next value have one format (the next value's own re-alignment saturates, counted there) |
+| ``select`` | a or b (as c's integer is ≥ 0 or not, i.e. its sign bit), left-shifted to the larger fraction F |
+| ``sign`` | −1, 0 or +1: frac 0, width 2 |
 | ``const`` | the value quantised (nearest) to its format; a constant that saturates is an error |
 | ``input`` | the sample quantised to its format by :meth:`QuantisedDag.quantise_inputs` (saturating, counted) |
 
-Integers are int64 when every raw width is ≤ 62 bits, otherwise Python ints (exact either way).
+Integers are int64 when every raw width is ≤ 62 bits, otherwise Python ints (exact either way). With ``state``
+nodes, the feedback core (:meth:`~armbench.hdl.dag.Dag.state_partition`) is evaluated sample by sample with the
+same integer operations, everything else over all samples at once.
 """
 
 from __future__ import annotations
@@ -38,7 +44,8 @@ DEFAULT_TABLE_BITS = 10
 
 @dataclasses.dataclass
 class GoldenResult:
-    """Integer value of every node (id → (T,) ints), saturations per node, and the final delay state."""
+    """Integer value of every node (id → (T,) ints), saturations per node, and the final register state (delay or
+    state node id → the integer it holds at the sample after the last)."""
 
     values: dict[int, np.ndarray]
     overflows: dict[int, int]
@@ -49,11 +56,13 @@ class QuantisedDag:
     """A :class:`Dag` with a fixed-point format per node: the golden model of the generated hardware.
 
     :param dag: the float graph.
-    :param formats: node id → format, for every node (``delay`` nodes: the argument's format).
+    :param formats: node id → format, for every node (``delay`` nodes: the argument's format; ``state`` nodes: their
+        next value's format).
     :param rounding: the rounding of every re-alignment (``"nearest"`` = round half up, or ``"truncate"``).
     :param table_bits: address bits of the sin/cos/tanh tables.
-    :raises ValueError: a node without a format, a delay whose format differs from its argument's, a constant
-        that does not fit its format, an unknown op.
+    :raises ValueError: a node without a format, a delay whose format differs from its argument's (a state: from its
+        next value's), a state without a next value, a constant or state init that does not fit its format, an
+        unknown op.
     """
 
     def __init__(self, dag: Dag, formats: Mapping[int, FixedFormat], *, rounding: Rounding = "nearest",
@@ -62,6 +71,7 @@ class QuantisedDag:
         if not (isinstance(table_bits, int) and 1 <= table_bits <= 16):
             raise ValueError(f"table_bits must be an int in 1..16, got {table_bits!r}")
         self.dag, self.rounding, self.table_bits = dag, rounding, table_bits
+        self._partition = dag.state_partition()  # raises for a state without a next value
         missing = [i for i in range(len(dag.nodes)) if i not in formats]
         if missing:
             raise ValueError(f"graph {dag.name!r}: no fixed-point format for nodes {missing[:10]}")
@@ -71,6 +81,9 @@ class QuantisedDag:
         self.clamp_ints: dict[int, tuple[int, int]] = {}
         self.tables: dict[int, np.ndarray] = {}
         self.table_shift: dict[int, int] = {}
+        #: state node id → its init value as an integer of its format (the value after reset)
+        self.init_ints: dict[int, int] = {}
+        nexts = dag.state_next
         for i, node in enumerate(dag.nodes):
             f = self.formats[i]
             a = [self.formats[j] for j in node.args]
@@ -100,12 +113,28 @@ class QuantisedDag:
                 if f != a[0]:
                     raise ValueError(f"delay {node_label(dag, i)} must have its argument's format {a[0]}, got {f}")
                 self.raw[i] = f
+            elif node.op == "state":
+                fx = self.formats[nexts[i]]
+                if f != fx:
+                    raise ValueError(f"state {node_label(dag, i)} must have its next value's format {fx} "
+                                     f"({node_label(dag, nexts[i])}), got {f}")
+                ints, over = f.quantise(node.param)
+                if over:
+                    raise ValueError(f"state {node_label(dag, i)}: init {node.param!r} does not fit its format {f}")
+                self.init_ints[i] = int(ints)
+                self.raw[i] = f
+            elif node.op == "select":
+                frac = max(a[1].frac, a[2].frac)
+                self.raw[i] = FixedFormat(max(x.width + frac - x.frac for x in a[1:]), frac)
+            elif node.op == "sign":
+                self.raw[i] = FixedFormat(2, 0)
             elif node.op in TABLE_OPS:
                 self._build_table(i, node.op, a[0], f)
                 self.raw[i] = f
             else:
-                raise ValueError(f"node {node_label(dag, i)}: op {node.op!r} has no fixed-point mapping; "
-                                 f"supported: input const add sub mul neg clamp relu cast sin cos tanh delay output")
+                raise ValueError(f"node {node_label(dag, i)}: op {node.op!r} has no fixed-point mapping; supported: "
+                                 "input const add sub mul neg clamp relu cast sin cos tanh delay state select sign "
+                                 "output")
         self.wide = max(r.width for r in self.raw.values()) > INT64_SAFE_BITS
         self.bounds, self.saturates = self._static_bounds()
 
@@ -137,12 +166,23 @@ class QuantisedDag:
                 raw = (min(max(b[0][0], lo), hi), max(min(b[0][1], hi), lo))
             elif node.op == "relu":
                 raw = (max(b[0][0], 0.0), max(b[0][1], 0.0))
+            elif node.op == "state":  # its next value is built later: anything in its format
+                raw = (f.min_value, f.max_value)
+            elif node.op == "select":
+                if b[0][0] >= 0:  # c never negative: a only
+                    raw = b[1]
+                elif b[0][1] < 0:
+                    raw = b[2]
+                else:
+                    raw = (min(b[1][0], b[2][0]), max(b[1][1], b[2][1]))
+            elif node.op == "sign":
+                raw = (float(np.sign(b[0][0])), float(np.sign(b[0][1])))
             elif node.op in TABLE_OPS:
                 raw = (float(np.min(self.tables[i])) * f.lsb, float(np.max(self.tables[i])) * f.lsb)
             else:  # delay, cast, output
                 raw = b[0]
             # a right shift (rounding or truncating) moves a value by less than one LSB of the target
-            src = self.raw[i].frac if node.op in ("add", "sub", "mul") else (
+            src = self.raw[i].frac if node.op in ("add", "sub", "mul", "select", "sign") else (
                 self.formats[node.args[0]].frac if node.args else f.frac)
             if src > f.frac and f.width <= 52:  # the bounds rounded like the values (monotonic), exact in float64
                 half = 0.5 if self.rounding == "nearest" else 0.0
@@ -188,7 +228,8 @@ class QuantisedDag:
     def evaluate_int(self, input_ints: Mapping[str, object], state: Mapping[int, int] | None = None) -> GoldenResult:
         """Integer value of every node for integer input samples (T,) in time order.
 
-        :param state: delay node id → the integer its argument had at the sample before the first (default 0).
+        :param state: register (delay or state node) id → the integer it holds at the first sample (default: 0 for
+            a delay, the quantised init for a state), i.e. a delay's argument at the sample before the first.
         :raises ValueError: an input integer outside its format.
         """
         self._check_names(input_ints)
@@ -197,48 +238,96 @@ class QuantisedDag:
         length = max(a.shape[0] for a in arrays.values()) if arrays else 1
         values: dict[int, np.ndarray] = {}
         overflows: dict[int, int] = {}
-        new_state: dict[int, int] = {}
         state = dict(state or {})
+        nexts = self.dag.state_next
+        before, core, rest = self._partition
+
+        def first(i: int) -> int:
+            return int(state.get(i, self.init_ints.get(i, 0)))
+
+        for i in before:
+            values[i], overflows[i] = self._node_int(i, values, arrays, length, bits, first(i))
+        if core:  # the feedback loop, one sample at a time (the same integer operations on one sample)
+            samples: dict[int, list[int]] = {i: [] for i in core}
+            current: dict[int, np.ndarray] = {}
+            for i in core:
+                overflows[i] = 0
+            for k in range(length):
+                for i in core:
+                    node = self.dag.nodes[i]
+                    if node.op in ("state", "delay"):
+                        x = nexts[i] if node.op == "state" else node.args[0]
+                        prev = first(i) if k == 0 else (samples[x][k - 1] if x in samples else values[x][k - 1])
+                        v = as_ints(np.array([int(prev)], dtype=object), bits)
+                    else:
+                        step = {j: current[j] if j in current else values[j][k:k + 1] for j in node.args}
+                        v, over = self._node_int(i, step, {}, 1, bits, 0)
+                        overflows[i] += over
+                    current[i] = v
+                    samples[i].append(v[0])
+            values.update({i: as_ints(np.array(samples[i], dtype=object), bits) for i in core})
+        for i in rest:
+            if self.dag.nodes[i].op == "state":
+                head = as_ints(np.array([first(i)], dtype=object), bits)
+                values[i], overflows[i] = as_ints(np.concatenate([head, values[nexts[i]][:-1]]), bits), 0
+            else:
+                values[i], overflows[i] = self._node_int(i, values, arrays, length, bits, first(i))
+        new_state: dict[int, int] = {}
         for i, node in enumerate(self.dag.nodes):
-            f = self.formats[i]
-            a = [values[j] for j in node.args]
-            fa = [self.formats[j] for j in node.args]
-            over = 0
-            if node.op == "input":
-                v = np.broadcast_to(arrays[node.param], (length,)).copy()
-                bad = (v < f.min_int) | (v > f.max_int)
-                if np.any(bad):
-                    raise ValueError(f"input {node.param!r}: integers outside its format {f} "
-                                     f"[{f.min_int}, {f.max_int}]")
-            elif node.op == "const":
-                v = as_ints(np.full(length, self.const_ints[i], dtype=object), bits)
-            elif node.op in ("add", "sub"):
-                frac = self.raw[i].frac
-                x, y = (_shl(a[k], frac - fa[k].frac) for k in range(2))
-                v, over = rescale(x + y if node.op == "add" else x - y, frac, f, self.rounding)
-            elif node.op == "mul":
-                v, over = rescale(a[0] * a[1], self.raw[i].frac, f, self.rounding)
-            elif node.op == "neg":
-                v, over = rescale(-a[0], fa[0].frac, f, self.rounding)
-            elif node.op == "clamp":
-                lo, hi = self.clamp_ints[i]
-                v, over = rescale(clip_ints(a[0], lo, hi)[0], fa[0].frac, f, self.rounding)
-            elif node.op == "relu":
-                v, over = rescale(clip_ints(a[0], 0, None)[0], fa[0].frac, f, self.rounding)
-            elif node.op in TABLE_OPS:
-                addr = (a[0] - fa[0].min_int) >> self.table_shift[i]
-                v = self.tables[i][as_ints(addr, INT64_SAFE_BITS)]
-            elif node.op == "delay":
-                first = as_ints(np.array([state.get(i, 0)], dtype=object), bits)
-                v = np.concatenate([first, a[0][:-1]])
-                new_state[i] = int(a[0][-1])
-            elif node.op in ("output", "cast"):
-                v, over = rescale(a[0], fa[0].frac, f, self.rounding)
-            else:  # pragma: no cover - rejected in __init__
-                raise AssertionError(node.op)
-            values[i] = as_ints(v, bits)
-            overflows[i] = int(over)
-        return GoldenResult(values, overflows, new_state)
+            if node.op == "delay":
+                new_state[i] = int(values[node.args[0]][-1])
+            elif node.op == "state":
+                new_state[i] = int(values[nexts[i]][-1])
+        return GoldenResult({i: values[i] for i in range(len(self.dag.nodes))},
+                            {i: overflows[i] for i in range(len(self.dag.nodes))}, new_state)
+
+    def _node_int(self, i: int, values: Mapping[int, np.ndarray], arrays: Mapping[str, np.ndarray], length: int,
+                  bits: int, first: int) -> tuple[np.ndarray, int]:
+        """(integers, saturations) of node ``i`` (not a state) over ``length`` samples from its arguments'
+        ``values``; ``first``: a delay's value at the first sample."""
+        node = self.dag.nodes[i]
+        f = self.formats[i]
+        a = [values[j] for j in node.args]
+        fa = [self.formats[j] for j in node.args]
+        over = 0
+        if node.op == "input":
+            v = np.broadcast_to(arrays[node.param], (length,)).copy()
+            bad = (v < f.min_int) | (v > f.max_int)
+            if np.any(bad):
+                raise ValueError(f"input {node.param!r}: integers outside its format {f} "
+                                 f"[{f.min_int}, {f.max_int}]")
+        elif node.op == "const":
+            v = as_ints(np.full(length, self.const_ints[i], dtype=object), bits)
+        elif node.op in ("add", "sub"):
+            frac = self.raw[i].frac
+            x, y = (_shl(a[k], frac - fa[k].frac) for k in range(2))
+            v, over = rescale(x + y if node.op == "add" else x - y, frac, f, self.rounding)
+        elif node.op == "mul":
+            v, over = rescale(a[0] * a[1], self.raw[i].frac, f, self.rounding)
+        elif node.op == "neg":
+            v, over = rescale(-a[0], fa[0].frac, f, self.rounding)
+        elif node.op == "clamp":
+            lo, hi = self.clamp_ints[i]
+            v, over = rescale(clip_ints(a[0], lo, hi)[0], fa[0].frac, f, self.rounding)
+        elif node.op == "relu":
+            v, over = rescale(clip_ints(a[0], 0, None)[0], fa[0].frac, f, self.rounding)
+        elif node.op in TABLE_OPS:
+            addr = (a[0] - fa[0].min_int) >> self.table_shift[i]
+            v = self.tables[i][as_ints(addr, INT64_SAFE_BITS)]
+        elif node.op == "delay":
+            v = np.concatenate([as_ints(np.array([first], dtype=object), bits), a[0][:-1]])
+        elif node.op == "select":
+            frac = self.raw[i].frac
+            x, y = (as_ints(_shl(a[k], frac - fa[k].frac), bits) for k in (1, 2))
+            v, over = rescale(np.where(a[0] >= 0, x, y), frac, f, self.rounding)
+        elif node.op == "sign":
+            v, over = rescale(as_ints((a[0] > 0).astype(np.int64) - (a[0] < 0).astype(np.int64), bits), 0, f,
+                              self.rounding)
+        elif node.op in ("output", "cast"):
+            v, over = rescale(a[0], fa[0].frac, f, self.rounding)
+        else:  # pragma: no cover - rejected in __init__
+            raise AssertionError(node.op)
+        return as_ints(v, bits), int(over)
 
     def evaluate(self, inputs: Mapping[str, object]) -> tuple[dict[str, np.ndarray], GoldenResult]:
         """Float inputs → float outputs of the quantised design (and the integer result of every node)."""
@@ -253,21 +342,21 @@ class QuantisedDag:
 
 
 class GoldenStepper:
-    """One sample at a time through the golden model (delay registers kept, reset to 0)."""
+    """One sample at a time through the golden model (registers kept; delays reset to 0, states to their init)."""
 
     def __init__(self, qdag: QuantisedDag):
         self.qdag = qdag
         self.state: dict[int, int] = {}
 
     def step_int(self, input_ints: Mapping[str, int]) -> dict[str, int]:
-        """Output integers for one sample of input integers (input name → int); the delays advance."""
+        """Output integers for one sample of input integers (input name → int); the registers advance."""
         res = self.qdag.evaluate_int({k: [v] for k, v in input_ints.items()}, self.state)
         self.state = res.state
         return {name: int(res.values[i][0]) for name, i in self.qdag.dag.outputs.items()}
 
 
 class FloatStepper:
-    """One sample at a time through the float graph (``Dag.evaluate`` semantics, delay state kept)."""
+    """One sample at a time through the float graph (``Dag.evaluate`` semantics, delay and state registers kept)."""
 
     def __init__(self, dag: Dag):
         self.dag = dag
@@ -275,7 +364,9 @@ class FloatStepper:
         self.reset()
 
     def reset(self) -> None:
-        self.state = {d: 0.0 for d in self._state_inputs}
+        """Every register back to its value after reset: 0 for a delay, ``init`` for a state."""
+        self.state = {d: (float(self.dag.nodes[d].param) if self.dag.nodes[d].op == "state" else 0.0)
+                      for d in self._state_inputs}
 
     def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
         feed = {**{k: float(v) for k, v in inputs.items()},
@@ -286,16 +377,20 @@ class FloatStepper:
 
 
 def split_delays(dag: Dag) -> tuple[Dag, dict[int, str], dict[int, str]]:
-    """A copy of ``dag`` whose delay nodes are inputs and whose delay arguments are extra outputs.
+    """A copy of ``dag`` whose registers (delay and state nodes) are inputs and whose register loads (a delay's
+    argument, a state's next value) are extra outputs: one sample of the copy is one sample of ``dag``.
 
-    :returns: (the new graph, delay id → its input name, delay id → the output name of its argument).
+    :returns: (the new graph, register id → its input name, register id → the output name of what it loads).
+    :raises ValueError: a state without a next value.
     """
+    dag.check_states()
     out = Dag(dag.name + "_split")
     ids: dict[int, int] = {}
     state_in, state_out = {}, {}
+    nexts = dag.state_next
     for i, node in enumerate(dag.nodes):
-        if node.op == "delay":
-            state_in[i] = f"__delay{i}"
+        if node.op in ("delay", "state"):
+            state_in[i] = f"__{node.op}{i}"
             ids[i] = out.input(state_in[i])
         elif node.op == "input":
             ids[i] = out.input(node.param)
@@ -306,9 +401,9 @@ def split_delays(dag: Dag) -> tuple[Dag, dict[int, str], dict[int, str]]:
         else:
             ids[i] = out._add(node.op, tuple(ids[a] for a in node.args), node.param)
     for i, node in enumerate(dag.nodes):
-        if node.op == "delay":
-            state_out[i] = f"__delay{i}_next"
-            out.output(state_out[i], ids[node.args[0]])
+        if node.op in ("delay", "state"):
+            state_out[i] = f"__{node.op}{i}_next"
+            out.output(state_out[i], ids[node.args[0] if node.op == "delay" else nexts[i]])
     return out, state_in, state_out
 
 

@@ -8,6 +8,10 @@ format per node:
   integer bits its range needs plus ``margin_bits``, and the rest as fraction bits;
 - precision-driven (``frac`` given): every signal gets ``frac`` fraction bits and the width its range needs;
 - constants get ``const_width`` bits with as many fraction bits as fit; ``delay`` takes its argument's format;
+- a ``state`` and its next value share one format: the first of them in build order gets it by its own rule (an
+  override of it applies) from the union of their logged ranges and the init, the other takes it;
+- ``sign`` is s2.0 (−1, 0, 1); ``select``, like ``clamp``, ``relu``, ``cast``, ``neg`` and ``output``, keeps no
+  more fraction bits than its arguments have;
 - ``clamp`` and table ops (sin, cos, tanh) use their static bounds ([lo, hi], [−1, 1]), not the log;
 - ``overrides``: node label / input or output name / node id → a :class:`FixedFormat` or a width;
 - a format wider than ``max_width`` → ``ValueError`` naming the signal.
@@ -95,14 +99,42 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
         if node.op == "clamp" and node.args[0] in ranges:
             lo, hi = ranges[node.args[0]]
             ranges[node.args[0]] = (min(lo, node.param[0]), max(hi, node.param[1]))
+    # a state and its next value (and every state loading the same node) share one format: one range for all
+    groups: dict[int, list[int]] = {}  # next value → it and the states loading it
+    for s, x in dag.state_next.items():
+        groups.setdefault(x, [x]).append(s)
+    tied: dict[int, list[int]] = {}  # node → the nodes whose format it shares (itself included)
+    for group in groups.values():
+        known = [ranges[j] for j in group if j in ranges]
+        inits = [dag.nodes[j].param for j in group if dag.nodes[j].op == "state"]
+        if known:
+            span = (min(min(r[0] for r in known), *inits), max(max(r[1] for r in known), *inits))
+            for j in group:
+                ranges[j] = span
+        for j in group:
+            tied[j] = group
     feeds_mul = {j for n in dag.nodes if n.op == "mul" for j in n.args}
     formats: dict[int, FixedFormat] = {}
     for i, node in enumerate(dag.nodes):
         label = node_label(dag, i)
+        leader = next((j for j in tied.get(i, ()) if j in formats), None)
+        if leader is not None:  # a state or next value whose partner already has its format
+            if i in by_id and by_id[i] != formats[leader]:
+                raise ValueError(f"override of {label!r}: a state and its next value share one format, set by "
+                                 f"{node_label(dag, leader)!r} (built first, {formats[leader]}); override that one")
+            formats[i] = formats[leader]
+            continue
+        nxt = dag.nodes[dag.state_next[i]] if node.op == "state" else None
         if node.op == "const":
             f = const_format(node.param, const_width)
+        elif nxt is not None and nxt.op == "const" and i not in by_id and all(
+                not const_format(nxt.param, const_width).quantise(dag.nodes[j].param)[1]
+                for j in tied[i] if dag.nodes[j].op == "state"):
+            f = const_format(nxt.param, const_width)  # loads a constant (a flag): the constant's format, if it fits
         elif node.op == "delay":
             f = formats[node.args[0]]
+        elif node.op == "sign" and i not in by_id:
+            f = FixedFormat(2, 0)
         elif (node.op == "mul" and exact_products and i not in by_id and i not in feeds_mul
               and sum(formats[j].width for j in node.args) <= 2 * width):
             fa, fb = (formats[j] for j in node.args)
@@ -134,10 +166,11 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
                 f = format_for_range(lo, hi, frac, margin)
             else:
                 f = width_format(lo, hi, int(override) if override is not None else w, margin)
-        if node.op in ("clamp", "relu", "cast", "output", "neg") and not isinstance(by_id.get(i), FixedFormat):
-            arg = formats[node.args[0]]
-            if f.frac > arg.frac:  # no more fraction bits than the argument has: they would only be zeros
-                f = FixedFormat(f.width, arg.frac)
+        if (node.op in ("clamp", "relu", "cast", "output", "neg", "select")
+                and not isinstance(by_id.get(i), FixedFormat)):
+            arg_frac = max(formats[j].frac for j in (node.args[1:] if node.op == "select" else node.args))
+            if f.frac > arg_frac:  # no more fraction bits than the arguments have: they would only be zeros
+                f = FixedFormat(f.width, arg_frac)
         if f.width > max_width:
             raise ValueError(f"signal {label!r} ({node.op}) needs {f.width} bits ({f}), more than max_width "
                              f"= {max_width}: its range is {ranges.get(i)}; allow more bits or lower the precision")
@@ -176,6 +209,11 @@ def _exact_full(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> FixedFo
         return FixedFormat(a[0].width + 1, a[0].frac)
     if node.op in ("cast", "output", "relu", "clamp"):  # a clamp's bounds lie inside its argument's format
         return a[0]
+    if node.op == "sign":
+        return FixedFormat(2, 0)
+    if node.op == "select":
+        frac = max(x.frac for x in a[1:])
+        return FixedFormat(max(x.width + frac - x.frac for x in a[1:]), frac)
     if node.op == "mul":
         for k, c in enumerate(node.args):  # by a power of two 2^p (integer 1 in its format): a shift, no growth
             if dag.nodes[c].op == "const" and formats[c].quantise(dag.nodes[c].param)[0] == 1:

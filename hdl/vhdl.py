@@ -9,8 +9,10 @@ The generated entity computes exactly what the golden model computes (same raw w
 - a pipeline: each node is placed in a stage by a timing model (:func:`schedule`, budget from the target clock);
   stage k is computed in the k-th cycle after the strobe edge, and a value read later is taken from its register,
   loaded as the sample passes stage k. The outputs are valid ``LATENCY`` = (last stage + 1) clock cycles after
-  the strobe edge; the ``delay`` registers (the previous sample) are updated on that same edge, so strobes must be
-  at least ``LATENCY + 1`` cycles apart (the control period is 1 ms);
+  the strobe edge; the ``delay`` registers (the previous sample) and the ``state`` registers (each loads its next
+  value) are updated on that same edge, once per sample, so strobes must be at least ``LATENCY + 1`` cycles apart
+  (the control period is 1 ms); reset sets a delay to 0 and a state to its init;
+- ``select`` is a mux on the sign bit of its condition, ``sign`` a zero test and the sign bit (a 2-bit result);
 - a reuse factor R > 1 shares ⌈products / R⌉ multiplier units: each unit computes one product per stage, its
   operands selected by the stage the sample is in (the schedule puts at most that many products in a stage);
 - no vendor primitives; multipliers are ``*`` of ``signed`` (synthesis maps them to DSP blocks).
@@ -29,7 +31,8 @@ from .golden import TABLE_OPS, QuantisedDag
 
 GENERATOR = "armbench.hdl.vhdl"
 GENERATOR_VERSION = "2"
-STABLE_OPS = ("input", "const", "delay")  # held for the whole sample period: read directly, never re-registered
+# held for the whole sample period: read directly, never re-registered
+STABLE_OPS = ("input", "const", "delay", "state")
 TABLE_READ_STAGES = 2  # a table value is read two stages after its own: the block RAM's register, then a fabric one
 # a shared multiplier's result is ready this many stages after its issue: the operands are registered twice and the
 # product twice, so that the registers next to a MULT18X18D are fed by registers (the routing into and out of the
@@ -46,6 +49,7 @@ RESERVED = {
     "transport", "type", "unaffected", "units", "until", "use", "variable", "wait", "when", "while", "with", "xnor",
     "xor", "context", "force", "parameter", "release", "default", "protected", "sequence", "property", "clk", "rst",
     "strobe", "valid", "std_logic", "signed", "unsigned", "integer", "rescale", "clampv", "selectv", "relu",
+    "muxv", "signv",
 }
 
 
@@ -116,6 +120,10 @@ def op_delay(qdag: QuantisedDag, i: int, tm: TimingModel) -> float:
         t += tm.adder(raw.width) + tm.mux
     elif node.op == "relu":
         t += 0.4
+    elif node.op == "select":
+        t += tm.mux / 2  # one LUT level: the condition's sign bit selects
+    elif node.op == "sign":
+        t += tm.mux  # a zero test (LUT tree) and the sign bit
     elif node.op in TABLE_OPS:
         return t + tm.table
     shift = (a[0].frac if node.op in ("neg", "clamp", "relu", "cast", "output") else raw.frac) - f.frac
@@ -347,13 +355,13 @@ def _shared_units(qdag: QuantisedDag, issue: Mapping[int, int]
 
 def _signal_names(dag: Dag, ports_in: Mapping[str, str]) -> dict[int, str]:
     """Node → VHDL name: ``in_<port>`` for an input, ``c<i>`` for a constant, ``d<i>_<label>`` for a delay,
-    ``n<i>[_<label>]`` otherwise."""
+    ``s<i>_<label>`` for a state, ``n<i>[_<label>]`` otherwise."""
     sig = {}
     for i, node in enumerate(dag.nodes):
         label = node_label(dag, i)
         base = f"n{i}" if label == f"n{i}_{node.op}" else f"n{i}_{vhdl_name(label)}"
         sig[i] = {"input": f"in_{ports_in.get(node.param, '')}", "const": f"c{i}",
-                  "delay": f"d{i}_" + vhdl_name(label)}.get(node.op, base)
+                  "delay": f"d{i}_" + vhdl_name(label), "state": f"s{i}_" + vhdl_name(label)}.get(node.op, base)
     return sig
 
 
@@ -368,7 +376,8 @@ def _plan_pipeline(qdag: QuantisedDag, clock_mhz: float, tm: TimingModel, n_unit
     for i, node in enumerate(dag.nodes):
         for j in node.args:
             consumers[j].append(i)
-    ends = [i for i, n in enumerate(dag.nodes) if n.op == "output"] + [n.args[0] for n in dag.nodes if n.op == "delay"]
+    ends = ([i for i, n in enumerate(dag.nodes) if n.op == "output"] + [n.args[0] for n in dag.nodes if n.op == "delay"]
+            + list(dag.state_next.values()))
     last = max((stages[i] for i in ends), default=0)
     # a value is valid during its stage's cycle; a later reader (a later stage, or the outputs and delay registers
     # at the last stage) reads its register, loaded when the sample passes that stage
@@ -394,6 +403,8 @@ def _header_lines(p: _Pipeline, entity: str, clock_mhz: float, reuse: int, n_uni
              "-- Inputs are registered on strobe and held; outputs and the delay registers (previous sample) update on",
              f"-- the edge where valid rises. Strobes must be >= {p.latency + 1} cycles apart. rst: synchronous, "
              "active high.",
+             *(["-- State registers (feedback) load their next values on that edge too, once per sample; rst sets "
+                "them to their init."] if p.dag.state_next else []),
              f"-- Fixed point: two's complement, sN.F = N bits with F fraction bits; rounding {rounding!r}"
              f"{' (add 2^(s-1), shift right)' if rounding == 'nearest' else ' (floor)'}; every narrowing saturates."]
     if n_units is None:
@@ -445,6 +456,28 @@ _SELECT_FUNCTION = """\
     return x;
   end function;
 """
+_MUX_FUNCTION = """\
+  -- a select: a when the condition's sign bit is 0 (c >= 0), else b
+  function muxv(neg : std_logic; a, b : signed) return signed is
+  begin
+    if neg = '1' then
+      return b;
+    end if;
+    return a;
+  end function;
+"""
+_SIGN_FUNCTION = """\
+  -- the sign of x as 2 bits: -1, 0 or +1
+  function signv(x : signed) return signed is
+  begin
+    if x(x'left) = '1' then
+      return to_signed(-1, 2);
+    elsif x = 0 then
+      return to_signed(0, 2);
+    end if;
+    return to_signed(1, 2);
+  end function;
+"""
 _CLAMP_FUNCTION = """\
   function clampv(x, lo, hi : signed) return signed is
   begin
@@ -458,9 +491,12 @@ _CLAMP_FUNCTION = """\
 """
 
 
-def _function_lines(split_clamps: bool) -> list[str]:
-    """The architecture's functions: ``rescale``, ``selectv`` (only with split clamps) and ``clampv``."""
-    parts = [_RESCALE_FUNCTION, *([_SELECT_FUNCTION] if split_clamps else []), _CLAMP_FUNCTION]
+def _function_lines(split_clamps: bool, ops: frozenset[str] = frozenset()) -> list[str]:
+    """The architecture's functions: ``rescale``, ``selectv`` (only with split clamps), ``muxv`` and ``signv`` (only
+    with select and sign nodes, ``ops``) and ``clampv``."""
+    parts = [_RESCALE_FUNCTION, *([_SELECT_FUNCTION] if split_clamps else []),
+             *([_MUX_FUNCTION] if "select" in ops else []), *([_SIGN_FUNCTION] if "sign" in ops else []),
+             _CLAMP_FUNCTION]
     return [line for part in parts for line in (*part.splitlines(), "")]
 
 
@@ -580,6 +616,19 @@ def _split_clamp_lines(p: _Pipeline, i: int) -> list[str]:
             f"  {sig} <= {select};"]
 
 
+def _select_expression(p: _Pipeline, i: int) -> str:
+    """select: a and b aligned to the raw format's fraction bits, the mux on c's sign bit, then re-aligned."""
+    c, a, b = p.dag.nodes[i].args
+    raw, fc = p.qdag.raw[i], p.qdag.formats[c]
+    a_x, b_x = (f"shift_left(resize({p.ref(j, i)}, {raw.width}), {raw.frac - p.qdag.formats[j].frac})" for j in (a, b))
+    return _rescale_call(p, i, f"muxv({p.ref(c, i)}({fc.width - 1}), {a_x}, {b_x})", raw.frac - p.qdag.formats[i].frac)
+
+
+def _sign_expression(p: _Pipeline, i: int) -> str:
+    """sign: −1, 0 or +1 (2 bits, frac 0), re-aligned."""
+    return _rescale_call(p, i, f"signv({p.ref(p.dag.nodes[i].args[0], i)})", -p.qdag.formats[i].frac)
+
+
 def _table_expression(p: _Pipeline, i: int) -> str:
     """sin/cos/tanh: the ROM read at the argument's top bits, offset by its minimum (the sign bit inverted)."""
     j = p.dag.nodes[i].args[0]
@@ -605,6 +654,10 @@ def _datapath_lines(p: _Pipeline) -> list[str]:
             expr = _product_expression(p, i)
         elif node.op in TABLE_OPS:
             expr = _table_expression(p, i)
+        elif node.op == "select":
+            expr = _select_expression(p, i)
+        elif node.op == "sign":
+            expr = _sign_expression(p, i)
         elif node.op in ("neg", "clamp", "relu", "cast", "output"):
             expr = _unary_expression(p, i)
         else:  # pragma: no cover - QuantisedDag rejects other ops
@@ -614,7 +667,7 @@ def _datapath_lines(p: _Pipeline) -> list[str]:
 
 
 def _reset_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
-    """The synchronous reset: every register to 0."""
+    """The synchronous reset: every register to 0, a state to its init."""
     sig = p.sig
     lines = ["        vpipe <= (others => '0');", "        valid_r <= '0';"]
     for i, node in enumerate(p.dag.nodes):
@@ -622,6 +675,9 @@ def _reset_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
             lines.append(f"        {sig[i]}_r <= (others => '0');")
         elif node.op in ("input", "delay"):
             lines.append(f"        {sig[i]} <= (others => '0');")
+        elif node.op == "state":
+            f = p.qdag.formats[i]
+            lines.append(f"        {sig[i]} <= \"{bit_string(p.qdag.init_ints[i], f.width)}\";  -- init {node.param!r}")
         if i in p.twice:
             lines.append(f"        {sig[i]}_rr <= (others => '0');")
         if i in p.compare:
@@ -659,13 +715,15 @@ def _stage_register_lines(p: _Pipeline, ports_in: Mapping[str, str]) -> list[str
 
 
 def _output_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
-    """``valid``, and on the sample's last edge the output registers and the delay registers (next sample's
-    previous values)."""
+    """``valid``, and on the sample's last edge the output registers, the delay registers (next sample's previous
+    values) and the state registers (their next values)."""
     lines = ["        valid_r <= vpipe(LATENCY - 1);",
-             "        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays"]
+             "        if vpipe(LATENCY - 1) = '1' then  -- the sample is through: latch outputs, advance the delays"
+             + (" and states" if p.dag.state_next else "")]
     lines += [f"          out_{port} <= {p.end_ref(p.dag.outputs[name])};" for name, port in ports_out.items()]
     lines += [f"          {p.sig[i]} <= {p.end_ref(node.args[0])};" for i, node in enumerate(p.dag.nodes)
               if node.op == "delay"]
+    lines += [f"          {p.sig[i]} <= {p.end_ref(x)};  -- state: its next value" for i, x in p.dag.state_next.items()]
     return lines + ["        end if;"]
 
 
@@ -697,7 +755,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     lines = [*_header_lines(p, entity, clock_mhz, reuse, n_units, n_mul, n_dsp, dict(parameters or {})),
              *entity_declaration(qdag, entity, ports_in, ports_out),
              f"architecture rtl of {entity} is",
-             *_function_lines(split_clamps=bool(p.compare)),
+             *_function_lines(split_clamps=bool(p.compare), ops=frozenset(qdag.dag.op_counts())),
              f"  constant LATENCY : positive := {p.latency};",
              "  signal vpipe : std_logic_vector(LATENCY - 1 downto 0);",
              *_constant_lines(p),

@@ -1,4 +1,5 @@
-"""The "smc-full" and "ctc-pd" front ends: their float Dags equal the Python controllers and the nominal model."""
+"""The model and joint front ends (smc-full, ctc-pd, pd; with state registers pid, ctc-pid, smc): their float Dags
+equal the Python controllers and the nominal model."""
 
 from __future__ import annotations
 
@@ -91,8 +92,8 @@ def test_op_summary_counts_every_multiply_once():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(surface="pid"), "surface 'pid'"),
-    (dict(switching="sign"), "switching 'sign'"),
+    (dict(surface="pdd"), "unknown surface 'pdd'"),
+    (dict(switching="tanh"), "unknown switching 'tanh'"),
     (dict(joints=3), "joints=3"),
     (dict(trig="horner"), "trig form"),
     (dict(robot="kuka"), "unknown robot"),
@@ -167,7 +168,7 @@ def test_pd_dag_equals_the_controller():
     assert np.all(np.abs(fast - want) <= 3.0**-4 * scale + 1e-9)
     with pytest.raises(ValueError, match="gravity_compensation"):
         pd.build_dag("prob", gains={"gravity_compensation": True})
-    with pytest.raises(ValueError, match="accumulator"):
+    with pytest.raises(ValueError, match="export it as controller .pid."):
         pd.build_dag("prob", gains={"ki": 1.0})
 
 
@@ -203,3 +204,131 @@ def test_export_config_refuses_values_out_of_range(field, value):
 
     with pytest.raises(ValueError, match=field if field not in ("model", "robot") else "unknown"):
         ExportConfig(**{field: value})
+
+
+# -- the front ends with state registers: compared with the Python controllers on a logged closed loop ----------
+def _closed_loop(name: str, robot: str, joints: int, seconds: float = 0.5, **gains):
+    """(input log, the Python controller's torques clipped at the limits (T, joints)) of ``name`` controlling
+    ``robot`` (joints beyond ``joints`` locked) in the nominal scenario; the controller is replayed on the log from
+    a reset, called at t = k·1 ms like the loop did."""
+    from armbench.hdl.sim.plant import JOINT_SIGNALS, run_loop
+
+    model = load_model(robot)
+    n, lim = int(model.n_dof), model.limits.torque
+    ctrl = make_controller(name, model, **gains)
+
+    def vec(x: dict, signal: str) -> np.ndarray:
+        v = np.zeros(n)
+        v[:joints] = [x[f"{signal}{i + 1}"] for i in range(joints)]
+        return v
+
+    def torque(k: int, x: dict) -> np.ndarray:
+        ref = (vec(x, "q_d"), vec(x, "qd_d"), vec(x, "qdd_d"))
+        return np.clip(ctrl.compute(k * 1e-3, vec(x, "q"), vec(x, "qd"), ref), -lim, lim)[:joints]
+
+    calls = []
+
+    def step(x: dict) -> dict:
+        tau = torque(len(calls), x)
+        calls.append(None)
+        return {f"tau{i + 1}": tau[i] for i in range(joints)}
+
+    ctrl.reset()
+    names = [f"{s}{i + 1}" for s in JOINT_SIGNALS for i in range(joints)]
+    _, log = run_loop(step, names, robot=robot, seconds=seconds, joints=joints)
+    log = {k: np.asarray(v) for k, v in log.items()}
+    ctrl.reset()
+    want = np.array([torque(k, {name: v[k] for name, v in log.items()}) for k in range(len(log["q1"]))])
+    return log, want
+
+
+def _law_torques(dag, log: dict, joints: int) -> np.ndarray:
+    out = dag.evaluate({k: log[k] for k in dag.inputs})
+    return np.stack([out[f"tau{i + 1}"] for i in range(joints)], -1)
+
+
+@pytest.mark.parametrize("robot, joints, gains", [
+    ("puma560", 3, {}),
+    ("puma560", 6, {"gravity_compensation": True}),  # Ĝ(q) of the paper model (all joints)
+])
+def test_pid_dag_equals_the_controller_on_a_closed_loop(robot, joints, gains):
+    from armbench.hdl.frontends import pid
+
+    log, want = _closed_loop("pid", robot, joints, **gains)
+    dag = pid.build_dag(robot, gains, joints=joints)
+    assert dag.op_counts()["state"] == joints + 1  # an integral per joint and the first-sample flag
+    got = _law_torques(dag, log, joints)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+    assert (np.abs(want) < 0.999 * load_model(robot).limits.torque[:joints]).mean() > 0.5
+    without = _law_torques(pid.build_dag(robot, {**gains, "ki": 0.0}, joints=joints), log, joints)
+    assert np.abs(without - want).max() > 1e-3  # the integral term matters on this run
+
+
+def test_pid_front_end_refuses_bad_input():
+    from armbench.hdl.frontends import pid
+
+    with pytest.raises(ValueError, match="joints=3"):  # gravity couples all joints
+        pid.build_dag("puma560", {"gravity_compensation": True}, joints=3)
+    with pytest.raises(ValueError, match="closed-form model only"):
+        pid.build_dag("puma560", {"gravity_compensation": True}, model="plant")
+    with pytest.raises(ValueError, match="gravity_compensation must be True or False"):
+        pid.build_dag("puma560", {"gravity_compensation": "yes"})
+    with pytest.raises(ValueError, match="ts must be"):
+        pid.build_dag("puma560", ts=0.0)
+    with pytest.raises(ValueError, match="unknown keys.*lam"):
+        pid.build_dag("puma560", {"lam": 1.0})
+
+
+def test_ctc_pid_dag_equals_the_controller_on_a_closed_loop():
+    from armbench.hdl.frontends import ctc_pid
+
+    log, want = _closed_loop("ctc-pid", "puma560", 6)
+    got = _law_torques(ctc_pid.build_dag("puma560"), log, 6)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+    pd_law = _law_torques(smc_full.build_ctc_dag("puma560", gains={"kp": 70.0, "kv": 15.0}), log, 6)
+    assert np.abs(pd_law - want).max() > 1e-4  # the integral term matters on this run
+
+
+@pytest.mark.parametrize("controller, gains", [
+    ("smc", {}),  # the defaults: surface pd, switching sign
+    ("smc", {"switching": "sat", "phi": 0.01}),
+    ("smc", {"surface": "pid"}),
+    ("smc", {"surface": "pi", "switching": "sat"}),
+    ("smc-cf", {"surface": "pid", "switching": "sign"}),  # smc-full's surfaces and switchings beyond the FPGA's
+])
+def test_smc_dag_equals_the_controller_on_a_closed_loop(controller, gains):
+    from armbench.hdl.frontends import smc
+
+    log, want = _closed_loop(controller, "puma560", 6, **gains)
+    if controller == "smc":
+        dag = smc.build_dag("puma560", gains)
+    else:
+        dag = smc_full.build_dag("puma560", {k: v for k, v in gains.items() if k not in ("surface", "switching")},
+                                 surface=gains["surface"], switching=gains["switching"])
+    ops = dag.op_counts()
+    assert (ops["sign"] > 0) == (gains.get("switching", "sign") == "sign")
+    assert (ops["state"] > 0) == (gains.get("surface", "pd") != "pd")
+    got = _law_torques(dag, log, 6)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("controller", ["pid", "ctc-pid", "smc"])
+def test_export_registers_the_state_front_ends(controller, tmp_path):
+    """export-hdl's name, build_controller and best:STUDY_DIR (the study's name maps to itself)."""
+    import json
+
+    from armbench.hdl.export import CONTROLLERS, ExportConfig, build_controller
+
+    assert controller in CONTROLLERS
+    joints = 2 if controller == "pid" else 6
+    dag, overrides, params = build_controller(ExportConfig(controller=controller, joints=joints, model="paper"))
+    assert params["controller"].startswith(controller) and dag.outputs.keys() == {f"tau{i + 1}" for i in range(joints)}
+    if controller != "smc":
+        assert {v for k, v in overrides.items() if k.startswith("int")} == {32}
+    (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": controller, "kind": "baseline",
+                                                                "model": "paper", "gains": {"kp": 50.0} if
+                                                                controller == "ctc-pid" else {}, "run": None}}))
+    best, _, _ = build_controller(ExportConfig(controller=f"best:{tmp_path}", joints=joints))
+    assert best.name == dag.name
+    if controller == "ctc-pid":  # the study's gains reach the graph
+        assert 50.0 in {n.param for n in best.nodes if n.op == "const"}

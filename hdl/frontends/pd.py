@@ -27,11 +27,10 @@ def pd_gains(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joi
     """Kp (N·m/rad), Kv (N·m·s/rad) per joint (``baselines/gains.yaml`` overridden by ``gains``) and the limits."""
     merged, out = joint_gains(robot, "pd", gains, joints, ("kp", "kv", "ki", "gravity_compensation"), ("kp", "kv"))
     if merged.get("gravity_compensation", False):
-        raise ValueError("pd HDL: gravity_compensation=True is not mapped (Ĝ(q) needs the model's sin/cos "
-                         "terms); export the law without it, or smc-full for a model-based law")
+        raise ValueError("pd HDL: gravity_compensation=True is not in the shift-add pd form; export it as "
+                         "controller 'pid' (its Ĝ(q) lowers the paper model; ki = 0 gives the pd law)")
     if np.any(np.asarray(merged.get("ki", 0.0), dtype=float) != 0):
-        raise ValueError("pd HDL: ki ≠ 0 (PID) is not mapped: the integral needs an accumulator, which a Dag "
-                         "cannot express")
+        raise ValueError("pd HDL: ki ≠ 0 is the PID law; export it as controller 'pid'")
     return out
 
 

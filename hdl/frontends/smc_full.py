@@ -5,6 +5,9 @@ Entry points (for ``armbench export-hdl``)::
     armbench.hdl.frontends.smc_full.build_dag(robot="puma560", gains=None, joints=6, surface="pd",
                                               switching="sat", trig="products") -> Dag
     armbench.hdl.frontends.smc_full.build_ctc_dag(robot="puma560", gains=None, joints=6, trig="products") -> Dag
+    armbench.hdl.frontends.smc_full.sliding_mode_dag(controller, ...) -> Dag   # "smc", "smc-cf": any surface/sw
+    armbench.hdl.frontends.smc_full.computed_torque_dag(controller, ...) -> Dag  # "ctc-pd", "ctc-pid"
+    armbench.hdl.frontends.smc_full.gravity_torque(dag, robot, trig, q_nodes, joints) -> list[int]  # Ĝ(q) alone
     armbench.hdl.frontends.smc_full.dynamics_dag(robot="puma560", trig="products") -> Dag   # M, C·q̇, G alone
     armbench.hdl.frontends.smc_full.op_summary(dag) -> dict                               # multiplier count etc.
 
@@ -17,8 +20,9 @@ The law (:mod:`armbench.baselines.smc`, "smc-cf"), e = q_d − q, ė = q̇_d −
 Ka·sat(S/φ) is built as (Ka/φ)·clamp(S, −φ, φ): the same value with one multiply less. "ctc-pd"
 (:mod:`armbench.baselines.ctc`): τ = M̂(q)(q̈_d + Kv ė + Kp e) + Ĉ q̇ + Ĝ, clamped likewise.
 
-Graph inputs, per joint i = 1..n (all measured or reference samples of one control period; no state is kept,
-the velocity is measured, so the graph has no ``delay``): ``q_d{i}``, ``qd_d{i}``, ``qdd_d{i}`` (reference
+Graph inputs, per joint i = 1..n (all measured or reference samples of one control period; the velocity is
+measured, so the graph has no ``delay``; the only registers are the integrals ∫e of the "pi"/"pid" surfaces and of
+"ctc-pid", ``state`` nodes): ``q_d{i}``, ``qd_d{i}``, ``qdd_d{i}`` (reference
 position, velocity, acceleration), ``q{i}``, ``qd{i}`` (measured position, velocity). Outputs ``tau{i}`` (N·m).
 Inputs the law does not use are still declared, so every robot has the same 5n ports.
 
@@ -46,6 +50,8 @@ from typing import Any
 import numpy as np
 import sympy as sp
 from armbench.hdl.dag import Dag
+
+from .smc_cf import SAMPLE_TIME
 
 TRIG_FORMS = ("products", "sums")
 JOINT_INPUTS = ("q_d", "qd_d", "qdd_d", "q", "qd")
@@ -306,44 +312,133 @@ def check_model(model: str, controller: str) -> None:
                          f"<= 0.14 % on the PUMA 560 and 13-58 % on the P-Rob")
 
 
+def gravity_torque(dag: Dag, robot: str, trig: str, q_nodes: Sequence[int], joints: int) -> list[int]:
+    """Nodes of Ĝ(q) (N·m), one per joint, of ``robot``'s nominal closed-form model, from the position nodes
+    ``q_nodes`` (all joints: gravity couples them).
+
+    :raises ValueError: ``joints`` is not the robot's number of joints."""
+    from armbench.envs.dynamics import load_model
+
+    _check_joints(load_model(robot), joints)
+    q, _, _, _, G = _model_expressions(robot, trig)
+    return _Lowering(dag, dict(zip(q, q_nodes, strict=True))).lower_all(list(G))
+
+
+def sliding_mode_dag(controller: str, robot: str = "puma560", gains: Mapping[str, Any] | None = None,
+                     joints: int = 6, surface: str | None = None, switching: str | None = None,
+                     trig: str = "products", model: str = "paper", ts: float = SAMPLE_TIME,
+                     name: str | None = None) -> Dag:
+    """Seed 000's SMC law (:class:`armbench.baselines.smc.SlidingModeController`) of registry controller
+    ``controller`` ("smc": Kb = 0, or "smc-cf") on ``robot``'s nominal model, as a :class:`Dag`::
+
+        S = λ e + ė  |  λ e + (λ/2)² ∫e  |  λ e + ė + (λ/2)² ∫e          (surface "pd" | "pi" | "pid"; rad/s)
+        q̈_r = q̈_d + λ ė  (+ (λ/2)² e with an integral)                   (rad/s²)
+        τ = clamp(M̂ q̈_r + Ĉ q̇ + Ĝ + K sw(S) + Kb S, ± the torque limits)   (N·m)
+
+    sw(S) = sign(S) (``"sign"``: K·sign(S), a product by −1, 0 or 1) or sat(S/φ) (``"sat"``, built as
+    (K/φ)·clamp(S, −φ, φ): the same value with one multiply less). ∫e is a state register stepped by ``ts`` (s), the
+    first sample after reset not integrating (:func:`armbench.hdl.frontends.pid.integrator`).
+
+    :param surface, switching: None = the controller's default (gains.yaml, then ``gains``); else they win.
+    :param model: the controller's model: only ``"paper"`` (module docstring).
+    """
+    from armbench.baselines import make_controller
+    from armbench.envs.dynamics import load_model
+
+    from .pid import first_sample_flag, integrator
+
+    check_model(model, controller if name is None else name)
+    options = {k: v for k, v in (("surface", surface), ("switching", switching)) if v is not None}
+    robot_model = load_model(robot)
+    n = _check_joints(robot_model, joints)
+    ctrl = make_controller(controller, robot_model, **{**dict(gains or {}), **options})
+    lam, k, kb, phi = ctrl.lam, ctrl.k, ctrl.kb, ctrl.switch.phi
+    surface, switching = ctrl.surface, ctrl.switch.kind
+    ki = (0.5 * lam) ** 2  # (λ/2)², 1/s², as the controller computes it
+    limit = robot_model.limits.torque
+    dag = Dag(name or f"{controller.replace('-', '_')}_{robot}_{surface}_{switching}")
+    x = _declare_inputs(dag, n)
+    e = [dag.sub(x["q_d"][i], x["q"][i]) for i in range(n)]
+    ed = [dag.sub(x["qd_d"][i], x["qd"][i]) for i in range(n)]
+    acc = [dag.add(x["qdd_d"][i], _scale(dag, ed[i], float(lam[i]))) for i in range(n)]
+    if surface == "pd":
+        s = [dag.add(_scale(dag, e[i], float(lam[i])), ed[i]) for i in range(n)]
+    else:
+        first = first_sample_flag(dag)
+        s = []
+        for i in range(n):
+            integral = integrator(dag, e[i], first, ts, f"int{i + 1}")
+            acc[i] = dag.add(acc[i], _scale(dag, e[i], float(ki[i])))
+            si = dag.add(_scale(dag, e[i], float(lam[i])), _scale(dag, dag.set_label(dag.cast(integral),
+                                                                                     f"int{i + 1}_n"), float(ki[i])))
+            s.append(dag.add(si, ed[i]) if surface == "pid" else si)
+    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], acc)
+    for i in range(n):
+        if switching == "sign":
+            sw = _scale(dag, dag.sign(s[i]), float(k[i]))
+        else:
+            sw = _scale(dag, dag.clamp(s[i], -float(phi[i]), float(phi[i])), float(k[i] / phi[i]))
+        robust = dag.add(sw, _scale(dag, s[i], float(kb[i]))) if kb[i] != 0 else sw
+        tau = dag.add(tau_model[i], robust)
+        dag.output(f"tau{i + 1}", dag.clamp(tau, -float(limit[i]), float(limit[i])))
+    return dag
+
+
 def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, joints: int = 6,
               surface: str = "pd", switching: str = "sat", trig: str = "products", model: str = "paper") -> Dag:
     """The complete "smc-cf" law (module docstring) of ``robot`` with its nominal model, as a :class:`Dag`.
 
     :param gains: overrides of the default "smc-cf" gains (``lam``, ``ka``, ``kb``, ``phi``; gains.yaml).
     :param joints: must be the robot's number of joints (the model couples them all).
-    :param surface: only ``"pd"`` (the integral of "pi"/"pid" needs an accumulator, which a Dag cannot express).
-    :param switching: only ``"sat"`` (sgn(S) needs a sign op the Dag does not have).
+    :param surface: ``"pd"`` (seed 000's FPGA design), ``"pi"`` or ``"pid"`` (∫e in a state register).
+    :param switching: ``"sat"`` (seed 000 eq 136, the FPGA's boundary-layer sgn) or ``"sign"``.
     :param trig: ``"products"`` or ``"sums"`` (module docstring).
+    :param model: the controller's model: only ``"paper"`` (module docstring).
+    """
+    default = surface == "pd" and switching == "sat"
+    return sliding_mode_dag("smc-cf", robot, gains, joints, surface, switching, trig, model,
+                            name=f"smc_full_{robot}" + ("" if default else f"_{surface}_{switching}"))
+
+
+def computed_torque_dag(controller: str, robot: str = "puma560", gains: Mapping[str, Any] | None = None,
+                        joints: int = 6, trig: str = "products", model: str = "paper",
+                        ts: float = SAMPLE_TIME) -> Dag:
+    """Computed torque (:class:`armbench.baselines.ctc.ComputedTorqueController`) of registry controller
+    ``controller`` ("ctc-pd" or "ctc-pid") as a :class:`Dag`::
+
+        τ = clamp(M̂(q)(q̈_d + Kv ė + Kp e + Ki ∫e) + Ĉ q̇ + Ĝ, ± the torque limits)   (N·m)
+
+    ∫e (rad·s) is a state register stepped by ``ts`` (s), the first sample after reset not integrating
+    (:func:`armbench.hdl.frontends.pid.integrator`); joints with Ki = 0 have none.
+
+    :param gains: overrides of the controller's default gains (``kp`` 1/s², ``kv`` 1/s, ``ki`` 1/s³).
     :param model: the controller's model: only ``"paper"`` (module docstring).
     """
     from armbench.baselines import make_controller
     from armbench.envs.dynamics import load_model
 
-    check_model(model, "smc-full")
-    if surface != "pd":
-        raise ValueError(f"surface {surface!r} is not supported by the HDL front end: its integral ∫e needs an "
-                         f"accumulator state; accepted: 'pd'")
-    if switching != "sat":
-        raise ValueError(f"switching {switching!r} is not supported by the HDL front end (sgn(S) has no Dag op); "
-                         f"accepted: 'sat' (seed 000 eq 136, the FPGA's boundary-layer sgn)")
-    model = load_model(robot)
-    n = _check_joints(model, joints)
-    ctrl = make_controller("smc-cf", model, **{**dict(gains or {}), "surface": surface, "switching": switching})
-    lam, ka, kb, phi = ctrl.lam, ctrl.ka, ctrl.kb, ctrl.switch.phi
-    limit = model.limits.torque
-    dag = Dag(f"smc_full_{robot}")
+    from .pid import first_sample_flag, integrator
+
+    check_model(model, controller)
+    robot_model = load_model(robot)
+    n = _check_joints(robot_model, joints)
+    ctrl = make_controller(controller, robot_model, **dict(gains or {}))
+    limit = robot_model.limits.torque
+    dag = Dag(f"{controller.replace('-', '_')}_{robot}")
     x = _declare_inputs(dag, n)
-    e = [dag.sub(x["q_d"][i], x["q"][i]) for i in range(n)]
-    ed = [dag.sub(x["qd_d"][i], x["qd"][i]) for i in range(n)]
-    s = [dag.add(_scale(dag, e[i], float(lam[i])), ed[i]) for i in range(n)]
-    acc = [dag.add(x["qdd_d"][i], _scale(dag, ed[i], float(lam[i]))) for i in range(n)]
-    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], acc)
+    first = first_sample_flag(dag) if np.any(ctrl.ki > 0) else None
+    v = []
     for i in range(n):
-        sw = _scale(dag, dag.clamp(s[i], -float(phi[i]), float(phi[i])), float(ka[i] / phi[i]))
-        robust = dag.add(sw, _scale(dag, s[i], float(kb[i]))) if kb[i] != 0 else sw
-        tau = dag.add(tau_model[i], robust)
-        dag.output(f"tau{i + 1}", dag.clamp(tau, -float(limit[i]), float(limit[i])))
+        e = dag.sub(x["q_d"][i], x["q"][i])
+        ed = dag.sub(x["qd_d"][i], x["qd"][i])
+        vi = dag.add(dag.add(x["qdd_d"][i], _scale(dag, ed, float(ctrl.kv[i]))), _scale(dag, e, float(ctrl.kp[i])))
+        if ctrl.ki[i] > 0:
+            integral = integrator(dag, e, first, ts, f"int{i + 1}")
+            vi = dag.add(vi, _scale(dag, dag.set_label(dag.cast(integral), f"int{i + 1}_n"), float(ctrl.ki[i])))
+        v.append(vi)
+    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], v)
+    for i in range(n):
+        dag.output(f"tau{i + 1}", dag.clamp(tau_model[i], -float(limit[i]), float(limit[i])))
     return dag
 
 
@@ -354,26 +449,7 @@ def build_ctc_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None
     :param gains: overrides of the default "ctc-pd" gains (``kp`` 1/s², ``kv`` 1/s).
     :param model: the controller's model: only ``"paper"`` (module docstring).
     """
-    from armbench.baselines import make_controller
-    from armbench.envs.dynamics import load_model
-
-    check_model(model, "ctc-pd")
-    model = load_model(robot)
-    n = _check_joints(model, joints)
-    ctrl = make_controller("ctc-pd", model, **dict(gains or {}))
-    limit = model.limits.torque
-    dag = Dag(f"ctc_pd_{robot}")
-    x = _declare_inputs(dag, n)
-    v = []
-    for i in range(n):
-        e = dag.sub(x["q_d"][i], x["q"][i])
-        ed = dag.sub(x["qd_d"][i], x["qd"][i])
-        v.append(dag.add(dag.add(x["qdd_d"][i], _scale(dag, ed, float(ctrl.kv[i]))),
-                         _scale(dag, e, float(ctrl.kp[i]))))
-    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], v)
-    for i in range(n):
-        dag.output(f"tau{i + 1}", dag.clamp(tau_model[i], -float(limit[i]), float(limit[i])))
-    return dag
+    return computed_torque_dag("ctc-pd", robot, gains, joints, trig, model)
 
 
 def dynamics_dag(robot: str = "puma560", trig: str = "products") -> Dag:
@@ -435,5 +511,5 @@ def reference_inputs(robot: str, n_samples: int, seed: int = 0, *, error: float 
     return out
 
 
-__all__ = ["JOINT_INPUTS", "TRIG_FORMS", "build_ctc_dag", "build_dag", "dynamics_dag", "op_summary",
-           "reference_inputs"]
+__all__ = ["JOINT_INPUTS", "TRIG_FORMS", "build_ctc_dag", "build_dag", "computed_torque_dag", "dynamics_dag",
+           "gravity_torque", "op_summary", "reference_inputs", "sliding_mode_dag"]
