@@ -53,10 +53,14 @@ def register(sub: Any) -> None:
     p.add_argument("--gain-digits", type=non_negative_int, default=4,
                    help="smc-cf: folded gains rounded to at most this many signed powers of two and built from "
                         "shifts and adds (default 4); 0 = exact 18-bit gains on multipliers")
-    p.add_argument("--architecture", default="auto", choices=["auto", "carry-save", "pipeline"],
-                   help="smc-cf's shift-add form as the 4-cycle carry-save pipeline (hdl/carry_save.py) or as the "
-                        "generic pipeline scheduled for --clock-mhz (hdl/vhdl.py); auto = carry-save where it "
-                        "applies (smc-cf with gain digits), pipeline otherwise (default auto)")
+    p.add_argument("--architecture", default="auto", choices=["auto", "sequential", "carry-save", "pipeline"],
+                   help="sequential: the graph as a program on the fewest shared ALUs that meet --latency-budget-us "
+                        "(hdl/sequential.py; smallest area); carry-save: smc-cf's shift-add form as a 4-cycle "
+                        "pipeline (hdl/carry_save.py); pipeline: fully parallel, scheduled for --clock-mhz "
+                        "(hdl/vhdl.py); auto = carry-save where it applies (smc-cf with gain digits), pipeline "
+                        "otherwise (default auto)")
+    p.add_argument("--latency-budget-us", dest="latency_budget_us", type=positive_float, default=10.0,
+                   help="the sequential architecture's latency budget, µs (default 10: 1 %% of a 1 ms period)")
     p.add_argument("--placer", default=None, choices=list(NEXTPNR_PLACERS),
                    help="nextpnr's placer (default: static for the carry-save smc-cf, which it places at 164–166 "
                         "MHz against heap's 125; nextpnr's own, heap, otherwise)")
@@ -109,6 +113,7 @@ def _export_hdl(args: argparse.Namespace) -> int:
                        input_width=args.input_width, width=args.width, output_width=args.output_width,
                        max_width=args.max_width, rounding=args.rounding, vectors=args.vectors,
                        gain_digits=args.gain_digits or None, architecture=args.architecture,
+                       latency_budget_us=args.latency_budget_us,
                        closed_loop_seconds=args.seconds, seed=args.seed, simulate=not args.no_sim,
                        synth=not args.no_synth, placer=args.placer)
     check_output_dir(cfg.out)

@@ -32,7 +32,7 @@ from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
 CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "policy:PATH", "best:STUDY_DIR")
-ARCHITECTURES = ("auto", "carry-save", "pipeline")
+ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
 # the carry-save form's golden model keeps every sum exact (up to ~50 bits for the defaults); its hardware vectors
 # are checked against ExportConfig.max_width instead (armbench.hdl.carry_save.plan_joints)
 CARRY_SAVE_GOLDEN_MAX_WIDTH = 96
@@ -62,9 +62,13 @@ class ExportConfig:
     #: smc-cf and pd: gains rounded to at most this many signed powers of two, products as shift-add trees
     #: (no multipliers); None = exact 18-bit gains on multipliers
     gain_digits: int | None = 4
-    #: "carry-save" (:mod:`armbench.hdl.carry_save`: 4 cycles, smc-cf's shift-add form only), "pipeline"
-    #: (:mod:`armbench.hdl.vhdl`: stages scheduled for ``clock_mhz``), "auto" = carry-save where it applies
+    #: "sequential" (:mod:`armbench.hdl.sequential`: the graph as a program on the fewest shared ALUs that meet
+    #: ``latency_budget_us`` at ``clock_mhz``), "carry-save" (:mod:`armbench.hdl.carry_save`: 4 cycles, smc-cf's
+    #: shift-add form only), "pipeline" (:mod:`armbench.hdl.vhdl`: stages scheduled for ``clock_mhz``), "auto" =
+    #: carry-save where it applies, pipeline otherwise
     architecture: str = "auto"
+    #: the sequential architecture's latency budget, µs (1 % of a 1 ms control period by default)
+    latency_budget_us: float = 10.0
     exact_products: bool = True
     clock_mhz: float = 150.0
     reuse: int = 1
@@ -105,6 +109,7 @@ class ExportConfig:
              "None (exact gains) or an integer >= 1"),
             ("architecture", self.architecture in ARCHITECTURES, f"one of {ARCHITECTURES}"),
             ("clock_mhz", positive(self.clock_mhz), "a finite number > 0 (MHz)"),
+            ("latency_budget_us", positive(self.latency_budget_us), "a finite number > 0 (µs)"),
             ("reuse", is_integer(self.reuse) and self.reuse >= 1, "an integer >= 1"),
             ("vectors", is_integer(self.vectors) and self.vectors >= 1, "an integer >= 1"),
             ("closed_loop_seconds", positive(self.closed_loop_seconds), "a finite number > 0 (s)"),
@@ -215,11 +220,21 @@ def nodsp_of(qdag: QuantisedDag, cfg: ExportConfig) -> bool:
     LUTs close faster than MULT18X18D."""
     from .vhdl import constant_products
 
-    return cfg.reuse == 1 and (architecture_of(cfg) == "carry-save" or constant_products(qdag))
+    arch = architecture_of(cfg)
+    return cfg.reuse == 1 and arch != "sequential" and (arch == "carry-save" or constant_products(qdag))
 
 
 def generate(qdag: QuantisedDag, cfg: ExportConfig, parameters: Mapping[str, Any] | None = None) -> VhdlDesign:
     """The VHDL of ``qdag`` in ``cfg``'s architecture (see :func:`architecture_of`)."""
+    if architecture_of(cfg) == "sequential":
+        from .sequential import choose_units, generate_sequential_vhdl
+
+        if cfg.reuse != 1:
+            raise ValueError(f"the sequential architecture shares its units by itself: reuse must be 1, got "
+                             f"{cfg.reuse}")
+        units = choose_units(qdag, cfg.latency_budget_us, cfg.clock_mhz)
+        return generate_sequential_vhdl(qdag, qdag.dag.name, clock_mhz=cfg.clock_mhz, units=units,
+                                        parameters=parameters, latency_budget_us=cfg.latency_budget_us)
     if architecture_of(cfg) == "carry-save":
         from .carry_save import generate_carry_save_vhdl
 

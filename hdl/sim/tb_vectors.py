@@ -39,7 +39,8 @@ def read_result(path: str | Path) -> dict[str, np.ndarray]:
 try:  # the module is imported by pytest too (for write_vectors); cocotb only exists inside the simulator run
     import cocotb
     from cocotb.clock import Clock
-    from cocotb.triggers import ClockCycles, FallingEdge, ReadOnly, RisingEdge
+    from cocotb.triggers import ClockCycles, FallingEdge, First, ReadOnly, RisingEdge, Timer
+    from cocotb.utils import get_sim_time
 except ImportError:  # pragma: no cover
     cocotb = None
 
@@ -60,16 +61,18 @@ if cocotb is not None:
             port.value = int(v)
         dut.strobe.value = 1
         await RisingEdge(dut.clk)  # the strobe edge: inputs registered
+        t0 = get_sim_time("ns")
         dut.strobe.value = 0
-        for cycle in range(1, latency + 1):
-            await RisingEdge(dut.clk)
-            await ReadOnly()
-            if dut.valid.value == 1:
-                if cycle != latency:
-                    raise AssertionError(f"valid rose {cycle} cycles after the strobe, expected {latency}")
-                break
-        else:
+        # wait in the simulator for valid's rising edge (no Python at every cycle: the sequential designs take
+        # hundreds of cycles per sample), then check it came exactly ``latency`` clock edges after the strobe's
+        edge = RisingEdge(dut.valid)
+        fired = await First(edge, Timer((latency + 1) * CLOCK_NS, unit="ns"))
+        cycles = (get_sim_time("ns") - t0) / CLOCK_NS
+        if fired is not edge:
             raise AssertionError(f"valid did not rise within {latency} cycles")
+        if cycles != latency:
+            raise AssertionError(f"valid rose {cycles:g} cycles after the strobe, expected {latency}")
+        await ReadOnly()
         out = [p.value.to_signed() for p in out_ports]
         # leave the read-only phase at the falling edge, so that the next strobe is registered at the next rising
         # edge: strobes latency + 1 cycles apart, the closest the generated designs allow

@@ -1,0 +1,139 @@
+"""The sequential (time-multiplexed) HDL architecture per controller: ALUs for a latency budget, latency, and (with
+``--synth``) its synthesis figures against the fully parallel pipeline of the same graph (ECP5, nextpnr-ecp5 Fmax).
+
+    .venv/bin/python benchmarks/bench_hdl_sequential.py [--budget-us 10] [--clock-mhz 100]
+        [--controllers smc-cf,pd,smc-full,ctc-pd] [--synth] [--no-pipeline] [--out build/bench_hdl_sequential]
+
+Targets: smc-cf (6 joints, gains to 4 signed digits) ≤ 1,000 LUT4-equivalents and 0 MULT18X18D within the budget;
+smc-full (6 joints) fits an LFE5U-25F (24,288 LUT4, 28 MULT18X18D, 56 DP16KD) within the budget. The budget is
+checked at the clock nextpnr reached (Fmax), and at ``--clock-mhz`` without synthesis.
+
+LUT4-equivalents: LUT4 cells + 2 per CCU2C (a carry cell is two LUT4s and their carry logic) + 4 per
+TRELLIS_DPR16X4 (a 16×4 LUT RAM occupies the four LUT4s of two slices); the slices' PFUMX/L6MUX21 wide-function
+multiplexers are not counted (they are not LUTs). nextpnr's own count of used LUT4 sites (TRELLIS_COMB) is printed
+beside it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import time
+from pathlib import Path
+
+from armbench.hdl.export import ExportConfig, build_controller, nodsp_of, quantise
+from armbench.hdl.sequential import choose_units, generate_sequential_vhdl, sequential_latency
+from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
+from armbench.hdl.vhdl import generate_vhdl
+
+CONTROLLERS = ("smc-cf", "pd", "smc-full", "ctc-pd")
+LFE5U_25F = {"luts": 24_288, "mult18": 28, "dp16kd": 56}
+SMC_CF_MAX_LUT4 = 1_000
+
+
+def golden_model(controller: str, joints: int = 6):
+    """The controller's golden model as the export builds it (pipeline formats; the paper model for the
+    model-based laws)."""
+    model = "paper" if controller in ("smc-full", "ctc-pd") else "plant"
+    cfg = ExportConfig(controller=controller, joints=joints, range_seconds=3.0, architecture="pipeline", model=model)
+    dag, overrides, _ = build_controller(cfg)
+    qdag, _, _ = quantise(dag, cfg, overrides)
+    return qdag, cfg
+
+
+def lut4_equivalents(cells: dict[str, int]) -> int:
+    """LUT4 + 2·CCU2C + 4·TRELLIS_DPR16X4 (see the module docstring)."""
+    return cells.get("LUT4", 0) + 2 * cells.get("CCU2C", 0) + 4 * cells.get("TRELLIS_DPR16X4", 0)
+
+
+def nextpnr_comb(log_dir: Path) -> int | None:
+    """nextpnr's count of used TRELLIS_COMB (LUT4 sites) from its log, or None."""
+    log = Path(log_dir) / "nextpnr.log"
+    if not log.exists():
+        return None
+    found = re.findall(r"TRELLIS_COMB:\s+(\d+)/", log.read_text(errors="replace"))
+    return int(found[-1]) if found else None
+
+
+def synth_row(text: str, entity: str, latency: int, out: Path, clock_mhz: float, nodsp: bool) -> dict:
+    """Synthesise one design; its figures with LUT4-equivalents and the latency in µs at Fmax."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"{entity}.vhd"
+    path.write_text(text)
+    t0 = time.perf_counter()
+    syn = synthesise([path], entity, out / "synth", target_mhz=clock_mhz, nodsp=nodsp, timeout=7200)
+    row = {**syn.as_dict(), "lut4_eq": lut4_equivalents(syn.cells), "dp16kd": syn.cells.get("DP16KD", 0),
+           "comb": nextpnr_comb(out / "synth"), "latency_cycles": latency, "seconds": time.perf_counter() - t0}
+    row["latency_us"] = latency / syn.fmax_mhz if syn.fmax_mhz else None
+    return row
+
+
+def target(controller: str, row: dict, budget_us: float) -> str:
+    """"met"/"missed" against the controller's target (see the module docstring); "" for the others."""
+    lat = row.get("latency_us")
+    in_budget = lat is not None and lat <= budget_us
+    if controller == "smc-cf":
+        ok = row["lut4_eq"] <= SMC_CF_MAX_LUT4 and row["mult18"] == 0 and in_budget
+        return f"≤ {SMC_CF_MAX_LUT4} LUT4-eq, 0 MULT18, ≤ {budget_us:g} µs: {'met' if ok else 'missed'}"
+    if controller == "smc-full":
+        ok = (row["lut4_eq"] <= LFE5U_25F["luts"] and row["mult18"] <= LFE5U_25F["mult18"]
+              and row["dp16kd"] <= LFE5U_25F["dp16kd"] and in_budget)
+        return f"fits LFE5U-25F, ≤ {budget_us:g} µs: {'met' if ok else 'missed'}"
+    return ""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--budget-us", type=float, default=10.0, help="latency budget, µs (default 10)")
+    ap.add_argument("--clock-mhz", type=float, default=100.0, help="clock for choosing the units and for nextpnr")
+    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--synth", action="store_true", help="synthesise (slow: nextpnr under WebAssembly)")
+    ap.add_argument("--no-pipeline", action="store_true", help="with --synth: skip the pipeline architecture")
+    ap.add_argument("--out", default="build/bench_hdl_sequential")
+    args = ap.parse_args()
+    rows = []
+    for controller in args.controllers.split(","):
+        qdag, cfg = golden_model(controller)
+        units = choose_units(qdag, args.budget_us, args.clock_mhz)
+        lat = sequential_latency(qdag, units, latency_budget_us=args.budget_us, clock_mhz=args.clock_mhz)
+        print(f"{controller}: {len(qdag.dag.nodes)} nodes; {units} ALU(s) for {args.budget_us:g} µs at "
+              f"{args.clock_mhz:g} MHz; the design (cheapest schedule within the budget): {lat} cycles = "
+              f"{lat / args.clock_mhz:.2f} µs; shortest schedules: 1 unit {sequential_latency(qdag, 1)}, "
+              f"2: {sequential_latency(qdag, 2)}, 4: {sequential_latency(qdag, 4)} cycles", flush=True)
+        if not args.synth:
+            continue
+        name = controller.replace("-", "_")
+        design = generate_sequential_vhdl(qdag, f"{name}_seq", clock_mhz=args.clock_mhz, units=units,
+                                          latency_budget_us=args.budget_us)
+        row = synth_row(design.text, design.entity, design.latency, Path(args.out) / controller / "sequential",
+                        args.clock_mhz, nodsp=False)
+        rows.append((controller, f"sequential ({units} ALU)", row))
+        print(f"  sequential: {row['lut4_eq']} LUT4-eq, {row['mult18']} MULT18X18D, Fmax {row['fmax_mhz']} MHz",
+              flush=True)
+        if args.no_pipeline:
+            continue
+        for reuse in (1, 2, 3, 4, 6, 8):  # the pipeline: the smallest reuse factor that fits the LFE5U-45F
+            pipe = generate_vhdl(qdag, f"{name}_pipe", clock_mhz=args.clock_mhz, reuse=reuse)
+            if pipe.dsp_estimate <= ECP5_45F_MULT18:
+                break
+        nodsp = nodsp_of(qdag, cfg)  # products by constants in LUTs at reuse 1, as the export does
+        row = synth_row(pipe.text, pipe.entity, pipe.latency, Path(args.out) / controller / "pipeline",
+                        args.clock_mhz, nodsp=nodsp and reuse == 1)
+        rows.append((controller, f"pipeline (reuse {reuse})", row))
+    if rows:
+        print()
+        print("| controller | architecture | LUT4-eq | (LUT4 + CCU2C + DPR16X4) | nextpnr LUT4 sites | FF | MULT18X18D "
+              "| DP16KD | Fmax (MHz) | latency (cycles) | latency (µs) at Fmax | target |")
+        print("|---" * 12 + "|")
+        for controller, arch, r in rows:
+            c = r["cells"]
+            lat_us = f"{r['latency_us']:.3f}" if r["latency_us"] else "—"
+            fmax = f"{r['fmax_mhz']:.1f}" if r["fmax_mhz"] else "—"
+            print(f"| {controller} | {arch} | {r['lut4_eq']} | ({c.get('LUT4', 0)} + {c.get('CCU2C', 0)} + "
+                  f"{c.get('TRELLIS_DPR16X4', 0)}) | {r['comb'] or '—'} | {r['flip_flops']} | {r['mult18']} | "
+                  f"{r['dp16kd']} | {fmax} | {r['latency_cycles']} | {lat_us} | "
+                  f"{target(controller, r, args.budget_us) if arch.startswith('seq') else ''} |")
+
+
+if __name__ == "__main__":
+    main()
