@@ -267,7 +267,7 @@ def register(sub: Any) -> None:
     train.add_argument("--observation", choices=["scaled", "raw"],
                        help="observation: scaled (fixed scales, default) or raw (SI units, VecNormalize)")
     train.add_argument("--reward", choices=["log", "quadratic"],
-                       help="tracking reward: log (-log(1 + (e/e0)^2), default) or quadratic (-100 e^2)")
+                       help="tracking reward: log (-log(1 + mean (e/e0)^2), default) or quadratic (-100 e^2)")
     train.add_argument("--error-scale", dest="error_scale", type=positive_float,
                        help="e0 of the log reward, rad (default 1e-4)")
     train.add_argument("--out", required=True, help="run folder, e.g. runs/puma-ctc-sac")

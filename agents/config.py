@@ -128,7 +128,7 @@ class TrainConfig:
     :param gate_integral_time: T_i of the gate's integral term, s (0: the gate sees |e| alone).
     :param observation: ``"scaled"`` (fixed scales, no running statistics) or ``"raw"`` (SI units and phase,
         VecNormalize).
-    :param reward: ``"log"`` (− mean log(1 + (e/e0)²)) or ``"quadratic"`` (the env's − w‖e‖²).
+    :param reward: ``"log"`` (− log(1 + mean (e/e0)²)) or ``"quadratic"`` (the env's − w‖e‖²).
     :param error_scale: e0 of the log reward, rad.
     :param overrides: hyperparameters replacing the profile's (same keys as ``hyperparameters.yaml``).
     """

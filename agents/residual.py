@@ -46,9 +46,12 @@ once there and resets it again, so its internal state at the first step is the o
 Reward (``reward``): with e the true error at the end of the step over the active joints and a, Δa the residual
 action and its change:
 
-- ``"log"`` (default): r = − mean_j log(1 + (e_j / e0)²) − w_effort ‖a‖² − w_rate ‖Δa‖², e0 = ``error_scale``
-  (0.1 mrad by default). Its slope 2e/(e0² + e²) does not vanish near a precise base the way the quadratic's does:
-  halving the error gains about log 4 ≈ 1.4 per joint and step at any error above e0.
+- ``"log"`` (default): r = − log(1 + mean_j (e_j / e0)²) − w_effort ‖a‖² − w_rate ‖Δa‖², e0 = ``error_scale``
+  (0.1 mrad by default). Its slope does not vanish near a precise base the way the quadratic's does: halving the
+  error gains about log 4 ≈ 1.4 per step at any error above e0. The log is of the joints' mean square, not a mean
+  of per-joint logs: the latter is scale-free per joint, so it pays to cut two joints' errors fourfold while
+  another's grows sevenfold (a PPO residual on the PUMA learned exactly that, RMS 4× worse than its base at a
+  better reward); the mean square trades joints as the RMS does.
 - ``"quadratic"``: the env's r = − (w_error ‖e‖² + w_effort ‖a‖² + w_rate ‖Δa‖²).
 
 The weights are the env's (``reward_weights``). On divergence the remaining steps of the episode (and the
@@ -106,9 +109,9 @@ def default_residual(base: str) -> str:
 
 
 def tracking_cost(e: np.ndarray, error_scale: float = DEFAULT_ERROR_SCALE) -> float:
-    """The log reward's tracking cost mean_j log(1 + (e_j / e0)²) of errors ``e`` (rad), ≥ 0."""
+    """The log reward's tracking cost log(1 + mean_j (e_j / e0)²) of errors ``e`` (rad), ≥ 0."""
     x = np.asarray(e, dtype=np.float64) / error_scale
-    return float(np.mean(np.log1p(x * x)))
+    return float(np.log1p(np.mean(x * x)))
 
 
 def _positive(name: str, value: Any, unit: str) -> float:

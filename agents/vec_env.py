@@ -19,6 +19,9 @@ observations only; the reset infos are in :attr:`reset_infos`. Seeding: ``seed(s
 vector env with ``seed=s`` (arm i: ``s + i``, SB3's convention too).
 
 ``get_attr``/``set_attr``/``env_method`` act on the one vector env (the same value for every index).
+
+:class:`MixtureVecEnv` puts several SB3 VecEnvs of the same spaces side by side as one (e.g. one batched env per
+training scenario: a scenario mixture in every rollout).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-__all__ = ["SB3VecEnv", "per_arm_infos"]
+__all__ = ["MixtureVecEnv", "SB3VecEnv", "per_arm_infos"]
 
 
 def per_arm_infos(info: dict[str, Any], num_envs: int, keys: Sequence[str] | None = None) -> list[dict[str, Any]]:
@@ -118,6 +121,84 @@ class SB3VecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None for _ in range(self.num_envs)]
+
+
+class MixtureVecEnv(VecEnv):
+    """Several SB3 VecEnvs with the same spaces as one: env k's arms are rows ``offsets[k] … offsets[k+1] − 1``.
+
+    ``seed(s)`` then ``reset()`` seeds env k with ``s + offsets[k]`` (so row i is seeded ``s + i`` whatever env
+    holds it). ``get_attr``/``set_attr``/``env_method`` act on every env and return one value per row.
+
+    :param envs: the VecEnvs, in row order.
+    """
+
+    def __init__(self, envs: Sequence[VecEnv]):
+        envs = list(envs)
+        if not envs or not all(isinstance(e, VecEnv) for e in envs):
+            raise ValueError(f"MixtureVecEnv: envs must be a non-empty list of SB3 VecEnvs, got {envs!r}")
+        first = envs[0]
+        for e in envs[1:]:
+            if e.observation_space != first.observation_space or e.action_space != first.action_space:
+                raise ValueError(f"MixtureVecEnv: every env must have the first's spaces ({first.observation_space}, "
+                                 f"{first.action_space}), got ({e.observation_space}, {e.action_space})")
+        self.envs = envs
+        self.offsets = np.cumsum([0] + [e.num_envs for e in envs])
+        super().__init__(int(self.offsets[-1]), first.observation_space, first.action_space)
+
+    def _rows(self, k: int) -> slice:
+        return slice(int(self.offsets[k]), int(self.offsets[k + 1]))
+
+    def reset(self) -> VecEnvObs:
+        seed = self._seeds[0]
+        for k, e in enumerate(self.envs):
+            if seed is not None:
+                e.seed(int(seed) + int(self.offsets[k]))
+        obs = np.concatenate([e.reset() for e in self.envs])
+        self.reset_infos = [info for e in self.envs for info in e.reset_infos]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        for k, e in enumerate(self.envs):
+            e.step_async(actions[self._rows(k)])
+
+    def step_wait(self) -> VecEnvStepReturn:
+        parts = [e.step_wait() for e in self.envs]
+        self.reset_infos = [info for e in self.envs for info in getattr(e, "reset_infos", [{}] * e.num_envs)]
+        return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                np.concatenate([p[2] for p in parts]), [info for p in parts for info in p[3]])
+
+    def close(self) -> None:
+        for e in self.envs:
+            e.close()
+
+    def _split(self, indices: VecEnvIndices) -> list[tuple[VecEnv, list[int]]]:
+        rows = self._get_indices(indices)
+        out = []
+        for k, e in enumerate(self.envs):
+            lo, hi = int(self.offsets[k]), int(self.offsets[k + 1])
+            local = [i - lo for i in rows if lo <= i < hi]
+            if local:
+                out.append((e, local))
+        return out
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [v for e, local in self._split(indices) for v in e.get_attr(attr_name, local)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for e, local in self._split(indices):
+            e.set_attr(attr_name, value, local)
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        return [v for e, local in self._split(indices)
+                for v in e.env_method(method_name, *method_args, indices=local, **method_kwargs)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [v for e, local in self._split(indices) for v in e.env_is_wrapped(wrapper_class, local)]
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
