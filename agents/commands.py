@@ -154,7 +154,7 @@ def _train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from armbench.agents.config import TrainConfig
-    from armbench.agents.training import TrainingInterrupted, make_env, train
+    from armbench.agents.training import TrainingInterrupted, check_batched_scenarios, make_env, train
     from armbench.core.files import check_output_dir
 
     given = {f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig)
@@ -172,7 +172,9 @@ def _train(args: argparse.Namespace) -> int:
     else:
         cfg = TrainConfig(**given)
     check_output_dir(out)
-    if cfg.n_envs > 1:  # a bad base or gain would otherwise fail inside the subprocesses: build one env here
+    if cfg.backend == "batched":  # a scenario the vector env cannot run: refused before the run folder is made
+        check_batched_scenarios(cfg)
+    elif cfg.n_envs > 1:  # a bad base or gain would otherwise fail inside the subprocesses: build one env here
         make_env(cfg).close()
     try:
         run = train(cfg, out, resume=args.resume, progress=not args.quiet)
@@ -246,9 +248,13 @@ def register(sub: Any) -> None:
     train.add_argument("--timesteps", type=positive_int, help="agent steps (default: the profile's budget)")
     train.add_argument("--seed", type=non_negative_int, help="run seed (default 0)")
     train.add_argument("--n-envs", dest="n_envs", type=positive_int,
-                       help="parallel envs (SubprocVecEnv if > 1; default 1)")
+                       help="parallel envs (SubprocVecEnv if > 1; default 1); with --backend batched the number of "
+                            "arms, split evenly among the mixture's parts (e.g. 256)")
     train.add_argument("--profile", choices=["quick", "full"], help="hyperparameter profile (default quick)")
-    train.add_argument("--backend", choices=["pybullet", "analytic"], help="plant (default pybullet)")
+    train.add_argument("--backend", choices=["pybullet", "analytic", "batched"],
+                       help="plant (default pybullet); batched: PPO on --n-envs arms of the native batched env (the "
+                            "analytic URDF plant in one process; bases pd, pid, ctc-pd, ctc-pid; no payload or "
+                            "uncertainty parts), selected and evaluated on that plant's single env")
     train.add_argument("--model", choices=["plant", "paper"],
                        help="the base controller's model: plant (the plant's own nominal model, default) or paper "
                             "(the seed paper's closed form; on the P-Rob 13-58%% off the plant)")
@@ -266,8 +272,10 @@ def register(sub: Any) -> None:
                        help="T_i of the gate's integral term, s (default 0.5; 0: the gate sees |e| alone)")
     train.add_argument("--observation", choices=["scaled", "raw"],
                        help="observation: scaled (fixed scales, default) or raw (SI units, VecNormalize)")
-    train.add_argument("--reward", choices=["log", "quadratic"],
-                       help="tracking reward: log (-log(1 + mean (e/e0)^2), default) or quadratic (-100 e^2)")
+    train.add_argument("--reward", choices=["log", "quadratic", "log-relative"],
+                       help="tracking reward: log (-log(1 + mean (e/e0)^2), default), quadratic (-100 e^2) or, with "
+                            "--backend batched, log-relative (the log reward plus the base's own log cost at that "
+                            "step: the base scores 0)")
     train.add_argument("--error-scale", dest="error_scale", type=positive_float,
                        help="e0 of the log reward, rad (default 1e-4)")
     train.add_argument("--out", required=True, help="run folder, e.g. runs/puma-ctc-sac")

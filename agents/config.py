@@ -32,7 +32,14 @@ from armbench.core.errors import is_finite_real, is_integer
 from armbench.core.robots import ROBOTS
 
 ALGOS = ("sac", "td3", "ppo")
-BACKENDS = ("pybullet", "analytic")
+#: training backends: one env per process on PyBullet or the analytic plant, or "batched": the native batched vector
+#: env (``n_envs`` arms of the analytic URDF plant in one process, :mod:`armbench.agents.vec_residual`)
+BACKENDS = ("pybullet", "analytic", "batched")
+#: the algorithms a batched run trains (on-policy: one update per rollout of all arms; SAC/TD3's one update per
+#: vector step would not use the arms)
+BATCHED_ALGOS = ("ppo",)
+#: the training rewards: the single env's, and the batched env's relative one
+TRAIN_REWARDS = (*REWARD_MODES, "log-relative")
 HYPERPARAMETERS_FILE = Path(__file__).with_name("hyperparameters.yaml")
 #: keys of hyperparameters.yaml that are armbench's, not the SB3 constructor's
 ARMBENCH_KEYS = ("timesteps", "eval_freq", "checkpoint_freq", "norm_reward", "action_noise", "torch_threads",
@@ -89,14 +96,20 @@ def _load_profiles() -> dict[str, dict[str, dict[str, Any]]]:
 PROFILES: Mapping[str, Mapping[str, Mapping[str, Any]]] = _load_profiles()
 
 
-def hyperparameters(profile: str, algo: str) -> dict[str, Any]:
-    """A fresh copy of the hyperparameters of ``algo`` in ``profile`` (``ValueError`` if either is unknown)."""
+def hyperparameters(profile: str, algo: str, backend: str = "pybullet") -> dict[str, Any]:
+    """A fresh copy of the hyperparameters of ``algo`` in ``profile`` (``ValueError`` if either is unknown); with
+    ``backend="batched"`` the profile's ``<algo>-batched`` table (many arms per rollout)."""
     import copy
 
     if profile not in PROFILES:
         raise ValueError(f"unknown profile {profile!r}; accepted: {list(PROFILES)}")
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; accepted: {list(ALGOS)}")
+    if backend == "batched":
+        if algo not in BATCHED_ALGOS:
+            raise ValueError(f"backend 'batched' trains {list(BATCHED_ALGOS)} only, got algo {algo!r} (SAC/TD3: "
+                             f"backend pybullet or analytic, --n-envs for parallel envs)")
+        return copy.deepcopy(dict(PROFILES[profile][f"{algo}-batched"]))
     return copy.deepcopy(dict(PROFILES[profile][algo]))
 
 
@@ -112,9 +125,12 @@ class TrainConfig:
         :data:`DEFAULT_TRAIN_SCENARIO`.
     :param timesteps: training budget in agent steps (summed over envs); ``None`` → the profile's.
     :param seed: the run's seed (SB3's, and the root of the training resets' seeds).
-    :param n_envs: parallel training envs (``SubprocVecEnv`` when > 1).
+    :param n_envs: parallel training envs (``SubprocVecEnv`` when > 1); with ``backend="batched"`` the number of
+        arms of the batched env (split evenly among a mixture's parts: a multiple of their number).
     :param profile: ``"quick"`` or ``"full"`` (``hyperparameters.yaml``).
-    :param backend: ``"pybullet"`` or ``"analytic"``.
+    :param backend: ``"pybullet"``, ``"analytic"`` or ``"batched"`` (:data:`BACKENDS`; batched: PPO, a base with a
+        batched form, scenarios the vector env supports; its single env, for selection and evaluation, is the
+        analytic URDF plant, the batch's own).
     :param gains: overrides of the base's default gains (``None``: ``baselines/gains.yaml``).
     :param model: the base controller's model, ``"plant"`` (the plant's own nominal model) or ``"paper"`` (the seed
         paper's closed form; :data:`armbench.envs.dynamics.CONTROLLER_MODELS`). A run folder whose config has no
@@ -128,7 +144,9 @@ class TrainConfig:
     :param gate_integral_time: T_i of the gate's integral term, s (0: the gate sees |e| alone).
     :param observation: ``"scaled"`` (fixed scales, no running statistics) or ``"raw"`` (SI units and phase,
         VecNormalize).
-    :param reward: ``"log"`` (− log(1 + mean (e/e0)²)) or ``"quadratic"`` (the env's − w‖e‖²).
+    :param reward: ``"log"`` (− log(1 + mean (e/e0)²)), ``"quadratic"`` (the env's − w‖e‖²) or, batched only,
+        ``"log-relative"`` (the log reward plus the base's own log cost at that step; the single envs of the run
+        use ``"log"``).
     :param error_scale: e0 of the log reward, rad.
     :param overrides: hyperparameters replacing the profile's (same keys as ``hyperparameters.yaml``).
     """
@@ -174,7 +192,20 @@ class TrainConfig:
         if self.residual == "gated" and self.base == "none":
             raise ValueError("residual 'gated' needs a base controller; pure RL (base='none') uses 'torque'")
         choice("observation", self.observation, OBSERVATION_MODES)
-        choice("reward", self.reward, REWARD_MODES)
+        choice("reward", self.reward, TRAIN_REWARDS)
+        if self.backend == "batched":
+            from armbench.agents.vec_residual import BATCHED_BASES
+
+            choice("base of a batched run", self.base, BATCHED_BASES)
+            choice("observation of a batched run", self.observation, ("scaled",))
+            choice("reward of a batched run", self.reward, ("log", "log-relative"))
+            parts = len(mixture_parts(self.scenario))
+            if not (is_integer(self.n_envs) and self.n_envs >= parts and self.n_envs % parts == 0):
+                raise ValueError(f"n_envs of a batched run is its number of arms, a multiple of the scenario's "
+                                 f"{parts} part(s) (e.g. 256), got {self.n_envs!r}")
+        elif self.reward == "log-relative":
+            raise ValueError(f"reward 'log-relative' needs backend 'batched' (the base's cost per step comes from "
+                             f"its probe arms), got backend {self.backend!r}")
         if self.gate != "auto" and not (is_finite_real(self.gate) and self.gate > 0):
             raise ValueError(f"gate must be 'auto' or a finite number > 0 (rad), got {self.gate!r}")
         if not (is_finite_real(self.gate_integral_time) and self.gate_integral_time >= 0):
@@ -196,17 +227,17 @@ class TrainConfig:
             raise ValueError("gains given with base='none' (pure RL has no controller)")
         if not (isinstance(self.control_dt, (int, float)) and self.control_dt > 0):
             raise ValueError(f"control_dt must be a positive time in s, got {self.control_dt!r}")
-        unknown = sorted(set(self.overrides or {}) - set(hyperparameters(self.profile, self.algo)) -
-                         set(ARMBENCH_KEYS))
+        table = set(hyperparameters(self.profile, self.algo, self.backend))
+        unknown = sorted(set(self.overrides or {}) - table - set(ARMBENCH_KEYS))
         if unknown:
             raise ValueError(f"unknown hyperparameter override(s) {unknown} for {self.algo}; accepted: "
-                             f"{sorted(set(hyperparameters(self.profile, self.algo)) | set(ARMBENCH_KEYS))}")
+                             f"{sorted(table | set(ARMBENCH_KEYS))}")
         check_hyperparameters(self.hyperparameters)
 
     @property
     def hyperparameters(self) -> dict[str, Any]:
         """The profile's hyperparameters of ``algo`` with ``overrides`` applied."""
-        hp = hyperparameters(self.profile, self.algo)
+        hp = hyperparameters(self.profile, self.algo, self.backend)
         hp.update(dict(self.overrides or {}))
         return hp
 
@@ -278,5 +309,6 @@ def check_hyperparameters(hp: Mapping[str, Any]) -> None:
         raise ValueError(f"hyperparameter norm_reward must be true or false, got {hp['norm_reward']!r}")
 
 
-__all__ = ["ALGOS", "DEFAULT_TRAIN_SCENARIO", "HELD_OUT_SCENARIOS", "LEGACY_DEFAULTS", "PROFILES", "TrainConfig",
-           "check_hyperparameters", "draw_scenario", "hyperparameters", "mixture_parts"]
+__all__ = ["ALGOS", "BACKENDS", "BATCHED_ALGOS", "DEFAULT_TRAIN_SCENARIO", "HELD_OUT_SCENARIOS", "LEGACY_DEFAULTS",
+           "PROFILES", "TRAIN_REWARDS", "TrainConfig", "check_hyperparameters", "draw_scenario", "hyperparameters",
+           "mixture_parts"]

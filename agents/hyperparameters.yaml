@@ -6,6 +6,9 @@
 #   SAC/TD3 run ~250 agent steps/s with one update every 2 steps: 40 000 steps ≈ 3 min + the periodic selection
 #   evaluations (11 episodes each), one core per training. A shared machine is several times slower.
 # "full": the same algorithms with 10× the budget and wider nets, for the study's final runs.
+# "ppo-batched" (in each profile): PPO on the native batched env (--backend batched, --n-envs arms in one
+#   process): short rollouts per arm over many arms; no SAC/TD3 table (their one update per vector step would not
+#   use the arms).
 #
 # Every key except the ones listed under "armbench keys" is passed unchanged to the SB3 algorithm's constructor
 # (policy_kwargs included). Network sizes stay small on purpose: the actor is exported to an FPGA (the
@@ -101,6 +104,25 @@ quick:
     policy_kwargs:
       net_arch: [64, 64]      # separate actor and critic MLPs of 2 × 64
       activation_fn: relu     # ReLU as in SAC/TD3 (one activation for the FPGA export)
+  ppo-batched:                # --backend batched: n_envs arms (e.g. 256) of the batched plant in one process
+    timesteps: 1200000        # ~5 min at ~4,400 agent steps/s on 256 arms (PPO's updates dominate)
+    eval_freq: 200000
+    checkpoint_freq: 400000
+    norm_reward: false
+    torch_threads: 1
+    init_output_scale: 0.0
+    init_log_std: -3.0
+    learning_rate: 0.0003
+    n_steps: 16               # per arm: 4096 steps per rollout on 256 arms, staggered over the episode
+    batch_size: 1024
+    n_epochs: 10
+    gamma: 0.99
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    policy_kwargs:
+      net_arch: [64, 64]
+      activation_fn: relu
 
 full:
   sac:
@@ -157,6 +179,25 @@ full:
     learning_rate: 0.0003
     n_steps: 3000
     batch_size: 500
+    n_epochs: 10
+    gamma: 0.995
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    policy_kwargs:
+      net_arch: [128, 128]
+      activation_fn: relu
+  ppo-batched:
+    timesteps: 12000000
+    eval_freq: 1000000
+    checkpoint_freq: 2000000
+    norm_reward: false
+    torch_threads: 2
+    init_output_scale: 0.0
+    init_log_std: -3.0
+    learning_rate: 0.0003
+    n_steps: 32
+    batch_size: 2048
     n_epochs: 10
     gamma: 0.995
     gae_lambda: 0.95

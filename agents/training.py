@@ -164,9 +164,45 @@ def make_env(cfg: TrainConfig, scenario: str | None = None, backend: str | None 
 
     name = scenario or cfg.scenario
     parts = mixture_parts(name)
-    envs = {p: make_residual_env(robot or cfg.robot, p, cfg.base, backend=backend or cfg.backend,
-                                 **cfg.wrapper_options, **env_overrides) for p in parts}
+    options = cfg.wrapper_options
+    if options["reward"] == "log-relative":  # the batched env's reward; a single env scores the plain log one
+        options["reward"] = "log"
+    backend = backend or cfg.backend
+    if backend == "batched":  # a batched run's single env: the batch's own plant
+        backend, env_overrides = "analytic", {"model_source": "urdf", **env_overrides}
+    envs = {p: make_residual_env(robot or cfg.robot, p, cfg.base, backend=backend, **options, **env_overrides)
+            for p in parts}
     return envs[parts[0]] if len(parts) == 1 else ScenarioMixture(name, envs)
+
+
+def batched_vec_env(cfg: TrainConfig, start_episode: int = 0) -> Any:
+    """The SB3 VecEnv of a batched run: ``cfg.n_envs`` arms of the native batched env, split evenly among the
+    training mixture's parts (one batched env each, side by side: :class:`~armbench.agents.vec_env.MixtureVecEnv`),
+    each spread over the episode at reset (:class:`~armbench.agents.vec_env.StaggeredStart`), with SB3's episode
+    statistics (``VecMonitor``). Arm i is seeded r + i, r drawn in [0, TRAIN_SEED_END − n_envs] from
+    ``SeedSequence([cfg.seed, start_episode])`` (a resumed run: fresh training seeds). A part the vector env
+    cannot run raises its ``ValueError``."""
+    from armbench.agents.config import mixture_parts
+    from armbench.agents.vec_env import MixtureVecEnv, SB3VecEnv, StaggeredStart
+    from armbench.agents.vec_residual import make_vec_residual_env
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    parts = mixture_parts(cfg.scenario)
+    options = dict(cfg.wrapper_options)
+    arms = cfg.n_envs // len(parts)
+    envs: list[Any] = []
+    try:
+        for part in parts:
+            venv = make_vec_residual_env(cfg.robot, part, arms, base=cfg.base, **options)
+            envs.append(StaggeredStart(SB3VecEnv(venv, info_keys=())))
+    except BaseException:
+        for env in envs:
+            env.close()
+        raise
+    mixture = MixtureVecEnv(envs)
+    root = np.random.SeedSequence([cfg.seed, int(start_episode)]).generate_state(1)[0]
+    mixture.seed(int(root % (TRAIN_SEED_END - cfg.n_envs + 1)))
+    return VecMonitor(mixture)
 
 
 def _env_factory(cfg_dict: dict[str, Any], rank: int, start_episode: int, seeds: Sequence[int] | None) -> gym.Env:
@@ -176,9 +212,21 @@ def _env_factory(cfg_dict: dict[str, Any], rank: int, start_episode: int, seeds:
     return Monitor(EpisodeSeeds(make_env(cfg), root=cfg.seed, rank=rank, start_episode=start_episode, seeds=seeds))
 
 
+def check_batched_scenarios(cfg: TrainConfig) -> None:
+    """``ValueError`` (the vector env's) if a part of a batched run's scenario cannot run batched (e.g. payload);
+    builds one arm of each part and closes it."""
+    from armbench.agents.config import mixture_parts
+    from armbench.agents.vec_residual import make_vec_residual_env
+
+    for part in mixture_parts(cfg.scenario):
+        make_vec_residual_env(cfg.robot, part, 1, base=cfg.base, **{**cfg.wrapper_options, "reward": "log"}).close()
+
+
 def _vec_env(cfg: TrainConfig, n_envs: int, start_episode: int = 0, seeds: Sequence[int] | None = None):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    if cfg.backend == "batched" and seeds is None:
+        return batched_vec_env(cfg, start_episode)
     fns = [functools.partial(_env_factory, cfg.to_dict(), rank, start_episode, seeds) for rank in range(n_envs)]
     return SubprocVecEnv(fns) if n_envs > 1 else DummyVecEnv(fns)
 
@@ -978,6 +1026,7 @@ def _close(*envs: Any) -> None:
             pass
 
 
-__all__ = ["Checkpoint", "ScenarioMixture", "TrainingInterrupted", "algo_class", "build_model", "configure_algorithm",
-           "init_policy", "checkpoint_of", "checkpoints", "latest_checkpoint",
-           "make_env", "package_versions", "read_run_config", "save_checkpoint", "train", "write_run_config"]
+__all__ = ["Checkpoint", "ScenarioMixture", "TrainingInterrupted", "algo_class", "batched_vec_env", "build_model",
+           "check_batched_scenarios", "checkpoint_of", "checkpoints", "configure_algorithm", "init_policy",
+           "latest_checkpoint", "make_env", "package_versions", "read_run_config", "save_checkpoint", "train",
+           "write_run_config"]

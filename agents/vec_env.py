@@ -21,7 +21,8 @@ vector env with ``seed=s`` (arm i: ``s + i``, SB3's convention too).
 ``get_attr``/``set_attr``/``env_method`` act on the one vector env (the same value for every index).
 
 :class:`MixtureVecEnv` puts several SB3 VecEnvs of the same spaces side by side as one (e.g. one batched env per
-training scenario: a scenario mixture in every rollout).
+training scenario: a scenario mixture in every rollout); :class:`StaggeredStart` spreads an adapter's arms over
+the episode at reset (short on-policy rollouts then see every phase of the task).
 """
 
 from __future__ import annotations
@@ -32,9 +33,15 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import (
+    VecEnv,
+    VecEnvIndices,
+    VecEnvObs,
+    VecEnvStepReturn,
+    VecEnvWrapper,
+)
 
-__all__ = ["MixtureVecEnv", "SB3VecEnv", "per_arm_infos"]
+__all__ = ["MixtureVecEnv", "SB3VecEnv", "StaggeredStart", "per_arm_infos"]
 
 
 def per_arm_infos(info: dict[str, Any], num_envs: int, keys: Sequence[str] | None = None) -> list[dict[str, Any]]:
@@ -202,3 +209,47 @@ class MixtureVecEnv(VecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None for _ in range(self.num_envs)]
+
+
+class StaggeredStart(VecEnvWrapper):
+    """An :class:`SB3VecEnv` whose ``reset()`` spreads the arms over the episode: after the seeded reset of every
+    arm, action 0 (for a residual env: the base alone) runs until arm i is ⌊i·T/N⌋ control steps into its
+    episode (T the episode's steps; an arm is reset, its generator continued, at the step that leaves it that far
+    in). Without it every arm is at the same time of the episode and each on-policy rollout of a few steps per arm
+    sees one short window of the task only. :attr:`warmup_seconds` is the wall time those steps took (they are not
+    training steps).
+
+    :param venv: an :class:`SB3VecEnv` over a vector env with ``episode_steps`` and ``control_dt`` and a ``time``
+        per arm (:class:`armbench.envs.vector_env.TrackingVectorEnv` and its wrappers).
+    """
+
+    def __init__(self, venv: SB3VecEnv):
+        if not isinstance(venv, SB3VecEnv):
+            raise ValueError(f"StaggeredStart: venv must be an SB3VecEnv, got {type(venv).__name__}")
+        super().__init__(venv)
+        self.warmup_seconds = 0.0
+
+    def reset(self) -> VecEnvObs:
+        import time
+
+        t0 = time.perf_counter()
+        obs = self.venv.reset()
+        env = self.venv.venv  # the gymnasium vector env under the SB3 adapter
+        inner = env.unwrapped
+        n_arms, steps = self.num_envs, int(inner.episode_steps)
+        offsets = (np.arange(n_arms) * steps) // n_arms
+        last = int(offsets.max())
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+        for s in range(last + 1):
+            mask = (last - offsets) == s
+            if mask.any():
+                obs, _ = env.reset(options={"reset_mask": mask})
+            if s < last:
+                obs, _, terminated, truncated, _ = env.step(zero)
+                if np.any(terminated | truncated):
+                    raise RuntimeError("StaggeredStart: an arm's episode ended during the staggered start (action 0)")
+        self.warmup_seconds += time.perf_counter() - t0
+        return obs
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()

@@ -21,6 +21,14 @@ observation's terms and space, the base controller and its gains) is taken from 
 the vector env's own template ``TrackingEnv`` (:attr:`VecResidualWrapper.template`), so both check and compute it
 the same way. ``observation="raw"``, ``reward="quadratic"`` and ``base="none"`` are refused.
 
+``reward="log-relative"`` adds to the log reward the base's own log cost at the same step of the episode,
+b_t = mean over probe arms of log(1 + mean_j (e_j / e0)²) with the base alone (:func:`base_log_cost`, one episode
+of ``baseline_arms`` arms seeded from :data:`~armbench.core.seeds.REWARD_BASELINE_SEED0`), so the base scores
+about 0 at every step and the agent scores what it gains on it: r_t = b_t − log(1 + mean_j (e_j / e0)²) − the
+action costs. b_t depends on time only, so every policy's ranking is unchanged (the divergence charge aside);
+what changes is the scale the critic has to learn: from the base's −13 per step under a constant disturbance
+(PUMA, ctc-pd) to the agent's gain, about 0.
+
 Autoreset is the vector env's (``NEXT_STEP``): on the step after an arm's end the arm resets (its action is
 ignored), reward 0, not terminated or truncated; ``reset(options={"reset_mask": mask})`` resets the masked arms, so
 :class:`armbench.agents.vec_env.SB3VecEnv` adapts this wrapper for Stable-Baselines3.
@@ -55,9 +63,12 @@ from armbench.agents.residual import (
     tracking_cost,
 )
 from armbench.baselines.batched import BATCHED_FORMS, BatchedDrive, batched_controller
+from armbench.core.errors import is_integer
+from armbench.core.seeds import REWARD_BASELINE_SEED0
 from gymnasium.vector.utils import batch_space
 
-__all__ = ["BATCHED_BASES", "BatchedResidualDrive", "VecResidualWrapper", "make_vec_residual_env"]
+__all__ = ["BATCHED_BASES", "VEC_REWARDS", "BatchedResidualDrive", "VecResidualWrapper", "base_log_cost",
+           "make_vec_residual_env"]
 
 
 def _batched_base_names() -> tuple[str, ...]:
@@ -65,6 +76,9 @@ def _batched_base_names() -> tuple[str, ...]:
 
     return tuple(name for name, spec in CONTROLLERS.items() if spec.cls in BATCHED_FORMS)
 
+
+#: the rewards of the batched residual env (module docstring)
+VEC_REWARDS = ("log", "log-relative")
 
 #: the registry names of the bases that have a batched form
 BATCHED_BASES: tuple[str, ...] = _batched_base_names()
@@ -135,14 +149,16 @@ class VecResidualWrapper(gym.vector.VectorWrapper):
     :param gate: the gate's full-authority error: ``"auto"`` or rad.
     :param gate_integral_time: T_i of the gate's integral term, s.
     :param observation: ``"scaled"`` only.
-    :param reward: ``"log"`` only.
+    :param reward: ``"log"`` or ``"log-relative"`` (module docstring).
     :param error_scale: e0 of the log reward, rad.
+    :param base_cost: b_t of ``"log-relative"`` ((episode steps,), :func:`base_log_cost`); required by it only.
     """
 
     def __init__(self, env: gym.vector.VectorEnv, base: Any = "ctc-pd", alpha: float | None = None,
                  gains: Mapping[str, Any] | None = None, model: str = "plant", *, residual: str | None = None,
                  gate: float | str = DEFAULT_GATE, gate_integral_time: float = DEFAULT_GATE_INTEGRAL_TIME,
-                 observation: str = "scaled", reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE):
+                 observation: str = "scaled", reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE,
+                 base_cost: np.ndarray | None = None):
         if not isinstance(env, gym.vector.VectorEnv):
             raise ValueError(f"VecResidualWrapper: env must be a TrackingVectorEnv (gym.make_vec(..., "
                              f"vectorization_mode='vector_entry_point')), got {type(env).__name__}")
@@ -155,9 +171,20 @@ class VecResidualWrapper(gym.vector.VectorWrapper):
         if observation != "scaled":
             raise ValueError(f"VecResidualWrapper: observation must be 'scaled' (the raw observation needs "
                              f"VecNormalize and the episode phase; use ResidualWrapper), got {observation!r}")
-        if reward != "log":
-            raise ValueError(f"VecResidualWrapper: reward must be 'log' (use ResidualWrapper for 'quadratic'), got "
-                             f"{reward!r}")
+        if reward not in VEC_REWARDS:
+            raise ValueError(f"VecResidualWrapper: reward must be one of {list(VEC_REWARDS)} (use ResidualWrapper "
+                             f"for 'quadratic'), got {reward!r}")
+        if reward == "log-relative":
+            cost = np.asarray(base_cost if base_cost is not None else [], dtype=np.float64)
+            if cost.shape != (inner.episode_steps,) or not np.all(np.isfinite(cost)):
+                raise ValueError(f"VecResidualWrapper: reward 'log-relative' needs base_cost, the base's log cost "
+                                 f"at each of the episode's {inner.episode_steps} steps (base_log_cost), got "
+                                 f"{None if base_cost is None else cost.shape}")
+            self._base_cost: np.ndarray | None = cost
+        elif base_cost is not None:
+            raise ValueError(f"VecResidualWrapper: base_cost is for reward 'log-relative' only (reward {reward!r})")
+        else:
+            self._base_cost = None
         if isinstance(base, str) and base not in BATCHED_BASES:
             raise ValueError(f"VecResidualWrapper: base {base!r} has no batched form; accepted: "
                              f"{list(BATCHED_BASES)} (run another base on single envs with ResidualWrapper)")
@@ -171,7 +198,7 @@ class VecResidualWrapper(gym.vector.VectorWrapper):
             # every derived setting (alpha, gate, spaces, controller) exactly as the single residual env has it
             tpl = ResidualWrapper(tpl_env, base=base, alpha=alpha, gains=gains, model=model, residual=residual,
                                   gate=gate, gate_integral_time=gate_integral_time, observation=observation,
-                                  reward=reward, error_scale=error_scale)
+                                  reward="log", error_scale=error_scale)
         finally:
             tpl_env.set_substep_controller(previous)
         if "s" in getattr(tpl.controller, "signals", ()):
@@ -181,7 +208,7 @@ class VecResidualWrapper(gym.vector.VectorWrapper):
         self.base_name, self.controller = tpl.base_name, tpl.controller
         self.alpha, self.residual_mode, self.gate = tpl.alpha, tpl.residual_mode, tpl.gate
         self.gate_integral_time, self.error_scale = tpl.gate_integral_time, tpl.error_scale
-        self.observation_mode, self.reward_mode = tpl.observation_mode, tpl.reward_mode
+        self.observation_mode, self.reward_mode = tpl.observation_mode, reward
         #: the observation's terms, in order (each over the active joints)
         self.observation_terms = tpl.observation_terms
         self._inner = inner
@@ -285,6 +312,9 @@ class VecResidualWrapper(gym.vector.VectorWrapper):
         action_cost = w["effort"] * effort + w["rate"] * rate
         e = np.asarray(info["tracking_error"], dtype=np.float64)[:, act] / self.error_scale
         reward = -np.log1p(np.mean(e * e, axis=1)) - action_cost
+        if self._base_cost is not None:
+            step = np.clip(np.rint(inner.time / inner.control_dt).astype(np.intp) - 1, 0, inner.episode_steps - 1)
+            reward = reward + self._base_cost[step]
         diverged = np.asarray(terminated & info["diverged"], dtype=bool)
         if diverged.any():
             remaining = np.maximum(inner.episode_steps - np.rint(inner.time / inner.control_dt), 0)
@@ -307,22 +337,53 @@ def make_vec_residual_env(robot: str, scenario: str, num_envs: int, base: Any = 
                           alpha: float | None = None, gains: Mapping[str, Any] | None = None, model: str = "plant",
                           control_dt: float = 0.01, residual: str | None = None, gate: float | str = DEFAULT_GATE,
                           gate_integral_time: float = DEFAULT_GATE_INTEGRAL_TIME, observation: str = "scaled",
-                          reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE,
+                          reward: str = "log", error_scale: float = DEFAULT_ERROR_SCALE, baseline_arms: int = 32,
                           **env_overrides: Any) -> VecResidualWrapper:
     """``num_envs`` arms of ``robot`` under scenario ``scenario`` (:func:`armbench.envs.scenarios.scenario_env_kwargs`,
     ``env_overrides`` win) on the batched URDF plant, wrapped by :class:`VecResidualWrapper`: arm i equals
     ``make_residual_env(robot, scenario, base, backend="analytic", model_source="urdf", ...)`` reset with seed
-    s + i. A scenario the vector env does not support (e.g. ``"payload"``) raises its ``ValueError``."""
+    s + i. A scenario the vector env does not support (e.g. ``"payload"``) raises its ``ValueError``.
+    ``reward="log-relative"``: b_t from ``baseline_arms`` arms of the base alone (:func:`base_log_cost`)."""
     from armbench.envs.scenarios import scenario_env_kwargs
     from armbench.envs.vector_env import TrackingVectorEnv
 
     kwargs = scenario_env_kwargs(robot, scenario, control_dt=control_dt, **env_overrides)
     robot = kwargs.pop("robot")
+    settings = dict(base=base, alpha=alpha, gains=gains, model=model, residual=residual, gate=gate,
+                    gate_integral_time=gate_integral_time, observation=observation, error_scale=error_scale)
+    base_cost = None
+    if reward == "log-relative":
+        if not (is_integer(baseline_arms) and baseline_arms >= 1):
+            raise ValueError(f"make_vec_residual_env: baseline_arms must be an integer >= 1, got {baseline_arms!r}")
+        probe = VecResidualWrapper(TrackingVectorEnv(int(baseline_arms), robot=robot, **kwargs), reward="log",
+                                   **settings)
+        try:
+            base_cost = base_log_cost(probe)
+        finally:
+            probe.close()
     venv = TrackingVectorEnv(num_envs, robot=robot, **kwargs)
     try:
-        return VecResidualWrapper(venv, base=base, alpha=alpha, gains=gains, model=model, residual=residual,
-                                  gate=gate, gate_integral_time=gate_integral_time, observation=observation,
-                                  reward=reward, error_scale=error_scale)
+        return VecResidualWrapper(venv, reward=reward, base_cost=base_cost, **settings)
     except BaseException:
         venv.close()
         raise
+
+
+def base_log_cost(env: VecResidualWrapper, seed: int = REWARD_BASELINE_SEED0) -> np.ndarray:
+    """b_t: the base's log cost log(1 + mean_j (e_j / e0)²) at each step of one episode, averaged over the arms of
+    ``env`` (a ``"log"``-reward wrapper; arm i seeded ``seed`` + i) run with action 0; (episode steps,). An arm
+    that diverges counts at :data:`~armbench.agents.residual.DIVERGED_ERROR` from then on."""
+    inner = env.unwrapped
+    steps, arms = inner.episode_steps, env.num_envs
+    cost = np.full((steps, arms), env._diverged_cost)
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    env.reset(seed=seed)
+    live = np.ones(arms, dtype=bool)
+    for t in range(steps):
+        _, _, terminated, truncated, info = env.step(zero)
+        e = np.asarray(info["tracking_error"], dtype=np.float64)[:, env._active] / env.error_scale
+        cost[t, live] = np.log1p(np.mean(e * e, axis=1))[live]
+        live &= ~(terminated | truncated)
+        if not live.any():
+            break
+    return cost.mean(axis=1)

@@ -10,9 +10,10 @@ before training). A vector env has one scenario for all its arms, so a mixture `
 ``nominal|constant``) runs one batched env per scenario side by side
 (:class:`~armbench.agents.vec_env.MixtureVecEnv`, the arms split evenly): every rollout holds every scenario. The
 residual agents' usual mixture with ``payload`` or ``uncertainty`` cannot be built: the vector env refuses plant
-disturbances with backend options. Training starts with
-the arms spread over the episode (:func:`staggered_start_class`; ``--no-stagger``: all at its start), so that each
-short rollout holds every phase of the task.
+disturbances with backend options. Training starts with the arms spread over the episode
+(:class:`~armbench.agents.vec_env.StaggeredStart`; ``--no-stagger``: all at its start), so that each short rollout
+holds every phase of the task. The reward is ``--reward`` (default ``log-relative``: the base
+scores about 0 per step, which is what lets PPO's critic resolve the residual's effect; docs/agents.md).
 
 Then the deterministic policy and its base alone (action 0) run on ``--episodes`` evaluation seeds from
 :data:`armbench.core.seeds.EVALUATE_SEED_START` (held out from training, whose resets are seeded from
@@ -57,6 +58,10 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--scenarios", nargs="+", default=["nominal", "constant", "payload"],
                    help="evaluation scenarios")
     p.add_argument("--episodes", type=int, default=10, help="evaluation seeds per scenario (>= 10 for the report)")
+    p.add_argument("--reward", default="log-relative", choices=["log", "log-relative"],
+                   help="training reward (agents.vec_residual): log, or log-relative (default: the log reward plus "
+                        "the base's own log cost at the same step, so the base scores 0)")
+    p.add_argument("--gamma", type=float, default=None, help="PPO's discount (default: the profile's)")
     p.add_argument("--n-steps", type=int, default=16, help="PPO rollout length per arm")
     p.add_argument("--batch-size", type=int, default=1024, help="PPO minibatch size")
     p.add_argument("--seed", type=int, default=0, help="SB3's seed; training resets are seeded seed·arms + i")
@@ -74,59 +79,18 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def staggered_start_class() -> type:
-    """:class:`StaggeredStart` (built on first use: SB3 is heavy)."""
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    class StaggeredStart(VecEnvWrapper):
-        """An SB3 VecEnv of a :class:`~armbench.agents.vec_residual.VecResidualWrapper` whose ``reset()`` spreads
-        the arms over the episode: after the seeded reset of every arm, the base alone (action 0) runs until arm i
-        is ⌊i·T/N⌋ control steps into its episode (T the episode's steps; an arm is reset, its generator continued,
-        at the step that leaves it that far in). Without it every arm is at the same time of the episode and each
-        PPO rollout of ``n_steps`` sees one short window of the task only. The warm-up's steps are not training
-        steps (:attr:`warmup_seconds` is its wall time)."""
-
-        def __init__(self, venv: Any):
-            super().__init__(venv)
-            self.warmup_seconds = 0.0
-
-        def reset(self) -> np.ndarray:
-            t0 = time.perf_counter()
-            obs = self.venv.reset()
-            env = self.venv.venv  # the gymnasium vector env under the SB3 adapter
-            n_arms, steps = self.num_envs, int(env.unwrapped.episode_steps)
-            offsets = (np.arange(n_arms) * steps) // n_arms
-            last = int(offsets.max())
-            zero = np.zeros(env.action_space.shape, dtype=np.float32)
-            for s in range(last + 1):
-                mask = (last - offsets) == s
-                if mask.any():
-                    obs, _ = env.reset(options={"reset_mask": mask})
-                if s < last:
-                    obs, _, te, tr, _ = env.step(zero)
-                    if np.any(te | tr):
-                        raise RuntimeError("an arm's episode ended during the staggered start (base alone)")
-            np.testing.assert_array_equal(env.unwrapped.time, offsets * env.unwrapped.control_dt)
-            self.warmup_seconds += time.perf_counter() - t0
-            return obs
-
-        def step_wait(self):
-            return self.venv.step_wait()
-
-    return StaggeredStart
-
-
 def train(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
     """The trained PPO model and the training figures (wall s, arm-steps/s, the untrained-action check)."""
     import torch
     from armbench.agents.config import TrainConfig
     from armbench.agents.training import build_model
-    from armbench.agents.vec_env import MixtureVecEnv, SB3VecEnv
+    from armbench.agents.vec_env import MixtureVecEnv, SB3VecEnv, StaggeredStart
     from armbench.agents.vec_residual import make_vec_residual_env
 
     cfg = TrainConfig(robot=args.robot, base=args.base, algo="ppo", scenario=args.train_scenario,
                       timesteps=args.timesteps, seed=args.seed, profile="quick", backend="analytic",
-                      overrides={"n_steps": args.n_steps, "batch_size": args.batch_size})
+                      overrides={"n_steps": args.n_steps, "batch_size": args.batch_size}
+                      | ({} if args.gamma is None else {"gamma": args.gamma}))
     hp = cfg.hyperparameters
     torch.set_num_threads(int(hp.get("torch_threads", 1)))
     scenarios = args.train_scenario.split("|")
@@ -134,9 +98,9 @@ def train(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
         raise ValueError(f"--arms {args.arms} must be a multiple of the {len(scenarios)} training scenarios")
     parts = []
     for scenario in scenarios:  # one batched env per scenario, side by side: a mixture in every rollout
-        sb3 = SB3VecEnv(make_vec_residual_env(args.robot, scenario, args.arms // len(scenarios), base=args.base),
-                        info_keys=())
-        parts.append(sb3 if args.no_stagger else staggered_start_class()(sb3))
+        sb3 = SB3VecEnv(make_vec_residual_env(args.robot, scenario, args.arms // len(scenarios), base=args.base,
+                                              reward=args.reward), info_keys=())
+        parts.append(sb3 if args.no_stagger else StaggeredStart(sb3))
     venv = MixtureVecEnv(parts)
     model = build_model(cfg, venv)
     venv.seed(args.seed * args.arms)

@@ -9,6 +9,7 @@ Every episode's random draws (disturbance parameters, noise samples, plant const
 | 0 … 7 (:data:`TUNE_SEEDS`) | ``armbench tune``'s tuning seeds (default) |
 | 1000 … 1004 (:data:`TUNE_HELD_OUT_SEEDS`) | ``armbench tune``'s held-out report (default) |
 | [0, :data:`TRAIN_SEED_END`) = [0, 80 000) | agent training resets (drawn per episode) |
+| :data:`REWARD_BASELINE_SEED0` + i = 80 000 + i | the base-alone probe of the batched env's relative reward |
 | :data:`AGENT_EVAL_SEEDS` = 90 000 … 90 009 | the periodic evaluation during training (best-model selection) |
 | [:data:`EVALUATE_SEED_START`, :data:`STUDY_EVAL_SEED0`) = [95 000, 100 000) | ``armbench evaluate``, benchmarks |
 | :data:`STUDY_EVAL_SEED0` + i = 100 000 + i | the study's evaluation cells (the same for every controller: paired) |
@@ -23,6 +24,8 @@ TUNE_SEEDS: tuple[int, ...] = tuple(range(8))
 TUNE_HELD_OUT_SEEDS: tuple[int, ...] = tuple(range(1000, 1005))
 #: agent training resets draw their seeds in [0, TRAIN_SEED_END)
 TRAIN_SEED_END = 80_000
+#: first seed of the base-alone probe of the batched residual env's relative reward
+REWARD_BASELINE_SEED0 = 80_000
 #: the held-out seeds of the periodic evaluation during training (never used by training resets)
 AGENT_EVAL_SEEDS: tuple[int, ...] = tuple(range(90_000, 90_010))
 #: first seed of ``armbench evaluate`` and of the residual benchmark
@@ -44,5 +47,6 @@ def check_seeds(seeds, what: str = "seeds") -> tuple[int, ...]:
     return out
 
 
-__all__ = ["AGENT_EVAL_SEEDS", "EVALUATE_SEED_START", "STUDY_EVAL_SEED0", "STUDY_TUNE_HELD_OUT0", "STUDY_TUNE_SEED0",
-           "TRAIN_SEED_END", "TUNE_HELD_OUT_SEEDS", "TUNE_SEEDS", "check_seeds"]
+__all__ = ["AGENT_EVAL_SEEDS", "EVALUATE_SEED_START", "REWARD_BASELINE_SEED0", "STUDY_EVAL_SEED0",
+           "STUDY_TUNE_HELD_OUT0", "STUDY_TUNE_SEED0", "TRAIN_SEED_END", "TUNE_HELD_OUT_SEEDS", "TUNE_SEEDS",
+           "check_seeds"]

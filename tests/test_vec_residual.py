@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from armbench.agents.residual import DIVERGED_ERROR, make_residual_env, tracking_cost
-from armbench.agents.vec_env import MixtureVecEnv, SB3VecEnv
+from armbench.agents.vec_env import MixtureVecEnv, SB3VecEnv, StaggeredStart
 from armbench.agents.vec_residual import BATCHED_BASES, VecResidualWrapper, make_vec_residual_env
 from armbench.baselines import make_controller
 from armbench.baselines.batched import batched_drive
@@ -192,7 +192,7 @@ def test_refusals():
         make_vec_residual_env(ROBOT, "nominal", 2, base="none", **SHORT)
     with pytest.raises(ValueError, match="observation must be 'scaled'"):
         make_vec_residual_env(ROBOT, "nominal", 2, observation="raw", **SHORT)
-    with pytest.raises(ValueError, match="reward must be 'log'"):
+    with pytest.raises(ValueError, match="reward must be one of"):
         make_vec_residual_env(ROBOT, "nominal", 2, reward="quadratic", **SHORT)
     with pytest.raises(ValueError, match="payload"):  # the vector env's own refusal
         make_vec_residual_env(ROBOT, "payload", 2, **SHORT)
@@ -234,3 +234,66 @@ def test_mixture_rows_are_their_own_envs():
         MixtureVecEnv([block("nominal", 1), other])
     with pytest.raises(ValueError, match="non-empty list"):
         MixtureVecEnv([])
+
+
+def test_relative_reward_is_the_log_reward_plus_the_bases_cost_at_that_step():
+    rel = make_vec_residual_env(ROBOT, "sensor-noise", N_ARMS, reward="log-relative", baseline_arms=4, **SHORT)
+    log = make_vec_residual_env(ROBOT, "sensor-noise", N_ARMS, **SHORT)
+    b = rel._base_cost
+    assert b.shape == (5,) and np.all(b > 0)
+    actions = _actions(N_STEPS, N_ARMS, 6, seed=4)
+    got, want = _run_vector(rel, actions, SEED), _run_vector(log, actions, SEED)
+    step = np.zeros(N_ARMS, dtype=int)
+    for j in range(N_STEPS):  # the arms' step in their episode; the step after an end is a reset (reward 0)
+        reset = want["terminated"][j - 1] | want["truncated"][j - 1] if j else np.zeros(N_ARMS, dtype=bool)
+        step = np.where(reset, 0, step + 1)
+        expected = np.where(reset, 0.0, want["reward"][j] + b[np.maximum(step, 1) - 1])
+        np.testing.assert_array_equal(got["reward"][j], expected)
+    np.testing.assert_array_equal(got["obs"], want["obs"])
+    rel.close()
+    log.close()
+    # the base alone scores 0 at every step of a deterministic scenario
+    base = make_vec_residual_env(ROBOT, "constant", 2, reward="log-relative", baseline_arms=2, **SHORT)
+    run = _run_vector(base, np.zeros((N_STEPS, 2, 6), dtype=np.float32), SEED)
+    np.testing.assert_allclose(run["reward"], 0.0, atol=1e-12)
+    base.close()
+    venv = TrackingVectorEnv(2, robot=ROBOT, **SHORT)
+    with pytest.raises(ValueError, match="needs base_cost"):
+        VecResidualWrapper(venv, reward="log-relative", base_cost=np.zeros(4))
+    with pytest.raises(ValueError, match="for reward 'log-relative' only"):
+        VecResidualWrapper(venv, base_cost=np.zeros(5))
+    with pytest.raises(ValueError, match="baseline_arms"):
+        make_vec_residual_env(ROBOT, "nominal", 2, reward="log-relative", baseline_arms=0, **SHORT)
+    venv.close()
+
+
+def test_staggered_start_spreads_the_arms_over_the_episode():
+    venv = make_vec_residual_env(ROBOT, "sensor-noise", 4, **SHORT)  # 5 control steps per episode
+    staggered = StaggeredStart(SB3VecEnv(venv))
+    staggered.seed(SEED)
+    obs = staggered.reset()
+    np.testing.assert_allclose(venv.unwrapped.time, np.array([0, 1, 2, 3]) * 0.01)
+    assert obs.shape == (4, venv.single_observation_space.shape[0])
+    staggered.close()
+    with pytest.raises(ValueError, match="SB3VecEnv"):
+        StaggeredStart(DummyVecEnv([lambda: gym.make("Pendulum-v1")]))
+
+
+def test_a_batched_training_run(tmp_path):
+    from armbench.agents import TrainConfig, load_agent, train
+
+    cfg = TrainConfig(robot=ROBOT, base="ctc-pd", algo="ppo", backend="batched", n_envs=4,
+                      scenario="nominal|constant", reward="log-relative", timesteps=128,
+                      overrides={"eval_freq": 128, "checkpoint_freq": 128, "n_steps": 16, "batch_size": 32})
+    run = train(cfg, tmp_path / "run", progress=False)
+    agent = load_agent(run)
+    assert agent.config.backend == "batched" and agent.model.num_timesteps == 128
+    env = agent.make_env("constant")  # the batch's own plant, the plain log reward
+    assert env.unwrapped.backend_name == "analytic" and env.reward_mode == "log"
+    action, _ = agent.predict(env.reset(seed=95000)[0], deterministic=True)
+    assert action.shape == (6,) and np.all(np.isfinite(action))
+    env.close()
+    with pytest.raises(ValueError, match="payload"):
+        from armbench.agents.training import check_batched_scenarios
+
+        check_batched_scenarios(TrainConfig(algo="ppo", backend="batched", n_envs=2, scenario="nominal|payload"))
