@@ -42,6 +42,21 @@ class Controller(ABC):
 
 #: the dtype kinds of real arrays
 _REAL = "fiu"
+#: the one dtype the compiled fast paths of the controllers take
+FLOAT64 = np.dtype(np.float64)
+
+
+def plain_state(q: Any, qd: Any, ref: Any, shape: tuple[int]) -> bool:
+    """Whether ``q``, ``qd`` are writable C-contiguous float64 arrays of ``shape`` and ``ref`` a tuple of three
+    float64 arrays of ``shape``: the inputs a controller's compiled fast path takes as they are (any other input
+    takes the general route, :func:`checked_errors`). Values are not checked."""
+    if not (type(q) is np.ndarray and type(qd) is np.ndarray and type(ref) is tuple and len(ref) == 3):
+        return False
+    q_d, qd_d, qdd_d = ref
+    return (type(q_d) is np.ndarray and type(qd_d) is np.ndarray and type(qdd_d) is np.ndarray
+            and q.dtype is FLOAT64 and qd.dtype is FLOAT64 and q_d.dtype is FLOAT64 and qd_d.dtype is FLOAT64
+            and qdd_d.dtype is FLOAT64 and q.shape == shape and qd.shape == shape and q_d.shape == shape
+            and qd_d.shape == shape and qdd_d.shape == shape and q.flags.carray and qd.flags.carray)
 
 
 def _describe(x: Any) -> str:

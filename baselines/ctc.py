@@ -19,9 +19,31 @@ which the seed uses (Tables 3–4) without printing its law, is the PD law with 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from armbench.baselines.base import Controller, Ref, StepClock, check_model, checked_errors, gain_vector
+from armbench.baselines.base import Controller, Ref, StepClock, check_model, checked_errors, gain_vector, plain_state
 from armbench.envs.dynamics import RobotModel
+from armbench.envs.dynamics.jit import jit
+
+
+@jit
+def outer_loop(q, qd, q_d, qd_d, qdd_d, kv, kp, e, v):  # pragma: no cover - compiled
+    """Fills ``e`` with q_d − q (rad) and ``v`` with q̈_d + Kv ė + Kp e (rad/s², ė = q̇_d − q̇), numpy's operations
+    in numpy's order; returns Σe + Σė + Σq̈_d, each summed from 0 in joint order as :func:`checked_errors`' check
+    sums them (not finite iff an entry is not, or a sum overflows)."""
+    se = 0.0
+    sed = 0.0
+    sa = 0.0
+    for j in range(q.shape[0]):
+        x = q_d[j] - q[j]
+        y = qd_d[j] - qd[j]
+        e[j] = x
+        v[j] = (qdd_d[j] + kv[j] * y) + kp[j] * x
+        se += x
+        sed += y
+        sa += qdd_d[j]
+    return se + sed + sa
 
 
 class ComputedTorqueController(Controller):
@@ -48,17 +70,35 @@ class ComputedTorqueController(Controller):
         self._integral_on = bool(np.any(self.ki > 0))
         self._clock = StepClock()
         self.integral = np.zeros(n)
+        # the per-call fast path: scratch e, v, and M, h filled in place by models that can (GeneratedUrdfModel)
+        self._shape = (n,)
+        self._e, self._v = np.empty(n), np.empty(n)
+        self._terms_into = getattr(model, "mass_matrix_bias_into", None)
+        self._m, self._h = np.empty((1, n, n)), np.empty((1, n))
 
     def reset(self) -> None:
         self._clock.reset()
         self.integral = np.zeros(self.n_dof)
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:
-        _, _, qdd_d, e, ed = checked_errors(self, t, q, qd, ref)
+        # float64 inputs: e and v by one compiled call (the same bits); anything else, or a failed check, takes the
+        # general route, which raises the check's error
+        fast = plain_state(q, qd, ref, self._shape) and math.isfinite(
+            outer_loop(q, qd, ref[0], ref[1], ref[2], self.kv, self.kp, self._e, self._v))
+        if fast:
+            e, v = self._e, self._v
+        else:
+            _, _, qdd_d, e, ed = checked_errors(self, t, q, qd, ref)
+            v = qdd_d + self.kv * ed + self.kp * e
         dt = self._clock.step(t)
-        v = qdd_d + self.kv * ed + self.kp * e
         if self._integral_on:
             if dt > 0.0:
                 self.integral += e * dt
             v += self.ki * self.integral
-        return self.model.mass_matrix(q).dot(v) + self.model.bias(q, qd)  # .dot: matmul's BLAS call, less dispatch
+        if fast and self._terms_into is not None:
+            m, h = self._m, self._h
+            self._terms_into(q[None], qd[None], m, h)
+            tau = m[0].dot(v)  # .dot: matmul's BLAS call, less dispatch
+            tau += h[0]
+            return tau
+        return self.model.mass_matrix(q).dot(v) + self.model.bias(q, qd)

@@ -139,4 +139,47 @@ def finish_step(q, qm, qdm, q_ref, qd_ref, qdd_ref, ie, dt, a, prev, w_error, w_
     return -(w_error * ee + w_effort * aa + w_rate * dd)
 
 
-__all__ = ["TERM_CODES", "action_torque", "add_torques", "affine_reference", "finish_step", "state_ok"]
+@jit
+def finish_step_affine(q, qm, qdm, ie, a, prev, rows, p, v, w, lock, q_lock, consts, terms, active, ref, error,
+                       obs):  # pragma: no cover - compiled
+    """:func:`affine_reference` then :func:`finish_step` in one call: fills ``ref`` (3, n) with the affine
+    reference ``(rows[0] + p·rows[1], v·rows[2], w·rows[3])`` (locks set), then ends the step on it. ``consts``
+    packs finish_step's float operands: ``dt`` (n), ``low`` and ``high`` (the observation's size each), then the
+    weights ``w_error, w_effort, w_rate``. Returns the reward."""
+    n = q.shape[0]
+    size = obs.shape[0]
+    affine_reference(rows[0], rows[1], rows[2], rows[3], p, v, w, lock, q_lock, ref)
+    return finish_step(q, qm, qdm, ref[0], ref[1], ref[2], ie, consts[:n], a, prev, consts[n + 2 * size],
+                       consts[n + 2 * size + 1], consts[n + 2 * size + 2], terms, active, consts[n:n + size],
+                       consts[n + size:n + 2 * size], error, obs)
+
+
+@jit
+def add_disturbance(tau, added, out):  # pragma: no cover - compiled
+    """Fills ``out`` (3, n), N·m, with ``tau + added``, ``added + 0`` (the start of its running sum) and
+    ``(tau + added) + 0`` (the start of the applied torque's)."""
+    for j in range(tau.shape[0]):
+        x = tau[j] + added[j]
+        out[0, j] = x
+        out[1, j] = added[j] + 0.0
+        out[2, j] = x + 0.0
+
+
+@jit
+def add_noise(q, qd, std, z, out):  # pragma: no cover - compiled
+    """Fills ``out`` (2, n) with ``q + std[0]·z[0]`` (rad) and ``qd + std[1]·z[1]`` (rad/s)."""
+    for j in range(q.shape[0]):
+        out[0, j] = q[j] + std[0, j] * z[0, j]
+        out[1, j] = qd[j] + std[1, j] * z[1, j]
+
+
+@jit
+def friction_torque(neg_viscous, qd, coulomb, smooth_sign, out):  # pragma: no cover - compiled
+    """Fills ``out`` (n,), N·m, with ``(−viscous)·q̇ − coulomb·smooth_sign`` (``smooth_sign`` = tanh(q̇/v_s),
+    computed by numpy)."""
+    for j in range(qd.shape[0]):
+        out[j] = neg_viscous[j] * qd[j] - coulomb[j] * smooth_sign[j]
+
+
+__all__ = ["TERM_CODES", "action_torque", "add_disturbance", "add_noise", "add_torques", "affine_reference",
+           "finish_step", "finish_step_affine", "friction_torque", "state_ok"]

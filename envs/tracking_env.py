@@ -20,7 +20,16 @@ from armbench.envs.backends.analytic import INTEGRATORS
 from armbench.envs.backends.pybullet_backend import ROTOR_MODELS
 from armbench.envs.disturbances import DisturbanceContext, make_disturbances
 from armbench.envs.dynamics import SOURCES, ParameterSet, RobotModel, controller_model, load_model
-from armbench.envs.fused import TERM_CODES, action_torque, add_torques, affine_reference, finish_step, state_ok
+from armbench.envs.fused import (
+    TERM_CODES,
+    action_torque,
+    add_disturbance,
+    add_torques,
+    affine_reference,
+    finish_step,
+    finish_step_affine,
+    state_ok,
+)
 from armbench.envs.references import (
     KIND_NAMES,
     REFERENCE_NAMES,
@@ -51,6 +60,7 @@ POINT_TO_POINT = ("step", "ramp", "quintic")
 MAX_RENDER_SIZE = 4096
 #: action dtypes checked and scaled by one compiled call (others take the general check)
 FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+FLOAT64 = np.dtype(np.float64)
 #: how far a ratio of times may be from a whole number and still count as one (float rounding)
 WHOLE_TOLERANCE = 1e-9
 
@@ -363,8 +373,14 @@ class TrackingEnv(gym.Env):
         self._action_shape = self.action_space.shape
         self._n_active, self._taus_shape = k, (3, n)
         self._affine = getattr(self._reference, "affine", None)
+        if self._affine is not None:  # the operands of finish_step_affine: the reference's arrays, finish_step's floats
+            self._affine_rows = np.stack(self._affine[:4]).astype(np.float64)
+            w = self.reward_weights
+            self._finish_consts = np.concatenate([self._dt_vec, self._obs_low, self._obs_high,
+                                                  [w["error"], w["effort"], w["rate"]]])
         self._ref_t: float | None = None
         self._ref_value: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._ref_rows: np.ndarray | None = None  # the last value as one (3, n) array, split on first use
         self._plant_q = self._plant_qd = None
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -382,6 +398,9 @@ class TrackingEnv(gym.Env):
         """:meth:`reference` at a physics-step time ``t`` (a float), evaluated once per time: the last value is
         kept (every reference of :mod:`armbench.envs.references` returns fresh arrays, so locks are set in place)."""
         if t == self._ref_t:
+            if self._ref_value is None:
+                rows = self._ref_rows
+                self._ref_value = (rows[0], rows[1], rows[2])
             return self._ref_value
         if self._affine is not None:  # the reference's own operations, compiled, locks included
             base, dir_q, dir_qd, dir_qdd, coefficients = self._affine
@@ -702,7 +721,9 @@ class TrackingEnv(gym.Env):
             tau = tau_action
             if controller is not None:
                 qm, qdm = self._measure(q, qd) if self._sensors else (q, qd)
-                tau_sub = np.asarray(controller.torque(t, qm, qdm, self._reference_at(t)), dtype=np.float64)
+                tau_sub = controller.torque(t, qm, qdm, self._reference_at(t))
+                if type(tau_sub) is not np.ndarray or tau_sub.dtype is not FLOAT64:
+                    tau_sub = np.asarray(tau_sub, dtype=np.float64)
                 if tau_sub.shape != tau.shape:
                     raise ValueError(f"TrackingEnv: the sub-step controller's torque must have shape {tau.shape} "
                                      f"(N·m, every joint), got {tau_sub.shape}")
@@ -718,12 +739,19 @@ class TrackingEnv(gym.Env):
                 new = d.command(t, tau)
                 self._accumulate(dist_sums, key, new - tau, i)
                 tau = new
+            applied_start = None  # (tau + 0) when the last torque disturbance's kernel made it
             for key, d in torques:
                 added = d.torque(t, q, qd)
-                self._accumulate(dist_sums, key, added, i)
-                tau = tau + added
+                if i == 0 and type(added) is np.ndarray and added.dtype is FLOAT64 and added.shape == self._zero.shape:
+                    out = np.empty(self._taus_shape)
+                    add_disturbance(tau, added, out)  # the general lines below, one compiled call
+                    tau, dist_sums[key], applied_start = out[0], out[1], out[2]
+                else:
+                    self._accumulate(dist_sums, key, added, i)
+                    tau = tau + added
+                    applied_start = None
             if i == 0:
-                applied_sum = sums[2] if plain else tau + self._zero
+                applied_sum = sums[2] if plain else applied_start if applied_start is not None else tau + self._zero
             else:
                 applied_sum += tau
             for observer in observers:
@@ -741,14 +769,23 @@ class TrackingEnv(gym.Env):
         q, qd = self._last_finite
         self._step_count += 1
         t_end = self._step_count * self.control_dt
-        q_ref, qd_ref, qdd_ref = self._reference_at(t_end)
         self._measured = qm, qdm = self._measure(q, qd) if self._sensors else (q, qd)
-        w = self.reward_weights
         # error = q_ref − q (true q), ie += error·dt, the observation from the measured state, the reward
         error, obs = np.empty(self.n_dof), np.empty(self._obs_size)
-        reward = finish_step(q, qm, qdm, q_ref, qd_ref, qdd_ref, self._ie, self._dt_vec, a, self._prev_action,
-                             w["error"], w["effort"], w["rate"], self._term_codes, self._active_idx, self._obs_low,
-                             self._obs_high, error, obs)
+        if self._affine is not None and t_end != self._ref_t:  # the reference at t_end and the rest, one call
+            ref = np.empty(self._taus_shape)
+            pos, vel, acc = self._affine[4](t_end)
+            reward = finish_step_affine(q, qm, qdm, self._ie, a, self._prev_action, self._affine_rows, pos, vel, acc,
+                                        self._lock_idx, self._q_lock, self._finish_consts, self._term_codes,
+                                        self._active_idx, ref, error, obs)
+            ref.flags.writeable = False
+            self._ref_t, self._ref_value, self._ref_rows = t_end, None, ref
+        else:
+            q_ref, qd_ref, qdd_ref = self._reference_at(t_end)
+            w = self.reward_weights
+            reward = finish_step(q, qm, qdm, q_ref, qd_ref, qdd_ref, self._ie, self._dt_vec, a, self._prev_action,
+                                 w["error"], w["effort"], w["rate"], self._term_codes, self._active_idx,
+                                 self._obs_low, self._obs_high, error, obs)
         if not math.isfinite(reward):  # cannot happen with a finite state, kept as a guard
             reward = -1e6
         if diverged:

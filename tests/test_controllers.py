@@ -460,3 +460,22 @@ def test_seed_gains_in_the_defaults():
         assert (dob["mu"], dob["c"], dob["k"], dob["zeta"]) == (10.0, 8.0, 5.0, 6.0)  # seed 002 Section IV
     ismc = make_controller("dob-ismc", load_model("prob"))
     assert isinstance(ismc, DOBIntegralSMC) and np.all(ismc.mu == 10.0)
+
+
+@pytest.mark.parametrize("source", ["urdf", "seed"])
+@pytest.mark.parametrize("ki", [0.0, 75.0])
+def test_ctc_fast_path_gives_the_general_path_bits(source, ki):
+    """float64 arrays take the compiled outer loop (and, on the generated URDF model, M and h in place); a list
+    reference takes the general route: both give the same torque and integral, bit for bit."""
+    model = load_model("puma560", source)
+    fast, general = (ComputedTorqueController(model, kp=70.0, kv=15.0, ki=ki) for _ in range(2))
+    rng = np.random.default_rng(8)
+    for i in range(200):
+        q, qd = rng.uniform(-2.0, 2.0, 6), rng.normal(0.0, 2.0, 6)
+        ref = (rng.uniform(-2.0, 2.0, 6), rng.normal(0.0, 2.0, 6), rng.normal(0.0, 10.0, 6))
+        t = i * 1e-3
+        got, want = fast.compute(t, q, qd, ref), general.compute(t, q, qd, list(ref))
+        assert got.tobytes() == want.tobytes()
+        assert fast.integral.tobytes() == general.integral.tobytes()
+    with pytest.raises(ValueError, match="q_d is not finite"):
+        fast.compute(1.0, q, qd, (np.full(6, np.nan), ref[1], ref[2]))

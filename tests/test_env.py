@@ -236,3 +236,95 @@ def test_compiled_reference_is_the_references_own_bits(robot, locked):
             for x, y in zip(fast, expected, strict=True):
                 assert x.tobytes() == y.tobytes(), (name, t)
         env.close()
+
+
+def _random_states(rng, count):
+    """``count`` random (q, qd) float64 pairs of 6 joints (rad, rad/s), some of them fast."""
+    return [(rng.uniform(-3.2, 3.2, 6), rng.normal(0.0, 3.0, 6) * rng.uniform(0.0, 5.0)) for _ in range(count)]
+
+
+@pytest.mark.parametrize("robot", ["puma560", "prob"])
+def test_mass_matrix_bias_into_is_mass_matrix_and_bias_bit_for_bit(robot):
+    from armbench.envs.dynamics import load_model
+
+    model = load_model(robot, "urdf")
+    m, h = np.empty((1, 6, 6)), np.empty((1, 6))
+    for q, qd in _random_states(np.random.default_rng(5), 300):
+        model.mass_matrix_bias_into(q[None], qd[None], m, h)
+        assert m[0].tobytes() == model.mass_matrix(q).tobytes()
+        assert h[0].tobytes() == model.bias(q, qd).tobytes()
+
+
+def test_fused_step_kernels_are_the_numpy_operations_bit_for_bit():
+    """The compiled pieces of the step give the bits of the numpy lines they replace."""
+    from armbench.envs.fused import (
+        add_disturbance,
+        add_noise,
+        affine_reference,
+        finish_step,
+        finish_step_affine,
+        friction_torque,
+    )
+
+    rng = np.random.default_rng(9)
+    n = 6
+    for _ in range(200):
+        tau, added = rng.normal(0.0, 50.0, n), rng.normal(0.0, 5.0, n)
+        added[0] = -0.0
+        out = np.empty((3, n))
+        add_disturbance(tau, added, out)
+        for got, want in zip(out, (tau + added, np.add(added, 0.0), (tau + added) + np.zeros(n)), strict=True):
+            assert got.tobytes() == want.tobytes()
+
+        q, qd, z = rng.normal(size=n), rng.normal(size=n), rng.standard_normal((2, n))
+        std = np.stack([rng.uniform(0.0, 1e-3, n), rng.uniform(0.0, 1e-2, n)])
+        noisy = np.empty((2, n))
+        add_noise(q, qd, std, z, noisy)
+        noise = std * z
+        assert noisy[0].tobytes() == (q + noise[0]).tobytes() and noisy[1].tobytes() == (qd + noise[1]).tobytes()
+
+        b, c, inv_vs = rng.uniform(0.0, 2.0, n), rng.uniform(0.0, 3.0, n), rng.uniform(10.0, 200.0, n)
+        smooth = np.tanh(qd * inv_vs)
+        friction = np.empty(n)
+        friction_torque(-b, qd, c, smooth, friction)
+        assert friction.tobytes() == (-b * qd - c * smooth).tobytes()
+
+        rows = rng.normal(size=(4, n))
+        p, v, w = rng.normal(size=3)
+        lock, q_lock = np.array([1, 4], dtype=np.intp), rng.normal(size=n)
+        ie, a, prev = rng.normal(size=n), rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
+        qm, qdm = q + 1e-3, qd - 1e-2
+        terms, active = np.arange(8, dtype=np.intp), np.array([0, 2, 3, 5], dtype=np.intp)
+        size = len(terms) * len(active)
+        dt, low, high = np.full(n, 1e-3), np.full(size, -1.5), np.full(size, 1.5)
+        weights = (100.0, 1e-3, 1e-2)
+        ref, error, obs, ie_fused = np.empty((3, n)), np.empty(n), np.empty(size), ie.copy()
+        consts = np.concatenate([dt, low, high, weights])
+        reward = finish_step_affine(q, qm, qdm, ie_fused, a, prev, rows, p, v, w, lock, q_lock, consts, terms,
+                                    active, ref, error, obs)
+        ref_want, error_want, obs_want = np.empty((3, n)), np.empty(n), np.empty(size)
+        affine_reference(rows[0], rows[1], rows[2], rows[3], p, v, w, lock, q_lock, ref_want)
+        reward_want = finish_step(q, qm, qdm, ref_want[0], ref_want[1], ref_want[2], ie, dt, a, prev, *weights, terms,
+                                  active, low, high, error_want, obs_want)
+        assert np.float64(reward).tobytes() == np.float64(reward_want).tobytes()
+        for got, want in ((ref, ref_want), (error, error_want), (obs, obs_want), (ie_fused, ie)):
+            assert got.tobytes() == want.tobytes()
+
+
+def test_disturbances_fast_paths_match_their_general_expressions():
+    """JointFriction and SensorNoise give the same bits on float64 arrays (compiled) as on lists (numpy)."""
+    from armbench.envs.disturbances import DisturbanceContext, JointFriction, SensorNoise
+    from armbench.envs.dynamics import load_model
+
+    model = load_model("puma560")
+    ctx = DisturbanceContext("puma560", "pybullet", 6, 1e-3, model.limits.torque.copy(), lambda q: None,
+                             model.params)
+    friction = JointFriction(viscous=[0.1, 0.2, 0.3, 0.4, 0.5, 0.6], coulomb=0.7, velocity_scale=0.02)
+    friction.reset(np.random.default_rng(0), ctx)
+    fast_noise, slow_noise = SensorNoise(q_std=1e-3, qd_std=[1e-2] * 6), SensorNoise(q_std=1e-3, qd_std=[1e-2] * 6)
+    fast_noise.reset(np.random.default_rng(3), ctx)
+    slow_noise.reset(np.random.default_rng(3), ctx)
+    for q, qd in _random_states(np.random.default_rng(4), 100):
+        assert friction.torque(0.0, q, qd).tobytes() == friction.torque(0.0, q.tolist(), qd.tolist()).tobytes()
+        got, want = fast_noise.measure(q, qd), slow_noise.measure(q.tolist(), qd.tolist())
+        assert all(g.tobytes() == w.tobytes() for g, w in zip(got, want, strict=True))

@@ -7,6 +7,9 @@ from typing import ClassVar
 
 import numpy as np
 from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, parameter
+from armbench.envs.fused import add_noise
+
+FLOAT64 = np.dtype(np.float64)
 
 
 @dataclasses.dataclass
@@ -29,7 +32,14 @@ class SensorNoise(Disturbance):
         n = ctx.n_dof
         self._std = np.stack([self._vector("q_std", n), self._vector("qd_std", n)])
         self._shape = (2, n)
+        self._state_shape = (n,)
 
     def measure(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        noise = self._std * self._rng.standard_normal(self._shape)
+        z = self._rng.standard_normal(self._shape)
+        if (type(q) is np.ndarray and type(qd) is np.ndarray and q.dtype is FLOAT64 and qd.dtype is FLOAT64
+                and q.shape == self._state_shape and qd.shape == self._state_shape):
+            out = np.empty(self._shape)
+            add_noise(q, qd, self._std, z, out)  # the expression below, one compiled call
+            return out[0], out[1]
+        noise = self._std * z
         return q + noise[0], qd + noise[1]

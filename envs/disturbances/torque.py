@@ -50,6 +50,9 @@ from typing import Any, ClassVar
 import numpy as np
 from armbench.core.scenarios import NOISE_LEVEL
 from armbench.envs.disturbances.base import Disturbance, DisturbanceContext, Magnitude, Range, parameter
+from armbench.envs.fused import friction_torque
+
+FLOAT64 = np.dtype(np.float64)
 
 #: times within this many seconds of a switching time count as having reached it (float time steps)
 TIME_EPS = 1e-9
@@ -412,11 +415,18 @@ class JointFriction(JointTorqueDisturbance):
     def reset(self, rng: np.random.Generator, ctx: DisturbanceContext) -> None:
         super().reset(rng, ctx)
         self._b = self._selected("viscous")
+        self._neg_b = -self._b
         self._c = self._selected("coulomb")
         self._inv_vs = self._spread(1.0 / self._per_selected("velocity_scale"))
+        self._shape = (self._n,)
 
     def torque(self, t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        return -self._b * qd - self._c * np.tanh(qd * self._inv_vs)
+        smooth_sign = np.tanh(qd * self._inv_vs)
+        if type(qd) is np.ndarray and qd.dtype is FLOAT64 and qd.shape == self._shape:
+            out = np.empty(self._shape)
+            friction_torque(self._neg_b, qd, self._c, smooth_sign, out)  # the expression below, one compiled call
+            return out
+        return self._neg_b * qd - self._c * smooth_sign
 
 
 @dataclasses.dataclass

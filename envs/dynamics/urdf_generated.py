@@ -178,9 +178,9 @@ class GeneratedUrdfModel(SymbolicRobotModel):
 
     Methods: the :class:`~armbench.envs.dynamics.base.RobotModel` ones (``mass_matrix``, ``coriolis``, ``gravity``,
     ``bias``, ``forward_dynamics``, ``inverse_dynamics``, ``potential_energy``, ``energy``, ``with_params``), all
-    from generated code, plus ``mass_matrix_and_bias`` (one pass), ``rigid_body_mass_matrix``, ``torch_functions``
-    and ``torch_forward_dynamics``. Attributes beside the RobotModel ones: ``g`` (m/s²), ``urdf_path`` (the packaged
-    URDF), ``rotor`` (kg·m², shape (n,)).
+    from generated code, plus ``mass_matrix_and_bias`` (one pass), ``mass_matrix_bias_into`` (unchecked, in place),
+    ``rigid_body_mass_matrix``, ``torch_functions`` and ``torch_forward_dynamics``. Attributes beside the RobotModel
+    ones: ``g`` (m/s²), ``urdf_path`` (the packaged URDF), ``rotor`` (kg·m², shape (n,)).
     """
 
     def __init__(self, robot: str, params: ParameterSet | None = None):
@@ -208,6 +208,7 @@ class GeneratedUrdfModel(SymbolicRobotModel):
                             "inverse_dynamics": (n_,), "mass_matrix_and_bias": (m_, n_), "forward_dynamics": (n_,),
                             "coriolis": (m_,)}
         self._one = {fn: getattr(gen, fn + "_one") for fn in self._out_shapes}
+        self._mass_batch, self._bias_batch = gen.mass_matrix_batch, gen.bias_batch
 
     def with_params(self, params: ParameterSet) -> GeneratedUrdfModel:
         return GeneratedUrdfModel(self.robot, params)
@@ -289,6 +290,14 @@ class GeneratedUrdfModel(SymbolicRobotModel):
     def mass_matrix_and_bias(self, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(M(q), h(q, q̇))`` in one pass (kg·m², N·m)."""
         return self._eval("mass_matrix_and_bias", ("q", "qd"), q, qd)
+
+    def mass_matrix_bias_into(self, q: np.ndarray, qd: np.ndarray, m: np.ndarray, h: np.ndarray) -> None:
+        """M(q) into ``m`` (B, n, n; kg·m²) and h(q, q̇) into ``h`` (B, n; N·m), bit for bit :meth:`mass_matrix`
+        and :meth:`bias` (two compiled passes: :meth:`mass_matrix_and_bias`'s single pass rounds h differently).
+        No checks, no allocation: ``q``, ``qd`` writable C-contiguous float64 (B, n), for a controller's inner
+        loop (one state: ``q[None]``)."""
+        self._mass_batch(q, self._k, m)
+        self._bias_batch(q, qd, self._k, h)
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """τ = M(q) q̈ + C(q, q̇) q̇ + G(q), N·m (Newton–Euler, plus rotor·q̈)."""
