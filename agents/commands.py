@@ -244,7 +244,8 @@ def register(sub: Any) -> None:
     train.add_argument("--algo", choices=["sac", "td3", "ppo"], help="default sac")
     train.add_argument("--scenario", help="training scenario (armbench.core.scenarios; '+' joins disturbances into "
                                           "one scenario, '|' makes a mixture: each episode draws one part); "
-                                          "default nominal|constant|uncertainty|payload|uncertainty+payload")
+                                          "default nominal|constant|uncertainty|payload|uncertainty+payload; "
+                                          "batched: nominal|constant|uncertainty")
     train.add_argument("--timesteps", type=positive_int, help="agent steps (default: the profile's budget)")
     train.add_argument("--seed", type=non_negative_int, help="run seed (default 0)")
     train.add_argument("--n-envs", dest="n_envs", type=positive_int,

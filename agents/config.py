@@ -47,6 +47,8 @@ ARMBENCH_KEYS = ("timesteps", "eval_freq", "checkpoint_freq", "norm_reward", "ac
 WARMUPS = ("policy", "random")
 #: the default training mixture: every scenario part whose disturbances the held-out scenarios do not add
 DEFAULT_TRAIN_SCENARIO = "nominal|constant|uncertainty|payload|uncertainty+payload"
+#: the default mixture of a batched run: DEFAULT_TRAIN_SCENARIO's parts that the batched plant can run (no payload)
+DEFAULT_BATCHED_TRAIN_SCENARIO = "nominal|constant|uncertainty"
 #: scenarios of armbench.core.scenarios with a disturbance no part of DEFAULT_TRAIN_SCENARIO has
 HELD_OUT_SCENARIOS = ("time-varying", "noise40", "sensor-noise", "realistic")
 #: the seed stream of the mixture draw (apart from the env's own use of the seed)
@@ -122,7 +124,8 @@ class TrainConfig:
     :param algo: ``"sac"``, ``"td3"`` or ``"ppo"``.
     :param scenario: the training scenario: a scenario name of ``armbench.core.scenarios`` (``"+"`` joins several
         into one) or a mixture ``"a|b|c"`` (each episode draws one part, :func:`draw_scenario`); default
-        :data:`DEFAULT_TRAIN_SCENARIO`.
+        :data:`DEFAULT_TRAIN_SCENARIO` (``None``; with ``backend="batched"``
+        :data:`DEFAULT_BATCHED_TRAIN_SCENARIO`).
     :param timesteps: training budget in agent steps (summed over envs); ``None`` → the profile's.
     :param seed: the run's seed (SB3's, and the root of the training resets' seeds).
     :param n_envs: parallel training envs (``SubprocVecEnv`` when > 1); with ``backend="batched"`` the number of
@@ -154,7 +157,7 @@ class TrainConfig:
     robot: str = "puma560"
     base: str = "ctc-pd"
     algo: str = "sac"
-    scenario: str = DEFAULT_TRAIN_SCENARIO
+    scenario: str | None = None
     timesteps: int | None = None
     seed: int = 0
     n_envs: int = 1
@@ -180,6 +183,8 @@ class TrainConfig:
             if value not in accepted:
                 raise ValueError(f"unknown {name} {value!r}; accepted: {list(accepted)}")
 
+        if self.scenario is None:
+            self.scenario = DEFAULT_BATCHED_TRAIN_SCENARIO if self.backend == "batched" else DEFAULT_TRAIN_SCENARIO
         choice("robot", self.robot, list(ROBOTS))
         choice("base", self.base, ("none", *CONTROLLERS))
         choice("algo", self.algo, ALGOS)
@@ -309,6 +314,6 @@ def check_hyperparameters(hp: Mapping[str, Any]) -> None:
         raise ValueError(f"hyperparameter norm_reward must be true or false, got {hp['norm_reward']!r}")
 
 
-__all__ = ["ALGOS", "BACKENDS", "BATCHED_ALGOS", "DEFAULT_TRAIN_SCENARIO", "HELD_OUT_SCENARIOS", "LEGACY_DEFAULTS",
-           "PROFILES", "TRAIN_REWARDS", "TrainConfig", "check_hyperparameters", "draw_scenario", "hyperparameters",
-           "mixture_parts"]
+__all__ = ["ALGOS", "BACKENDS", "BATCHED_ALGOS", "DEFAULT_BATCHED_TRAIN_SCENARIO", "DEFAULT_TRAIN_SCENARIO",
+           "HELD_OUT_SCENARIOS", "LEGACY_DEFAULTS", "PROFILES", "TRAIN_REWARDS", "TrainConfig", "check_hyperparameters",
+           "draw_scenario", "hyperparameters", "mixture_parts"]

@@ -293,7 +293,10 @@ def test_a_batched_training_run(tmp_path):
     action, _ = agent.predict(env.reset(seed=95000)[0], deterministic=True)
     assert action.shape == (6,) and np.all(np.isfinite(action))
     env.close()
-    with pytest.raises(ValueError, match="payload"):
-        from armbench.agents.training import check_batched_scenarios
+    from armbench.agents.training import check_batched_scenarios
 
+    default = TrainConfig(algo="ppo", backend="batched", n_envs=3)  # the batched default mixture runs batched
+    assert default.scenario == "nominal|constant|uncertainty"
+    check_batched_scenarios(default)
+    with pytest.raises(ValueError, match="payload"):
         check_batched_scenarios(TrainConfig(algo="ppo", backend="batched", n_envs=2, scenario="nominal|payload"))
