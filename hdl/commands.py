@@ -30,18 +30,21 @@ def register(sub: Any) -> None:
                                    "OUT/report.json and OUT/report.md.")
     p.add_argument("--robot", default="puma560", choices=["puma560", "prob"])
     p.add_argument("--controller", default="smc-cf",
-                   help="smc-cf (seed 000's model-free FPGA law) | smc-full (with τ_eq) | pd | ctc-pd | policy:PATH | "
+                   help="smc-cf (seed 000's model-free FPGA law) | smc-full (with τ_eq) | pd | pid | ctc-pd | ctc-pid "
+                        "| smc (sign or sat switching) | dob-ismc (observer, LDLT solves) | policy:PATH | "
                         "best:STUDY_DIR (default smc-cf)")
     p.add_argument("--model", default="plant", choices=list(CONTROLLER_MODELS),
-                   help="the model of a model-based law (smc-full, ctc-pd): plant or paper; their front ends lower "
-                        "the seed paper's closed form only, so they need --model paper (plant is refused, with the "
-                        "reason); unused by smc-cf, pd and policies; best: takes the study's (default plant)")
+                   help="the model of a model-based law (smc-full, ctc-pd, ctc-pid, dob-ismc): plant or paper; their "
+                        "front ends lower the seed paper's closed form only, so they need --model paper (plant is "
+                        "refused, with the reason); unused by smc-cf, pd and policies; best: takes the study's "
+                        "(default plant)")
     p.add_argument("--out", default="build/hdl", help="output directory (default build/hdl)")
     p.add_argument("--joints", type=positive_int, default=6, help="controlled joints 1..N (default 6)")
     p.add_argument("--scenario", default="nominal", help="scenario of the range-analysis and closed-loop runs")
     p.add_argument("--reuse", type=positive_int, default=1, help="multiplier reuse factor (1 = fully parallel)")
-    p.add_argument("--clock-mhz", type=positive_float, default=150.0,
-                   help="target clock for pipelining and nextpnr, MHz > 0 (default 150)")
+    p.add_argument("--clock-mhz", type=positive_float, default=None,
+                   help="target clock for scheduling and nextpnr, MHz > 0 (default: the architecture's, 100 for "
+                        "sequential, 150 for pipeline and carry-save)")
     width = int_at_least(MIN_WIDTH, f"a number of bits >= {MIN_WIDTH}")
     p.add_argument("--input-width", type=width, default=26, help="bits of every input port (default 26)")
     p.add_argument("--width", type=width, default=18, help="bits of internal signals (default 18)")
@@ -56,11 +59,12 @@ def register(sub: Any) -> None:
     p.add_argument("--architecture", default="auto", choices=["auto", "sequential", "carry-save", "pipeline"],
                    help="sequential: the graph as a program on the fewest shared ALUs that meet --latency-budget-us "
                         "(hdl/sequential.py; smallest area); carry-save: smc-cf's shift-add form as a 4-cycle "
-                        "pipeline (hdl/carry_save.py); pipeline: fully parallel, scheduled for --clock-mhz "
-                        "(hdl/vhdl.py); auto = carry-save where it applies (smc-cf with gain digits), pipeline "
-                        "otherwise (default auto)")
+                        "pipeline (hdl/carry_save.py; explicit only); pipeline: fully parallel, scheduled for "
+                        "--clock-mhz (hdl/vhdl.py); auto = the smallest that meets the budget: sequential when it "
+                        "does at its clock (and --reuse is 1), else pipeline (default auto)")
     p.add_argument("--latency-budget-us", dest="latency_budget_us", type=positive_float, default=10.0,
-                   help="the sequential architecture's latency budget, µs (default 10: 1 %% of a 1 ms period)")
+                   help="latency budget, µs, of the sequential architecture and of auto's choice (default 10: 1 %% "
+                        "of a 1 ms period)")
     p.add_argument("--placer", default=None, choices=list(NEXTPNR_PLACERS),
                    help="nextpnr's placer (default: static for the carry-save smc-cf, which it places at 164–166 "
                         "MHz against heap's 125; nextpnr's own, heap, otherwise)")

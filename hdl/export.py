@@ -7,7 +7,9 @@ Steps (each reported through ``progress``):
 2. ranges: the float graph controls the analytic plant in the scenario (:func:`~armbench.hdl.ranges.log_closed_loop`),
    min/max of every node → formats (:func:`~armbench.hdl.ranges.assign_formats`);
 3. golden model and quantisation report (bits per signal, SQNR of the outputs, overflows on the log);
-4. VHDL (:func:`~armbench.hdl.vhdl.generate_vhdl`) → ``OUT/<entity>.vhd``;
+4. VHDL in the architecture of :func:`architecture_of` ("auto": the sequential datapath of
+   :mod:`armbench.hdl.sequential` when it meets the latency budget, else the pipeline of
+   :func:`~armbench.hdl.vhdl.generate_vhdl`) → ``OUT/<entity>.vhd``;
 5. GHDL + cocotb: bit-exact on random vectors (extremes and overflow cases included), closed loop vs float;
 6. synthesis (ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5), unless skipped.
 """
@@ -31,8 +33,12 @@ from .ranges import assign_formats, log_closed_loop, node_ranges
 from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
-CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "policy:PATH", "best:STUDY_DIR")
+CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "dob-ismc", "policy:PATH",
+               "best:STUDY_DIR")
 ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
+#: the target clock of each architecture when ``ExportConfig.clock_mhz`` is None, MHz: the sequential datapath
+#: closes at 98–143 MHz on the LFE5U-45F (docs/hdl.md), the pipeline and carry-save forms are scheduled for 150
+DEFAULT_CLOCK_MHZ = {"sequential": 100.0, "carry-save": 150.0, "pipeline": 150.0}
 # the carry-save form's golden model keeps every sum exact (up to ~50 bits for the defaults); its hardware vectors
 # are checked against ExportConfig.max_width instead (armbench.hdl.carry_save.plan_joints)
 CARRY_SAVE_GOLDEN_MAX_WIDTH = 96
@@ -63,14 +69,16 @@ class ExportConfig:
     #: (no multipliers); None = exact 18-bit gains on multipliers
     gain_digits: int | None = 4
     #: "sequential" (:mod:`armbench.hdl.sequential`: the graph as a program on the fewest shared ALUs that meet
-    #: ``latency_budget_us`` at ``clock_mhz``), "carry-save" (:mod:`armbench.hdl.carry_save`: 4 cycles, smc-cf's
-    #: shift-add form only), "pipeline" (:mod:`armbench.hdl.vhdl`: stages scheduled for ``clock_mhz``), "auto" =
-    #: carry-save where it applies, pipeline otherwise
+    #: ``latency_budget_us`` at the clock), "carry-save" (:mod:`armbench.hdl.carry_save`: 4 cycles, smc-cf's
+    #: shift-add form only, never chosen by auto), "pipeline" (:mod:`armbench.hdl.vhdl`: stages scheduled for the
+    #: clock), "auto" = the smallest that meets the budget: sequential when it does (and reuse is 1), else pipeline
     architecture: str = "auto"
-    #: the sequential architecture's latency budget, µs (1 % of a 1 ms control period by default)
+    #: the latency budget, µs (1 % of a 1 ms control period by default): the sequential design's, and auto's test
     latency_budget_us: float = 10.0
     exact_products: bool = True
-    clock_mhz: float = 150.0
+    #: target clock, MHz; None = the architecture's default (:data:`DEFAULT_CLOCK_MHZ`: 100 for sequential, 150
+    #: for pipeline and carry-save)
+    clock_mhz: float | None = None
     reuse: int = 1
     vectors: int = 10_000
     closed_loop_seconds: float = 2.0
@@ -108,7 +116,8 @@ class ExportConfig:
             ("gain_digits", self.gain_digits is None or (is_integer(self.gain_digits) and self.gain_digits >= 1),
              "None (exact gains) or an integer >= 1"),
             ("architecture", self.architecture in ARCHITECTURES, f"one of {ARCHITECTURES}"),
-            ("clock_mhz", positive(self.clock_mhz), "a finite number > 0 (MHz)"),
+            ("clock_mhz", self.clock_mhz is None or positive(self.clock_mhz),
+             "None (the architecture's default) or a finite number > 0 (MHz)"),
             ("latency_budget_us", positive(self.latency_budget_us), "a finite number > 0 (µs)"),
             ("reuse", is_integer(self.reuse) and self.reuse >= 1, "an integer >= 1"),
             ("vectors", is_integer(self.vectors) and self.vectors >= 1, "an integer >= 1"),
@@ -141,7 +150,7 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
             worst = max(abs(v) for row in folded for k, v in row.items() if k.endswith("_rel_error"))
             params["gain_digits"] = (f"{cfg.gain_digits} signed powers of two per folded gain (shift-add, no "
                                      f"multipliers); largest relative gain error {worst:.2e}")
-        carry_save = architecture_of(cfg) == "carry-save"
+        carry_save = _explicit_architecture(cfg) == "carry-save"
         if carry_save:
             params["architecture"] = "carry-save (every sum exact up to the clamps)"
         return dag, smc_cf.format_overrides(dag, cfg.output_width, carry_save=carry_save), params
@@ -170,6 +179,12 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         dag = front.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
         return dag, front.format_overrides(dag), {"controller": spec, "robot": cfg.robot, "joints": cfg.joints,
                                                   "model": "paper (the seed paper's closed form)"}
+    if spec == "dob-ismc":
+        from .frontends import dob_ismc
+
+        dag = dob_ismc.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
+        overrides = dob_ismc.format_overrides(dag, cfg.robot, gains, width=cfg.width, margin_bits=cfg.margin_bits)
+        return dag, overrides, dob_ismc.header_parameters(cfg.robot, cfg.joints)
     if spec in ("ctc-pd", "smc-full"):
         from .frontends import smc_full
 
@@ -189,29 +204,68 @@ def _gain_parameters(controller: str, cfg: ExportConfig, gains: Mapping[str, Any
             **{k: np.round(v, 6).tolist() for k, v in gains.items()}}
 
 
-def architecture_of(cfg: ExportConfig) -> str:
-    """"carry-save" or "pipeline": ``cfg.architecture``, "auto" resolved (carry-save for smc-cf's shift-add form).
+def _explicit_architecture(cfg: ExportConfig) -> str:
+    """``cfg.architecture`` checked, "auto" left unresolved.
 
     :raises ValueError: an unknown architecture, or carry-save asked for a controller it does not map."""
     if cfg.architecture not in ARCHITECTURES:
         raise ValueError(f"architecture must be one of {', '.join(ARCHITECTURES)}, got {cfg.architecture!r}")
-    fits = cfg.controller == "smc-cf" and cfg.gain_digits is not None
-    if cfg.architecture == "carry-save" and not fits:
+    if cfg.architecture == "carry-save" and not (cfg.controller == "smc-cf" and cfg.gain_digits is not None):
         raise ValueError(f"architecture 'carry-save' maps smc-cf's shift-add form only (controller smc-cf with "
                          f"gain digits), not controller {cfg.controller!r} with gain_digits={cfg.gain_digits!r}; "
                          "use --architecture pipeline")
-    if cfg.architecture == "auto":
-        return "carry-save" if fits else "pipeline"
     return cfg.architecture
+
+
+def sequential_fits(qdag: QuantisedDag, cfg: ExportConfig) -> bool:
+    """Whether the sequential datapath maps ``qdag`` within ``cfg.latency_budget_us`` at its clock
+    (:func:`clock_of`), on any number of ALUs (:func:`~armbench.hdl.sequential.choose_units`)."""
+    from .sequential import choose_units
+
+    try:
+        choose_units(qdag, cfg.latency_budget_us, clock_of(cfg, "sequential"))
+    except ValueError:  # the budget cannot be met, or an op has no sequential mapping
+        return False
+    return True
+
+
+def architecture_of(cfg: ExportConfig, qdag: QuantisedDag | None = None) -> str:
+    """"sequential", "carry-save" or "pipeline": ``cfg.architecture``, with "auto" resolved by area under the
+    latency budget: "sequential" (the smallest) when it meets ``cfg.latency_budget_us`` at its clock
+    (:func:`sequential_fits`) and ``cfg.reuse`` is 1, else "pipeline". Carry-save is never chosen by auto.
+
+    :param qdag: the quantised graph that auto tests; None: built from ``cfg`` (front end, range run,
+        formats), which takes seconds.
+    :raises ValueError: an unknown architecture, or carry-save asked for a controller it does not map."""
+    arch = _explicit_architecture(cfg)
+    if arch != "auto":
+        return arch
+    if cfg.reuse != 1:  # a reuse factor shares the pipeline's multipliers; the sequential ALUs share everything
+        return "pipeline"
+    if qdag is None:
+        dag, overrides, _ = build_controller(cfg)
+        qdag = quantise(dag, cfg, overrides)[0]
+    return "sequential" if sequential_fits(qdag, cfg) else "pipeline"
+
+
+def clock_of(cfg: ExportConfig, architecture: str | None = None, qdag: QuantisedDag | None = None) -> float:
+    """The target clock of ``cfg``'s design, MHz: ``cfg.clock_mhz``, or :data:`DEFAULT_CLOCK_MHZ` of
+    ``architecture`` (default: :func:`architecture_of` ``(cfg, qdag)``) when it is None."""
+    if cfg.clock_mhz is not None:
+        return float(cfg.clock_mhz)
+    arch = architecture or architecture_of(cfg, qdag)
+    if arch not in DEFAULT_CLOCK_MHZ:
+        raise ValueError(f"architecture must be one of {', '.join(DEFAULT_CLOCK_MHZ)}, got {arch!r}")
+    return DEFAULT_CLOCK_MHZ[arch]
 
 
 def placer_of(cfg: ExportConfig) -> str | None:
     """nextpnr's placer for ``cfg``: ``cfg.placer``, or by default "static" for the carry-save architecture (it
     places that design at 164–166 MHz where nextpnr's default, heap, reaches 125 MHz; docs/hdl.md) and nextpnr's
-    own default (None) otherwise."""
+    own default (None) otherwise. (Auto never resolves to carry-save, so no graph is needed.)"""
     if cfg.placer is not None:
         return cfg.placer
-    return "static" if architecture_of(cfg) == "carry-save" else None
+    return "static" if _explicit_architecture(cfg) == "carry-save" else None
 
 
 def nodsp_of(qdag: QuantisedDag, cfg: ExportConfig) -> bool:
@@ -220,29 +274,31 @@ def nodsp_of(qdag: QuantisedDag, cfg: ExportConfig) -> bool:
     LUTs close faster than MULT18X18D."""
     from .vhdl import constant_products
 
-    arch = architecture_of(cfg)
+    arch = architecture_of(cfg, qdag)
     return cfg.reuse == 1 and arch != "sequential" and (arch == "carry-save" or constant_products(qdag))
 
 
 def generate(qdag: QuantisedDag, cfg: ExportConfig, parameters: Mapping[str, Any] | None = None) -> VhdlDesign:
-    """The VHDL of ``qdag`` in ``cfg``'s architecture (see :func:`architecture_of`)."""
-    if architecture_of(cfg) == "sequential":
+    """The VHDL of ``qdag`` in ``cfg``'s architecture (see :func:`architecture_of`), for :func:`clock_of`."""
+    arch = architecture_of(cfg, qdag)
+    clock = clock_of(cfg, arch)
+    if arch == "sequential":
         from .sequential import choose_units, generate_sequential_vhdl
 
         if cfg.reuse != 1:
             raise ValueError(f"the sequential architecture shares its units by itself: reuse must be 1, got "
                              f"{cfg.reuse}")
-        units = choose_units(qdag, cfg.latency_budget_us, cfg.clock_mhz)
-        return generate_sequential_vhdl(qdag, qdag.dag.name, clock_mhz=cfg.clock_mhz, units=units,
+        units = choose_units(qdag, cfg.latency_budget_us, clock)
+        return generate_sequential_vhdl(qdag, qdag.dag.name, clock_mhz=clock, units=units,
                                         parameters=parameters, latency_budget_us=cfg.latency_budget_us)
-    if architecture_of(cfg) == "carry-save":
+    if arch == "carry-save":
         from .carry_save import generate_carry_save_vhdl
 
         if cfg.reuse != 1:
             raise ValueError(f"the carry-save form has no multipliers to share: reuse must be 1, got {cfg.reuse}")
-        return generate_carry_save_vhdl(qdag, qdag.dag.name, clock_mhz=cfg.clock_mhz, parameters=parameters,
+        return generate_carry_save_vhdl(qdag, qdag.dag.name, clock_mhz=clock, parameters=parameters,
                                         max_width=cfg.max_width)
-    return generate_vhdl(qdag, qdag.dag.name, clock_mhz=cfg.clock_mhz, reuse=cfg.reuse, parameters=parameters)
+    return generate_vhdl(qdag, qdag.dag.name, clock_mhz=clock, reuse=cfg.reuse, parameters=parameters)
 
 
 def rounding_of(cfg: ExportConfig, dag: Dag | None = None) -> str:
@@ -264,8 +320,9 @@ def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
 def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | None, str]:
     """(HDL controller spec, gains, controller model) of ``robot``'s best controller in ``study_dir/best.json``,
     with the study's gains and model: the study's "smc-cf" (:mod:`armbench.baselines.smc`, with τ_eq) is the HDL's
-    "smc-full"; "pd", "pid", "ctc-pd", "ctc-pid" and "smc" are themselves; a residual/rl agent is ``policy:RUN``. A
-    best.json written before the study recorded the model gives ``"paper"`` (the model those studies used)."""
+    "smc-full"; "pd", "pid", "ctc-pd", "ctc-pid", "smc" and "dob-ismc" are themselves; a residual/rl agent is
+    ``policy:RUN``. A best.json written before the study recorded the model gives ``"paper"`` (the model those
+    studies used)."""
     path = study_dir / "best.json"
     if not path.exists():
         raise ValueError(f"best:{study_dir}: no best.json there (written by the study)")
@@ -281,14 +338,14 @@ def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | Non
     name, kind, run = entry.get("controller"), entry.get("kind"), entry.get("run")
     model = entry.get("model", "paper")
     hdl_names = {"smc-cf": "smc-full", "pd": "pd", "pid": "pid", "ctc-pd": "ctc-pd", "ctc-pid": "ctc-pid",
-                 "smc": "smc"}
+                 "smc": "smc", "dob-ismc": "dob-ismc"}
     if name in hdl_names and kind not in ("residual", "rl"):
         return hdl_names[name], dict(entry.get("gains") or {}) or None, model
     if kind in ("residual", "rl") and run:
         return f"policy:{run}", None, model
     raise ValueError(f"best:{study_dir}: the best controller of {robot} is {name!r} (kind {kind!r}), which the HDL "
-                     "generator cannot map; mapped: smc-cf (as smc-full), pd, pid, ctc-pd, ctc-pid, smc, and "
-                     "residual/rl policies with a run directory")
+                     "generator cannot map; mapped: smc-cf (as smc-full), pd, pid, ctc-pd, ctc-pid, smc, dob-ismc, "
+                     "and residual/rl policies with a run directory")
 
 
 def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = None
@@ -296,7 +353,7 @@ def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = 
     """Range analysis on a closed-loop float run and the formats: (golden model, logged inputs, ranges)."""
     log = log_closed_loop(dag, cfg.robot, cfg.scenario, cfg.range_seconds, joints=cfg.joints, seed=cfg.seed)
     ranges = node_ranges(dag, log)
-    max_width = CARRY_SAVE_GOLDEN_MAX_WIDTH if architecture_of(cfg) == "carry-save" else cfg.max_width
+    max_width = CARRY_SAVE_GOLDEN_MAX_WIDTH if _explicit_architecture(cfg) == "carry-save" else cfg.max_width
     formats = assign_formats(dag, ranges, width=cfg.width, input_width=cfg.input_width,
                              output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=max_width,
                              exact_products=cfg.exact_products,
@@ -445,10 +502,13 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     qdag, log, ranges = quantise(dag, cfg, overrides)
     progress("[3/6] golden model and quantisation report")
     qrep = quantisation_report(qdag, log, ranges)
-    progress(f"[4/6] VHDL, {architecture_of(cfg)} architecture, for {cfg.clock_mhz:g} MHz")
+    arch = architecture_of(cfg, qdag)
+    clock = clock_of(cfg, arch)
+    progress(f"[4/6] VHDL, {arch} architecture{' (auto)' if cfg.architecture == 'auto' else ''}, for {clock:g} MHz")
     params = {**params, "scenario": cfg.scenario, "input_width": cfg.input_width, "width": cfg.width,
               "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": qdag.rounding}
-    design = generate(qdag, cfg, params)
+    resolved = dataclasses.replace(cfg, architecture=arch, clock_mhz=clock)  # auto decided once
+    design = generate(qdag, resolved, params)
     if cfg.synth and design.dsp_estimate > ECP5_45F_MULT18:
         raise ValueError(f"{dag.name}: {design.multipliers} multipliers need about {design.dsp_estimate} MULT18X18D "
                          f"but the LFE5U-45F has {ECP5_45F_MULT18}, at reuse factor {cfg.reuse}; raise --reuse (shared "
@@ -456,9 +516,10 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     vhdl_path = out / f"{design.entity}.vhd"
     write_text_atomically(vhdl_path, design.text)
     progress(f"      {vhdl_path}: latency {design.latency} cycles, {design.multipliers} multipliers")
-    report: dict[str, Any] = {"config": dataclasses.asdict(cfg), "entity": design.entity, "vhdl": str(vhdl_path),
-                              "latency_cycles": design.latency, "multipliers": design.multipliers,
-                              "rounding": qdag.rounding, "quantisation": qrep}
+    report: dict[str, Any] = {"config": dataclasses.asdict(cfg), "architecture": arch, "clock_mhz": clock,
+                              "entity": design.entity, "vhdl": str(vhdl_path),
+                              "latency_cycles": design.latency, "latency_us": design.latency / clock,
+                              "multipliers": design.multipliers, "rounding": qdag.rounding, "quantisation": qrep}
     if cfg.simulate:
         progress(f"[5/6] GHDL: bit-exact on {cfg.vectors} vectors")
         report["bit_exact"] = simulate_bit_exact(qdag, design, vhdl_path, out / "sim", cfg.vectors, cfg.seed, log)
@@ -474,7 +535,8 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
         progress("[5/6] simulation skipped")
     if cfg.synth:
         progress("[6/6] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        report["synthesis"] = _synthesis(vhdl_path, design.entity, design.latency, cfg, nodsp=nodsp_of(qdag, cfg))
+        report["synthesis"] = _synthesis(vhdl_path, design.entity, design.latency, resolved,
+                                         nodsp=nodsp_of(qdag, resolved))
     else:
         progress("[6/6] synthesis skipped")
     return _write_reports(out, report, markdown_report(report))
@@ -509,15 +571,17 @@ def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] 
         progress(f"      passed: {differing == 0}")
     if cfg.synth:
         progress("[5/5] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
-        report["synthesis"] = _synthesis(emitted.path, emitted.entity, emitted.latency, cfg)
+        report["synthesis"] = _synthesis(emitted.path, emitted.entity, emitted.latency,
+                                         dataclasses.replace(cfg, clock_mhz=clock_of(cfg, "pipeline")))
     return _write_reports(out, report, policy_markdown_report(report, path))
 
 
 def _synthesis(vhdl_path: Path, entity: str, latency: int, cfg: ExportConfig, nodsp: bool = False) -> dict[str, Any]:
-    """Synthesis figures of ``entity`` (``OUT/synth``), with its latency in ns at Fmax when nextpnr reports one."""
+    """Synthesis figures of ``entity`` (``OUT/synth``) at ``cfg``'s clock (:func:`clock_of`), with its latency in
+    ns at Fmax when nextpnr reports one."""
     from .synth import synthesise
 
-    syn = synthesise([vhdl_path], entity, Path(cfg.out) / "synth", target_mhz=cfg.clock_mhz, nodsp=nodsp,
+    syn = synthesise([vhdl_path], entity, Path(cfg.out) / "synth", target_mhz=clock_of(cfg), nodsp=nodsp,
                      placer=placer_of(cfg))
     figures = syn.as_dict()
     if syn.fmax_mhz:
@@ -545,6 +609,7 @@ def _json_default(obj: Any) -> Any:
     return str(obj)
 
 
-__all__ = ["ARCHITECTURES", "CONTROLLERS", "ExportConfig", "architecture_of", "build_controller", "export",
-           "export_policy", "generate", "nodsp_of", "placer_of", "quantisation_report", "quantise",
-           "resolve_best", "simulate_bit_exact", "simulate_closed_loop", "test_vectors"]
+__all__ = ["ARCHITECTURES", "CONTROLLERS", "DEFAULT_CLOCK_MHZ", "ExportConfig", "architecture_of",
+           "build_controller", "clock_of", "export", "export_policy", "generate", "nodsp_of", "placer_of",
+           "quantisation_report", "quantise", "resolve_best", "sequential_fits", "simulate_bit_exact",
+           "simulate_closed_loop", "test_vectors"]

@@ -10,11 +10,13 @@ Micro-operations
     Every node becomes one ALU operation (a clamp two: ``max`` with its lower bound, then ``min`` with its upper
     bound and the re-alignment), computing exactly what the golden model computes::
 
-        pre  = A op (B << l)        op: ADD, SUB, RSUB (B<<l − A), MAX, MIN; or MUL (A·B); or TAB
+        pre  = A op (B << l)        op: ADD, SUB, RSUB (B<<l − A), MAX, MIN; or MUL (A·B); or TAB;
+                                    or GATE (A where B ≥ 0, else 0)
         r    = round(pre · 2^−s)    the golden model's rounding ("nearest": add 2^(s−1), shift; "truncate": floor)
         out  = saturate(r, w bits)  or, for TAB, ROM[table, r]
 
-    A and B are read from the register file, the held inputs, the delay registers, or the port's constant table
+    A and B are read from the register file, the held inputs, the delay and state registers, or the port's constant
+    table
     (0, 1, clamp bounds, graph constants; indexed by the operand's address field). add/sub align their operands by
     shifting one of them (``l``); a product by a constant with at most two non-zero signed digits (2^p ± 2^q, a
     power of two) is ``x ± (x << (p−q))`` with the rest of the constant folded into ``s``, so it takes no
@@ -23,13 +25,26 @@ Micro-operations
     to its argument and shifts it right by the golden model's table shift (no rounding): that is the address in the
     node's table; all tables are one ROM (block RAM), read only by unit 0.
 
+Feedback and switching (the cheapest lowerings: no read port, register or comparator of their own)
+    ``sign(a)`` = max(min(a, 1), −1) on a's integer: two compare-selects (MIN with the constant 1 into a temporary,
+    MAX with −1 and the re-alignment from frac 0). ``select(c, a, b)`` uses the one extra op code, GATE: A where B
+    (here c) is ≥ 0, else 0 (c's sign bit zeroes A after the carry chain; only ALUs that run a GATE have it). With
+    F the larger fraction of a and b: b the constant 0 → GATE(a, c) (pid's ``select(first, e·Ts, 0)``: one op);
+    a = 0 → b − GATE(b, c); otherwise d = a − b at F (exact), then b + GATE(d, c), re-aligned from F as the golden
+    model does; a constant c picks its branch when the program is built. A third operand port or a compare flag
+    would cost a multiplexer per operand source or pin two ops to consecutive cycles on one ALU.
+    ``state``: a register like a delay's (the same move, issued after every reader of the old value), loading the
+    state's next value (``dag.state_next``, the same format) and reset to its init integer (``init_ints``); a state
+    whose next value is a register (a delay, a state, itself) moves a copy taken into the register file first, so
+    two states loading each other never wait for each other's move.
+
 ALU pipeline (every operation, ``UNIT_LATENCY`` = 6 cycles from issue to the result's first use)
     cycle t: operands read (LUT-RAM register file, asynchronous) and registered; t+1: B shifted by ``l`` (and the
     product registered); t+2: the add/sub/compare-select (one carry chain: x + (y xor sub) + sub); t+3: the
     rescale shift (pre·2^(1−s), one barrel shifter for both directions); t+4: the rounding add (and the ROM read);
     t+5: saturation (a mask of w from the microcode: no comparators; left out of an ALU whose results the formats
-    prove to fit, as in smc-cf's exact shift-add sums) into the register-file write, a delay register or an
-    output's staging register.
+    prove to fit, as in smc-cf's exact shift-add sums) into the register-file write, a delay or state register or
+    an output's staging register.
 
 Microcode
     A ROM (block RAM, at least :data:`UCODE_MIN_DEPTH` words so that Yosys maps it to DP16KD) with one word per
@@ -37,8 +52,9 @@ Microcode
     destination. A counter, started by ``strobe``, addresses it; the words after the program are no-ops. The
     block RAM's output is copied into a fabric register before use (its clock-to-out is 5.6 ns). Outputs are
     written to staging registers and copied to the output ports with ``valid``, ``LATENCY`` cycles after the strobe
-    edge; the delay registers are written by one move per delay, issued after
-    every reader of the old value (so the next sample sees the new one, as in the golden model).
+    edge; the delay and state registers are written by one move each, issued after every reader of the old value
+    (so the next sample sees the new one, as in the golden model); ``rst`` sets delays to 0 and states to their
+    init.
 
 Schedule and registers
     List scheduling (:func:`schedule`) on the micro-operations' dependencies (a result is usable ``UNIT_LATENCY``
@@ -54,9 +70,8 @@ Timing: strobe at edge E0; the op of program cycle t is issued in clock cycle t 
 issue + FETCH_CYCLES + UNIT_LATENCY + 1 (the copy of the staged outputs to the ports, with ``valid``). Strobes must
 be at least LATENCY + 1 cycles apart.
 
-New ops slot in through :data:`_LOWER` (op name → lowering function returning micro-ops); a feedback register
-("state") is one more member of :data:`STATE_OPS`, written by a move like a delay. An op with no lowering is
-refused with a ValueError naming it.
+New ops slot in through :data:`_LOWER` (op name → lowering function returning micro-ops); registers are the ops of
+:data:`STATE_OPS`, each written by a move. An op with no lowering is refused with a ValueError naming it.
 """
 
 from __future__ import annotations
@@ -79,13 +94,15 @@ UCODE_MIN_DEPTH = 512
 FETCH_CYCLES = 1  # the microcode word is copied from the block RAM's output into a fabric register before use
 SLOT_LIMIT = 16  # live values per bank the pressure-limited schedules keep to: one LUT RAM (16 words) deep
 UNIT_LATENCY = 6  # cycles from an operation's issue to the first cycle its result can be read
-OPS = ("ADD", "SUB", "RSUB", "MAX", "MIN", "MUL", "TAB")  # ALU op codes, in encoding order
+OPS = ("ADD", "SUB", "RSUB", "MAX", "MIN", "MUL", "TAB", "GATE")  # ALU op codes, in encoding order
 SOURCE_OPS = ("input", "const")  # nodes that are operands, never operations
-STATE_OPS = ("delay",)  # registers written once per sample from their argument ("state" slots in here)
+STATE_OPS = ("delay", "state")  # registers written once per sample, by a move, from their argument / next value
 PRIORITIES = ("order", "critical")
 
-# an operand or result: ("n", node) a node's value, ("t", node) a clamp's intermediate max(a, lo), ("zero",),
-# ("one",), ("c", value, width) a constant integer of that width (a clamp bound)
+# an operand or result: ("n", node) a node's value, ("t", node) a clamp's intermediate max(a, lo) or a sign's
+# min(a, 1) (a's width), ("x", node, tag, width) another intermediate of a node's lowering (a select's difference
+# and gated difference, a state's copied next value), ("zero",), ("one",), ("c", value, width) a constant integer
+# of that width (a clamp bound, sign's −1)
 Value = tuple
 
 
@@ -147,17 +164,14 @@ class Schedule:
 
 # -- lowering: nodes → micro-ops -------------------------------------------------------------------------------------
 def _value_width(qdag: QuantisedDag, v: Value) -> int:
+    if v[0] == "x":
+        return v[3]
     if v[0] in ("n", "t"):
         node = qdag.dag.nodes[v[1]]
         return qdag.formats[node.args[0] if v[0] == "t" else v[1]].width
     if v[0] == "c":
         return v[2]
     return 2  # zero, one
-
-
-def _frac(qdag: QuantisedDag, v: Value) -> int:
-    node = qdag.dag.nodes[v[1]]
-    return qdag.formats[node.args[0] if v[0] == "t" else v[1]].frac
 
 
 def two_digits(v: int) -> list[tuple[int, int]] | None:
@@ -183,6 +197,8 @@ def _op(qdag: QuantisedDag, op: str, a: Value, b: Value, l: int, s: int, w: int,
         pre = max(wa, wb) + 1
     elif op == "MUL":
         pre = wa + wb
+    elif op == "GATE":  # A or 0
+        pre = wa + 1
     else:  # TAB: a + 2^(wa-1), in [0, 2^wa)
         pre = wa + 1
     return MicroOp(op, a, b, l, s, w, dest, node, pre, table, saturates=bool(qdag.saturates[node]) and op != "TAB")
@@ -259,24 +275,72 @@ def _lower_table(qdag, i, node, dest, tables):
     return [_op(qdag, "TAB", ("n", a), ("one",), wa - 1, qdag.table_shift[i], qdag.formats[i].width, dest, i, t)]
 
 
+def _lower_sign(qdag, i, node, dest):
+    """sign(a) = max(min(a, 1), −1) on a's integer (two compare-selects, no op code of its own), re-aligned from
+    frac 0 to the node's format."""
+    a = node.args[0]
+    fa, f = qdag.formats[a], qdag.formats[i]
+    tmp = ("t", i)
+    first = _op(qdag, "MIN", ("n", a), ("one",), 0, 0, fa.width, ("rf", tmp), i)
+    first.saturates = False  # min(a, 1) is in a's format
+    return [first, _op(qdag, "MAX", tmp, ("c", -1, 2), 0, -f.frac, f.width, dest, i)]
+
+
+def _lower_select(qdag, i, node, dest):
+    """select(c, a, b): GATE(x, c) = x where c ≥ 0, else 0 (c's sign bit zeroes the ALU's A operand). With F the
+    larger fraction of a and b: b = 0 → GATE(a, c); a = 0 → b − GATE(b, c); else d = a − b (at F, exact),
+    b + GATE(d, c); a constant c picks its branch statically. Then the re-alignment from F, as the golden model."""
+    c, a, b = node.args
+    fa, fb, f = qdag.formats[a].frac, qdag.formats[b].frac, qdag.formats[i]
+    frac = max(fa, fb)
+    s = frac - f.frac
+
+    def zero(j: int) -> bool:
+        return qdag.dag.nodes[j].op == "const" and qdag.const_ints[j] == 0
+
+    if qdag.dag.nodes[c].op == "const":  # the branch is known: a re-alignment of it
+        x, fx = (a, fa) if qdag.const_ints[c] >= 0 else (b, fb)
+        return [_op(qdag, "ADD", ("n", x), ("zero",), 0, fx - f.frac, f.width, dest, i)]
+    if zero(b):  # a where c ≥ 0, else 0: one GATE (a·2^(F−fa) re-aligned from F = a re-aligned from fa)
+        return [_op(qdag, "GATE", ("n", a), ("n", c), 0, fa - f.frac, f.width, dest, i)]
+    if zero(a):  # b − (b where c ≥ 0, else 0)
+        wb = qdag.formats[b].width
+        g = _op(qdag, "GATE", ("n", b), ("n", c), 0, 0, wb, ("rf", ("x", i, "gate", wb)), i)
+        g.saturates = False
+        return [g, _op(qdag, "SUB", ("n", b), g.dest[1], 0, fb - f.frac, f.width, dest, i)]
+    if fa >= fb:  # d = a − b·2^(F−fb)
+        d = _op(qdag, "SUB", ("n", a), ("n", b), frac - fb, 0, 0, ("rf", None), i)
+    else:  # d = a·2^(F−fa) − b
+        d = _op(qdag, "RSUB", ("n", b), ("n", a), frac - fa, 0, 0, ("rf", None), i)
+    wd = d.pre_width
+    d.w, d.dest, d.saturates = wd, ("rf", ("x", i, "diff", wd)), False
+    g = _op(qdag, "GATE", d.dest[1], ("n", c), 0, 0, wd, ("rf", ("x", i, "gate", wd)), i)
+    g.saturates = False
+    # b·2^(F−fb) + (d where c ≥ 0, else 0): a or b at F
+    return [d, g, _op(qdag, "ADD", g.dest[1], ("n", b), frac - fb, s, f.width, dest, i)]
+
+
 _LOWER: dict[str, Callable] = {"add": _lower_sum, "sub": _lower_sum, "mul": _lower_mul, "neg": _lower_unary,
                                "relu": _lower_unary, "clamp": _lower_unary, "cast": _lower_unary,
-                               "output": _lower_unary}
+                               "output": _lower_unary, "sign": _lower_sign, "select": _lower_select}
 
 
 def lower(qdag: QuantisedDag) -> tuple[list[MicroOp], list[tuple[int, ...]]]:
-    """(micro-ops in program order, the ROM tables by index): every node that an output or a delay needs, as
-    ALU operations, plus one move per delay (see the module docstring).
+    """(micro-ops in program order, the ROM tables by index): every node that an output or a register (delay,
+    state) needs, as ALU operations, plus one move per register (see the module docstring).
 
     :raises ValueError: a node whose op the sequential datapath does not map (naming the op)."""
     dag = qdag.dag
+    nexts = dag.state_next
     needed: set[int] = set()
     stack = [i for i, n in enumerate(dag.nodes) if n.op == "output" or n.op in STATE_OPS]
-    while stack:  # dead nodes (read by nothing that reaches an output or a delay) get no operation
+    while stack:  # dead nodes (read by nothing that reaches an output or a register) get no operation
         i = stack.pop()
         if i not in needed:
             needed.add(i)
             stack.extend(dag.nodes[i].args)
+            if i in nexts:
+                stack.append(nexts[i])
     consumers: dict[int, int] = {}
     for n in dag.nodes:
         for j in n.args:
@@ -294,12 +358,26 @@ def lower(qdag: QuantisedDag) -> tuple[list[MicroOp], list[tuple[int, ...]]]:
         else:
             raise ValueError(f"node {node_label(dag, i)}: op {node.op!r} has no mapping in the sequential datapath; "
                              f"mapped: {' '.join([*SOURCE_OPS, *STATE_OPS, *_LOWER, *TABLE_OPS])}")
-    # the delays' moves: the new value, after every read of the old one (a later delay's move may read an earlier
-    # delay: reverse order keeps the list topological)
+    # a state whose next value is itself a register (delay or state) moves a copy of it, taken before any move
+    # (two states loading each other would otherwise each wait for the other's move)
+    source: dict[int, Value] = {}
+    for i, node in enumerate(dag.nodes):
+        if node.op == "state":
+            x = nexts[i]
+            source[i] = ("n", x)
+            if dag.nodes[x].op in STATE_OPS:
+                w = qdag.formats[i].width
+                copy = _op(qdag, "ADD", ("n", x), ("zero",), 0, 0, w, ("rf", ("x", i, "next", w)), i)
+                copy.saturates = False
+                ops.append(copy)
+                source[i] = copy.dest[1]
+    # the registers' moves: the new value, after every read of the old one (a later delay's move may read an
+    # earlier register: reverse order keeps the list topological). A state and its next value share one format.
     for i in reversed(range(len(dag.nodes))):
         node = dag.nodes[i]
         if node.op in STATE_OPS:
-            move = _op(qdag, "ADD", ("n", node.args[0]), ("zero",), 0, 0, qdag.formats[i].width, ("delay", i), i)
+            new = source[i] if node.op == "state" else ("n", node.args[0])
+            move = _op(qdag, "ADD", new, ("zero",), 0, 0, qdag.formats[i].width, ("delay", i), i)
             move.saturates = False
             ops.append(move)
     for op in ops:
@@ -513,6 +591,7 @@ class _Unit:
     has_rsub: bool
     has_minmax: bool
     has_sat: bool
+    has_gate: bool
 
 
 class _Plan:
@@ -573,7 +652,7 @@ class _Plan:
                 fields[name] = (offset, w)
                 offset += w
             self.units.append(_Unit(u, sources, consts, fields, "MUL" in kinds, "TAB" in kinds, "RSUB" in kinds,
-                                    bool(kinds & {"MAX", "MIN"}), has_sat))
+                                    bool(kinds & {"MAX", "MIN"}), has_sat, "GATE" in kinds))
         self.word = offset
 
     def _constant(self, v: Value) -> int | None:
@@ -622,6 +701,14 @@ class _Plan:
                 raise AssertionError(f"microcode field {name}={value} does not fit {width} bits")
             word |= value << low
         return word
+
+
+def _reset_value(qdag: QuantisedDag, i: int) -> str:
+    """The VHDL value a register (delay or state) takes on reset: 0, or the state's init integer."""
+    v = qdag.init_ints.get(i, 0)
+    if v == 0:
+        return "(others => '0')"
+    return f"signed'(\"{bit_string(v, qdag.formats[i].width)}\")"
 
 
 def _field(sig: str, u: _Unit, name: str) -> str:
@@ -719,6 +806,11 @@ def _unit_lines(p: _Plan, u: _Unit, sig: dict[int, str]) -> tuple[list[str], lis
                 "    end if;"]
     if u.has_mul:
         alu += [f"    if {op2} = {OPS.index('MUL')} then", f"      {n}_p3_d <= resize({n}_m2, {p.pre});", "    end if;"]
+    if u.has_gate:
+        alu += [f"    if {op2} = {OPS.index('GATE')} then  -- A where B >= 0 (B's sign bit clear), else 0",
+                f"      if {n}_bs2({W + p.lmax - 1}) = '1' then {n}_p3_d <= (others => '0'); else {n}_p3_d <= alu_x; "
+                "end if;",
+                "    end if;"]
     alu += ["  end process;"]
     decl.append(f"  signal {n}_p3_d : signed({p.pre - 1} downto 0);")
     conc += alu
@@ -851,7 +943,8 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     for name in ports_in:
         lines.append(f"  signal {sig[dag.inputs[name]]} : signed({qdag.formats[dag.inputs[name]].width - 1} downto 0);")
     for i in p.delays:
-        lines.append(f"  signal {sig[i]} : signed({qdag.formats[i].width - 1} downto 0);  -- delay register")
+        kind = "delay register" if dag.nodes[i].op == "delay" else f"state register, init {qdag.init_ints[i]}"
+        lines.append(f"  signal {sig[i]} : signed({qdag.formats[i].width - 1} downto 0);  -- {kind}")
     for name, port in ports_out.items():
         w = qdag.formats[dag.outputs[name]].width
         lines.append(f"  signal out_{port}, stage_{port} : signed({w - 1} downto 0);")
@@ -889,7 +982,7 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
                    f"          {target} <= resize(u{u.index}_wdata, {qdag.formats[i].width});", "        end if;"]
     lines += ["  process (clk) begin", "    if rising_edge(clk) then", "      if rst = '1' then",
               "        run <= '0';", "        valid_r <= '0';", "        cnt <= (others => '0');",
-              *[f"        {sig[i]} <= (others => '0');" for i in p.delays],
+              *[f"        {sig[i]} <= {_reset_value(qdag, i)};" for i in p.delays],
               *[f"        out_{port} <= (others => '0');" for port in ports_out.values()],
               *[r for _, _, _, reset in parts for r in reset],
               "      else"]
@@ -903,7 +996,7 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
               *[f"          out_{port} <= stage_{port};" for port in ports_out.values()],
               "        end if;",
               *[c for _, _, clk, _ in parts for c in clk],
-              "        -- results into the delay registers and the outputs' staging registers",
+              "        -- results into the delay and state registers and the outputs' staging registers",
               *writes,
               "      end if;", "    end if;", "  end process;", "",
               *architecture_end(ports_out)]

@@ -27,8 +27,8 @@ needs_ghdl = pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PAT
 
 @pytest.fixture(scope="module")
 def carry_save_design():
-    """The default export of smc-cf: the shift-add form (4 signed digits) in the carry-save architecture."""
-    cfg = ExportConfig(joints=6, range_seconds=3.0, closed_loop_seconds=2.0)
+    """smc-cf's shift-add form (4 signed digits, the export's default) in the carry-save architecture."""
+    cfg = ExportConfig(joints=6, range_seconds=3.0, closed_loop_seconds=2.0, architecture="carry-save")
     assert architecture_of(cfg) == "carry-save"
     dag, overrides, _ = build_controller(cfg)
     qdag, log, _ = quantise(dag, cfg, overrides)
@@ -121,7 +121,7 @@ def test_ghdl_detects_a_wrong_golden_model(carry_save_design, tmp_path):
 def test_ghdl_p_registers_are_ready_at_the_minimum_strobe_spacing(tmp_path):
     """The testbench spaces strobes LATENCY + 1 cycles apart, the documented minimum: the design passes, and the
     same design with its P registers loading one cycle later (ready only for LATENCY + 2) fails."""
-    cfg = ExportConfig(joints=2, range_seconds=1.0)
+    cfg = ExportConfig(joints=2, range_seconds=1.0, architecture="carry-save")
     dag, overrides, _ = build_controller(cfg)
     qdag, log, _ = quantise(dag, cfg, overrides)
     design = generate(qdag, cfg)
@@ -152,7 +152,7 @@ def test_ghdl_closed_loop_within_5_percent_of_the_exact_gain_law(carry_save_desi
 def test_ghdl_closed_loop_detects_a_wrong_golden_model(tmp_path):
     """The closed loop's comparison can fail: a 2-joint design (the one above) against a golden model that rounds
     to nearest where the design truncates."""
-    cfg = ExportConfig(joints=2, range_seconds=1.0, closed_loop_seconds=0.2)
+    cfg = ExportConfig(joints=2, range_seconds=1.0, closed_loop_seconds=0.2, architecture="carry-save")
     dag, overrides, _ = build_controller(cfg)
     qdag, _, _ = quantise(dag, cfg, overrides)
     design = generate(qdag, cfg)
@@ -169,7 +169,11 @@ def test_defaults_and_bad_input_name_the_cause(carry_save_design):
     # the default placer is static for this design only; an explicit one is kept
     assert placer_of(cfg) == "static" and placer_of(dataclasses.replace(cfg, architecture="pipeline")) is None
     assert placer_of(dataclasses.replace(cfg, placer="heap")) == "heap"
-    assert architecture_of(dataclasses.replace(cfg, controller="smc-full")) == "pipeline"
+    assert placer_of(dataclasses.replace(cfg, architecture="auto")) is None
+    # carry-save is explicit only: auto picks the sequential datapath within the budget (even for these exact
+    # formats), and the pipeline for a reuse factor (no graph needed)
+    assert architecture_of(dataclasses.replace(cfg, architecture="auto"), qdag) == "sequential"
+    assert architecture_of(dataclasses.replace(cfg, architecture="auto", controller="smc-full", reuse=2)) == "pipeline"
     with pytest.raises(ValueError, match="carry-save"):
         architecture_of(dataclasses.replace(cfg, controller="smc-full", architecture="carry-save"))
     with pytest.raises(ValueError, match="carry-save"):

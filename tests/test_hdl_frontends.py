@@ -134,8 +134,8 @@ def test_smc_full_in_ghdl_bit_exact_and_closed_loop(tmp_path):
     bit-exact on 500 vectors, and 0.5 s of closed loop within 5 % of the float law."""
     from armbench.hdl.export import ExportConfig, export
 
-    cfg = ExportConfig(controller="smc-full", model="paper", reuse=2, clock_mhz=100.0, vectors=500,
-                       closed_loop_seconds=0.5, synth=False, out=str(tmp_path))
+    cfg = ExportConfig(controller="smc-full", model="paper", architecture="pipeline", reuse=2, clock_mhz=100.0,
+                       vectors=500, closed_loop_seconds=0.5, synth=False, out=str(tmp_path))
     report = export(cfg, progress=lambda msg: None)
     assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0, report["bit_exact"]
     assert report["bit_exact"]["golden_overflows"] > 0
@@ -183,8 +183,8 @@ def test_best_pd_of_a_study_exports_with_its_gains(tmp_path):
     kp, kv = [100.0, 200.0, 90.0, 10.0, 20.0, 5.0], [10.0, 20.0, 9.0, 1.0, 2.0, 0.5]
     (tmp_path / "best.json").write_text(json.dumps({"prob": {"controller": "pd", "kind": "baseline", "run": None,
                                                              "gains": {"kp": kp, "kv": kv}}}))
-    cfg = ExportConfig(robot="prob", controller=f"best:{tmp_path}", vectors=300, closed_loop_seconds=0.3,
-                       synth=False, out=str(tmp_path / "hdl"))
+    cfg = ExportConfig(robot="prob", controller=f"best:{tmp_path}", architecture="pipeline", vectors=300,
+                       closed_loop_seconds=0.3, synth=False, out=str(tmp_path / "hdl"))
     dag, _, params = build_controller(cfg)
     assert dag.name == "pd_prob_6j_d4" and params["kp"] == kp and params["kv"] == kv
     report = export(cfg, progress=lambda msg: None)

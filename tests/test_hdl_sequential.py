@@ -1,16 +1,27 @@
 """The sequential (time-multiplexed) datapath: scheduler invariants on random graphs, the micro-operations against
 the golden model in Python, and the VHDL bit for bit in GHDL (cocotb's tb_vectors, and a native VHDL testbench for
-the long programs: the cocotb testbench steps in Python every clock cycle)."""
+the long programs, with mid-run resets); the export's "auto" choice of architecture."""
 
 from __future__ import annotations
 
+import dataclasses
+import os
 import subprocess
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pytest
 from armbench.hdl.dag import Dag
-from armbench.hdl.export import ExportConfig, build_controller, quantise, simulate_bit_exact
+from armbench.hdl.export import (
+    ExportConfig,
+    architecture_of,
+    build_controller,
+    clock_of,
+    generate,
+    quantise,
+    simulate_bit_exact,
+)
 from armbench.hdl.export import test_vectors as make_vectors
 from armbench.hdl.fixed import FixedFormat
 from armbench.hdl.golden import QuantisedDag
@@ -25,7 +36,7 @@ from armbench.hdl.sequential import (
     sequential_latency,
     two_digits,
 )
-from armbench.hdl.sim.runner import build, ghdl_available, ghdl_backend
+from armbench.hdl.sim.runner import CACHE_ENV, build, ghdl_available, ghdl_backend
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -34,25 +45,39 @@ needs_ghdl = pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PAT
 
 # -- random small graphs ---------------------------------------------------------------------------------------------
 CONSTS = (0.0, 0.5, 2.0, -3.0, 0.75, 1.3, -0.25, 5.0)
-GRAPH_OPS = ("add", "sub", "mul", "cmul", "neg", "clamp", "relu", "cast", "sin", "cos", "tanh", "delay")
+GRAPH_OPS = ("add", "sub", "mul", "cmul", "neg", "clamp", "relu", "cast", "sin", "cos", "tanh", "delay", "select",
+             "sign", "state")
+SELECTS = ("generic", "a_zero", "b_zero", "const_c")  # select(c, a, b)'s lowerings
 
 
 @st.composite
 def graphs(draw) -> QuantisedDag:
-    """A random graph of every op on 2–3 inputs, every node s16.8 (tables of 2^6 words)."""
+    """A random graph of every op on 2–3 inputs, every node s16.8 (tables of 2^6 words); states load random
+    nodes (themselves, other states, nodes built after them)."""
     dag = Dag("rnd")
     nodes = [dag.input(f"x{k}") for k in range(draw(st.integers(2, 3)))]
+    states = []
     for _ in range(draw(st.integers(1, 14))):
         op = draw(st.sampled_from(GRAPH_OPS))
-        a, b = (nodes[draw(st.integers(0, len(nodes) - 1))] for _ in range(2))
+        a, b, c = (nodes[draw(st.integers(0, len(nodes) - 1))] for _ in range(3))
         if op in ("add", "sub", "mul"):
             nodes.append(getattr(dag, op)(a, b))
         elif op == "cmul":
             nodes.append(dag.mul(a, dag.const(draw(st.sampled_from(CONSTS)))))
         elif op == "clamp":
             nodes.append(dag.clamp(a, -1.5, 0.75))
+        elif op == "select":
+            kind = draw(st.sampled_from(SELECTS))
+            zero = dag.const(0.0)
+            c = dag.const(draw(st.sampled_from(CONSTS))) if kind == "const_c" else c
+            nodes.append(dag.select(c, zero if kind == "a_zero" else a, zero if kind == "b_zero" else b))
+        elif op == "state":
+            states.append(dag.state(draw(st.sampled_from((0.0, 0.5, -1.25)))))
+            nodes.append(states[-1])
         else:
             nodes.append(getattr(dag, op)(a))
+    for s in states:
+        dag.set_next(s, nodes[draw(st.integers(0, len(nodes) - 1))])
     for k, i in enumerate(nodes[-draw(st.integers(1, 3)):]):
         dag.output(f"y{k}", i)
     return QuantisedDag(dag, {i: FixedFormat(16, 8) for i in range(len(dag.nodes))}, table_bits=6,
@@ -69,7 +94,7 @@ def check_schedule(qdag: QuantisedDag, units: int) -> int:
         for v in (op.a, op.b):  # a result is read no earlier than UNIT_LATENCY cycles after its issue
             if v in producer:
                 assert sch.issue[k] >= sch.issue[producer[v]] + UNIT_LATENCY
-        if op.dest[0] == "delay":  # a delay is written after every read of its old value
+        if op.dest[0] == "delay":  # a register (delay, state) is written after every read of its old value
             readers = [j for j, o in enumerate(ops) if ("n", op.dest[1]) in (o.a, o.b)]
             assert all(sch.issue[j] <= sch.issue[k] for j in readers)
     booked = [(sch.issue[k], sch.unit[k]) for k in range(len(ops))]
@@ -115,6 +140,8 @@ def emulate(qdag: QuantisedDag, inputs: dict[str, np.ndarray]) -> dict[str, list
                 return int(v[0] == "one")
             if v[0] == "c":
                 return v[1]
+            if v[0] == "x":
+                return vals[v]
             node = dag.nodes[v[1]]
             if v[0] == "n" and node.op == "input":
                 return int(inputs[node.param][t])
@@ -122,13 +149,15 @@ def emulate(qdag: QuantisedDag, inputs: dict[str, np.ndarray]) -> dict[str, list
                 return qdag.const_ints[v[1]]
             if v[0] == "n" and node.op == "delay":
                 return state.get(v[1], 0)
+            if v[0] == "n" and node.op == "state":  # its init until its first move
+                return state.get(v[1], qdag.init_ints[v[1]])
             return vals[v]
 
         new_state = dict(state)
         for op in ops:
             a, b = get(op.a), get(op.b)
             pre = {"ADD": a + (b << op.l), "TAB": a + (b << op.l), "SUB": a - (b << op.l), "RSUB": (b << op.l) - a,
-                   "MAX": max(a, b), "MIN": min(a, b), "MUL": a * b}[op.op]
+                   "MAX": max(a, b), "MIN": min(a, b), "MUL": a * b, "GATE": a if b >= 0 else 0}[op.op]
             if op.op == "TAB":
                 res = int(tables[op.table][pre >> op.s])
             else:
@@ -249,22 +278,17 @@ def test_unknown_op_is_refused():
     x = dag.input("x")
     dag.output("y", dag.relu(x))
     qdag = QuantisedDag(dag, {i: FixedFormat(12, 4) for i in range(len(dag.nodes))})
-    dag.nodes[1] = dataclass_replace_op(dag.nodes[1], "sign")
-    with pytest.raises(ValueError, match="'sign'"):
+    dag.nodes[1] = dataclasses.replace(dag.nodes[1], op="atan")
+    with pytest.raises(ValueError, match="'atan' has no mapping.*delay state.*sign select"):
         lower(qdag)
-
-
-def dataclass_replace_op(node, op):
-    import dataclasses
-
-    return dataclasses.replace(node, op=op)
 
 
 # -- GHDL ------------------------------------------------------------------------------------------------------------
 def native_testbench(qdag: QuantisedDag, design, top: str = "tb_seq") -> str:
-    """A VHDL testbench with tb_vectors' protocol: vectors from ``vectors.txt`` (one sample a line, input integers),
-    strobe, ``valid`` checked at every edge up to exactly ``latency`` cycles later, the outputs written to
-    ``result.txt`` (a line ``ERROR ...`` for a valid at the wrong cycle); the next strobe latency + 1 cycles after."""
+    """A VHDL testbench with tb_vectors' protocol: vectors from ``vectors.txt`` (one sample a line: a reset flag,
+    then the input integers; flag 1 holds ``rst`` for two cycles before that sample, as at the start), strobe,
+    ``valid`` checked at every edge up to exactly ``latency`` cycles later, the outputs written to ``result.txt``
+    (a line ``ERROR ...`` for a valid at the wrong cycle); the next strobe latency + 1 cycles after."""
     dag = qdag.dag
     ins = [(design.ports_in[n], qdag.formats[i].width) for n, i in dag.inputs.items()]
     outs = [(design.ports_out[n], qdag.formats[i].width) for n, i in dag.outputs.items()]
@@ -284,7 +308,12 @@ def native_testbench(qdag: QuantisedDag, design, top: str = "tb_seq") -> str:
               "    rst <= '1';", "    wait until rising_edge(clk);", "    wait until rising_edge(clk);",
               "    rst <= '0';", "    wait until rising_edge(clk);", "    wait for 1 ns;",
               "    while not endfile(fin) loop",
-              "      readline(fin, li);"]
+              "      readline(fin, li);",
+              "      read(li, v);",
+              "      if v = 1 then  -- a reset before this sample",
+              "        rst <= '1';", "        wait until rising_edge(clk);", "        wait until rising_edge(clk);",
+              "        rst <= '0';", "        wait until rising_edge(clk);", "        wait for 1 ns;",
+              "      end if;"]
     for p, w in ins:
         lines += ["      read(li, v);", f"      {p} <= to_signed(v, {w});"]
     lines += ["      strobe <= '1';", "      wait until rising_edge(clk);", "      wait for 1 ns;",
@@ -304,14 +333,19 @@ def native_testbench(qdag: QuantisedDag, design, top: str = "tb_seq") -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_native(qdag: QuantisedDag, design, vectors: dict[str, np.ndarray], work: Path) -> list[list[int]]:
-    """Simulate ``design`` on ``vectors`` with :func:`native_testbench`; the output integers per sample."""
+def run_native(qdag: QuantisedDag, design, vectors: dict[str, np.ndarray], work: Path, resets: Sequence[int] = (),
+               text: str | None = None) -> list[list[int]]:
+    """Simulate ``design`` (or the VHDL ``text`` in its place) on ``vectors`` with :func:`native_testbench`, with a
+    reset before each sample index in ``resets``; the output integers per sample. The build is shared by the
+    session (conftest's GHDL cache) between runs of the same VHDL."""
     work.mkdir(parents=True, exist_ok=True)
-    (work / "dut.vhd").write_text(design.text)
+    (work / "dut.vhd").write_text(design.text if text is None else text)
     (work / "tb.vhd").write_text(native_testbench(qdag, design))
     rows = np.stack([np.asarray(vectors[n], dtype=np.int64) for n in qdag.dag.inputs], axis=1)
-    (work / "vectors.txt").write_text("\n".join(" ".join(str(int(v)) for v in row) for row in rows) + "\n")
-    built, log = build([work / "dut.vhd", work / "tb.vhd"], "tb_seq", work / "build")
+    flags = [int(t in set(resets)) for t in range(len(rows))]
+    (work / "vectors.txt").write_text("\n".join(" ".join(str(int(v)) for v in (f, *row))
+                                                for f, row in zip(flags, rows, strict=True)) + "\n")
+    built, log = build([work / "dut.vhd", work / "tb.vhd"], "tb_seq", os.environ.get(CACHE_ENV) or work / "build")
     assert built is not None, log
     backend = ghdl_backend()
     cmd = [str(built / "sim")] if backend.compiles else [backend.executable, "-r", "--std=08",
@@ -324,16 +358,30 @@ def run_native(qdag: QuantisedDag, design, vectors: dict[str, np.ndarray], work:
     return [[int(v) for v in line.split()] for line in lines]
 
 
-def assert_native_bit_exact(qdag, design, vectors, work, got=None) -> tuple[int, list[list[int]]]:
-    """Simulate (unless ``got`` is given) and compare every output with the golden model; (golden overflows,
-    the simulated outputs)."""
-    got = run_native(qdag, design, vectors, work) if got is None else got
-    gold = qdag.evaluate_int(vectors)
-    want = [[int(gold.values[i][t]) for i in qdag.dag.outputs.values()] for t in range(len(got))]
+def golden_with_resets(qdag: QuantisedDag, vectors: dict[str, np.ndarray], resets: Sequence[int] = ()
+                       ) -> tuple[list[list[int]], int]:
+    """(the golden model's output integers per sample, its saturations), every register back to its reset value
+    (0, a state's init) at each sample index in ``resets``."""
+    n = len(next(iter(vectors.values())))
+    cuts = sorted({0, n, *(t for t in resets if 0 < t < n)})
+    rows, overflows = [], 0
+    for lo, hi in zip(cuts, cuts[1:], strict=False):
+        gold = qdag.evaluate_int({k: np.asarray(v)[lo:hi] for k, v in vectors.items()})
+        rows += [[int(gold.values[i][t]) for i in qdag.dag.outputs.values()] for t in range(hi - lo)]
+        overflows += int(sum(gold.overflows.values()))
+    return rows, overflows
+
+
+def assert_native_bit_exact(qdag, design, vectors, work, got=None, resets: Sequence[int] = (),
+                            text: str | None = None) -> tuple[int, list[list[int]]]:
+    """Simulate (unless ``got`` is given) and compare every output with the golden model (reset before each sample
+    in ``resets``); (golden overflows, the simulated outputs)."""
+    got = run_native(qdag, design, vectors, work, resets, text) if got is None else got
+    want, overflows = golden_with_resets(qdag, vectors, resets)
     assert len(got) == len(next(iter(vectors.values())))
     differing = sum(g != w for row_g, row_w in zip(got, want, strict=True) for g, w in zip(row_g, row_w, strict=True))
     assert differing == 0, f"{differing} outputs differ; first rows {got[:2]} vs {want[:2]}"
-    return int(sum(gold.overflows.values())), got
+    return overflows, got
 
 
 @needs_ghdl
@@ -394,9 +442,7 @@ def test_port_names_that_collide_with_the_architecture_are_refused():
 
 
 def test_export_options_of_the_sequential_architecture():
-    import dataclasses
-
-    from armbench.hdl.export import architecture_of, generate, nodsp_of
+    from armbench.hdl.export import nodsp_of
 
     cfg = ExportConfig(controller="pd", architecture="sequential", synth=False)
     assert architecture_of(cfg) == "sequential"
@@ -408,7 +454,8 @@ def test_export_options_of_the_sequential_architecture():
     with pytest.raises(ValueError, match="reuse must be 1"):
         generate(qdag, dataclasses.replace(cfg, reuse=2))
     design = generate(qdag, cfg)
-    assert design.latency <= cfg.latency_budget_us * cfg.clock_mhz  # cycles within the budget at the clock
+    assert cfg.clock_mhz is None and clock_of(cfg) == 100.0  # the sequential default
+    assert design.latency <= cfg.latency_budget_us * clock_of(cfg)  # cycles within the budget at the clock
     with pytest.raises(ValueError):  # a budget no unit count can meet
         generate(qdag, dataclasses.replace(cfg, latency_budget_us=0.01))
 
@@ -425,4 +472,182 @@ def test_export_end_to_end_in_the_sequential_architecture(tmp_path):
     assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0
     assert report["closed_loop"]["passed_golden"] and report["closed_loop"]["golden_mismatches"] == 0
     assert report["closed_loop"]["relative_difference"] <= 0.05
-    assert report["latency_cycles"] <= cfg.latency_budget_us * cfg.clock_mhz
+    assert report["latency_cycles"] <= cfg.latency_budget_us * clock_of(cfg)
+    assert report["architecture"] == "sequential" and report["clock_mhz"] == 100.0
+
+
+# -- feedback and switching: state, select, sign ------------------------------------------------------------------
+def feedback_graph() -> tuple[QuantisedDag, dict[str, np.ndarray]]:
+    """state, select and sign together: an integrator behind a first-sample flag (a select with a zero branch) that
+    leaks by sign(acc); two states loading each other (p ← q while q ← p + y/8: p's move takes a copy of q); a
+    delay of a state, and a state loading that delay; selects with both branches live, with a zero first branch and
+    with a constant condition."""
+    dag = Dag("fb")
+    x, y = dag.input("x"), dag.input("y")
+    first = dag.set_label(dag.state(init=-1.0), "first")
+    dag.set_next(first, dag.const(0.0))
+    acc = dag.set_label(dag.state(init=0.25), "acc")
+    inc = dag.select(first, dag.mul(x, dag.const(0.01)), dag.const(0.0))
+    leak = dag.mul(dag.sign(acc), dag.const(2.0**-10))
+    dag.set_next(acc, dag.clamp(dag.sub(dag.add(acc, inc), leak), -2.0, 2.0))
+    p, q = dag.set_label(dag.state(init=0.5), "p"), dag.set_label(dag.state(init=-0.75), "q")
+    dag.set_next(p, q)
+    dag.set_next(q, dag.add(p, dag.mul(y, dag.const(0.125))))
+    dp = dag.delay(p)
+    r = dag.set_label(dag.state(init=1.0), "r")
+    dag.set_next(r, dp)
+    dag.output("total", acc)
+    dag.output("z", dag.add(dag.mul(dag.sign(dag.sub(x, y)), dag.const(3.0)), dag.select(y, acc, dag.neg(x))))
+    dag.output("w", dag.add(dag.select(x, dag.const(0.0), q), dag.select(dag.const(-1.0), p, r)))
+    dag.output("old_p", dp)
+    rng = np.random.default_rng(5)
+    inputs = {"x": np.cumsum(rng.normal(size=1000)) * 0.5, "y": rng.normal(size=1000)}
+    formats = assign_formats(dag, node_ranges(dag, inputs), width=18, overrides={"acc": 24})
+    return QuantisedDag(dag, formats), inputs
+
+
+def test_feedback_graph_lowering():
+    """sign is two compare-selects, a select with a zero branch one GATE (two with the zero first), a select of two
+    live branches SUB, GATE, ADD, one with a constant condition a re-alignment; a state loading a register moves a
+    copy; every register is written after its last reader, and the micro-ops equal the golden model."""
+    qdag, inputs = feedback_graph()
+    dag = qdag.dag
+    ops, _ = lower(qdag)
+    by_node: dict[int, list[str]] = {}
+    for op in ops:
+        if op.dest[0] != "delay":
+            by_node.setdefault(op.node, []).append(op.op)
+    for i, node in enumerate(dag.nodes):
+        if node.op == "sign":
+            assert by_node[i] == ["MIN", "MAX"]
+        elif node.op == "select":
+            c, a, b = node.args
+            zero = {j for j in (a, b) if dag.nodes[j].op == "const" and qdag.const_ints[j] == 0}
+            want = (["ADD"] if dag.nodes[c].op == "const" else ["GATE"] if b in zero else ["GATE", "SUB"]
+                    if a in zero else ["SUB", "GATE", "ADD"])
+            assert by_node[i] == want, (i, by_node[i])
+    labels = {name: i for i, name in dag.labels.items()}
+    copies = {op.node for op in ops if op.a[0] == "n" and op.dest[0] == "rf" and op.dest[1][0] == "x"
+              and op.dest[1][2] == "next"}
+    assert copies == {labels["p"], labels["r"]}  # p loads q, r loads a delay; q loads an add
+    for units in (1, 2):
+        check_schedule(qdag, units)
+    vectors = make_vectors(qdag, 200, 0, inputs)
+    gold = qdag.evaluate_int(vectors)
+    got = emulate(qdag, vectors)
+    for name, i in dag.outputs.items():
+        assert got[name] == [int(v) for v in gold.values[i]], name
+
+
+@needs_ghdl
+@pytest.mark.parametrize("units", [1, 2])
+def test_ghdl_feedback_graph_bit_exact_with_resets(units, tmp_path):
+    """The feedback graph bit for bit on 600 vectors with two mid-run resets (every state back to its init: the
+    golden model with and without them differ), and a design whose integrator resets to 0 instead of its init
+    0.25 fails."""
+    qdag, inputs = feedback_graph()
+    design = generate_sequential_vhdl(qdag, f"fb_u{units}", units=units, latency_budget_us=None)
+    assert f"on {units} ALU(s)" in design.text
+    vectors = make_vectors(qdag, 600, units, inputs)
+    resets = (200, 451)
+    assert golden_with_resets(qdag, vectors, resets)[0] != golden_with_resets(qdag, vectors)[0]
+    overflows, _ = assert_native_bit_exact(qdag, design, vectors, tmp_path / "ok", resets=resets)
+    assert overflows > 0
+    if units == 1:
+        acc = {name: i for i, name in qdag.dag.labels.items()}["acc"]
+        literal = f"signed'(\"{format(qdag.init_ints[acc], f'0{qdag.formats[acc].width}b')}\")"
+        assert design.text.count(literal) == 1
+        wrong = design.text.replace(literal, "(others => '0')")
+        with pytest.raises(AssertionError, match="outputs differ"):
+            assert_native_bit_exact(qdag, design, vectors, tmp_path / "bad", resets=resets, text=wrong)
+
+
+FEEDBACK_VECTORS = {"pid": 400, "ctc-pid": 200, "smc": 300}  # GHDL vectors; ctc-pid runs 836 cycles per sample
+
+
+@pytest.fixture(scope="module")
+def feedback_controllers():
+    """(config, golden model, logged inputs) of pid, ctc-pid and smc (sign switching) for the PUMA's 6 joints,
+    quantised as the export does, architecture auto."""
+    out = {}
+    for name in FEEDBACK_VECTORS:
+        cfg = ExportConfig(controller=name, joints=6, model="paper", range_seconds=1.0, synth=False)
+        dag, overrides, _ = build_controller(cfg)
+        qdag, log, _ = quantise(dag, cfg, overrides)
+        out[name] = (cfg, qdag, log)
+    return out
+
+
+def test_feedback_controllers_micro_ops_equal_the_golden_model(feedback_controllers):
+    for name, (_, qdag, log) in feedback_controllers.items():
+        vectors = make_vectors(qdag, 40, 0, log)
+        gold = qdag.evaluate_int(vectors)
+        got = emulate(qdag, vectors)
+        for out, i in qdag.dag.outputs.items():
+            assert got[out] == [int(v) for v in gold.values[i]], (name, out)
+
+
+@needs_ghdl
+@pytest.mark.parametrize("name", list(FEEDBACK_VECTORS))
+def test_ghdl_feedback_controller_bit_exact(feedback_controllers, name, tmp_path):
+    """pid and ctc-pid (integrators behind the first-sample flag) and smc (K·sign(S)) as the export builds them
+    (auto: sequential, the fewest ALUs within 10 µs at 100 MHz), bit for bit over samples in sequence with two
+    mid-run resets; the vectors saturate the integrators and drive every sign both ways."""
+    cfg, qdag, log = feedback_controllers[name]
+    design = generate(qdag, cfg)
+    assert "generated by armbench.hdl.sequential" in design.text and design.latency <= 1000
+    n = FEEDBACK_VECTORS[name]
+    vectors = make_vectors(qdag, n, 1, log)
+    resets = (n // 3, n - n // 4)
+    gold = qdag.evaluate_int(vectors)
+    ops = qdag.dag.op_counts()
+    if name == "smc":
+        assert ops["sign"] == 6 and ops["state"] == 0
+        for i, node in enumerate(qdag.dag.nodes):
+            if node.op == "sign":
+                assert {-1, 1} <= {int(v) for v in gold.values[i]}, i
+    else:
+        assert ops["state"] == 7 and ops["select"] == 6  # six integrators and the flag
+        assert golden_with_resets(qdag, vectors, resets)[0] != golden_with_resets(qdag, vectors)[0]
+    overflows, _ = assert_native_bit_exact(qdag, design, vectors, tmp_path, resets=resets)
+    assert overflows > 0
+
+
+def test_auto_is_sequential_within_the_budget_else_pipeline(feedback_controllers):
+    """auto: the sequential datapath (at its 100 MHz default) whenever some number of ALUs meets the budget at the
+    clock, else the pipeline (at 150 MHz); carry-save only when asked for."""
+    cfg, qdag, _ = feedback_controllers["pid"]
+    assert cfg.architecture == "auto" and cfg.clock_mhz is None
+    one, shortest = sequential_latency(qdag, 1), sequential_latency(qdag, 4)
+    assert shortest < one <= 1000
+    assert architecture_of(cfg, qdag) == "sequential" and clock_of(cfg, qdag=qdag) == 100.0
+    tight = dataclasses.replace(cfg, latency_budget_us=(one - 1) / 100.0)  # needs more than one ALU
+    assert architecture_of(tight, qdag) == "sequential" and choose_units(qdag, tight.latency_budget_us) >= 2
+    assert "on 1 ALU(s)" not in generate(qdag, tight).text
+    tiny = dataclasses.replace(cfg, latency_budget_us=0.2)  # 20 cycles: no schedule is that short
+    assert architecture_of(tiny, qdag) == "pipeline" and clock_of(tiny, qdag=qdag) == 150.0
+    assert "generated by armbench.hdl.vhdl" in generate(qdag, tiny).text
+    # the budget is judged at the clock: 0.5 µs is 50 cycles at 100 MHz (fewer than any schedule) but 100 at
+    # 200 MHz (two ALUs)
+    half = dataclasses.replace(cfg, latency_budget_us=0.5)
+    assert architecture_of(half, qdag) == "pipeline"
+    assert architecture_of(dataclasses.replace(half, clock_mhz=200.0), qdag) == "sequential"
+    assert architecture_of(dataclasses.replace(cfg, reuse=2), qdag) == "pipeline"  # a reuse factor: the pipeline
+    with pytest.raises(ValueError, match="clock_mhz must be None .* or a finite number > 0"):
+        dataclasses.replace(cfg, clock_mhz=0.0)
+
+
+@needs_ghdl
+def test_export_auto_pid_end_to_end(tmp_path):
+    """``export`` with the defaults (auto) builds pid sequentially: bit-exact through cocotb's tb_vectors, and in
+    closed loop equal to the golden model at every period (the integrators and the flag from reset on)."""
+    from armbench.hdl.export import export
+
+    cfg = ExportConfig(controller="pid", model="paper", synth=False, vectors=200, closed_loop_seconds=0.2,
+                       range_seconds=0.5, out=str(tmp_path / "out"))
+    report = export(cfg, progress=lambda _: None)
+    assert report["architecture"] == "sequential" and report["clock_mhz"] == 100.0
+    assert report["bit_exact"]["passed"] and report["bit_exact"]["outputs_differing"] == 0
+    cl = report["closed_loop"]
+    assert cl["passed_golden"] and cl["golden_mismatches"] == 0 and cl["samples"] == 200, cl
+    assert cl["relative_difference"] <= 0.05
