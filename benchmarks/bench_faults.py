@@ -81,7 +81,11 @@ def child(kind: str, out: str, size: str) -> int:
     from armbench.core.files import ProcessSignals
 
     with ProcessSignals(f"child {kind}"):
-        return _child(kind, out, size)
+        try:
+            return _child(kind, out, size)
+        except KeyboardInterrupt:  # a signal after the run's own guard ended (its last writes done): as the CLI does
+            print("interrupted (after the run)", flush=True)
+            return 130
 
 
 def _child(kind: str, out: str, size: str) -> int:

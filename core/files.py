@@ -334,12 +334,24 @@ class ProcessSignals(StopSignals):
     A :class:`StopSignals` guard inside passes its request on when it ends; from then on (the job is stopping) one
     more signal is ignored with a line saying so, and the one after ends the process at once by the signal's
     default action. Without this, a second Ctrl-C just after a checkpoint was saved would land in the exit path and
-    end the process by SIGINT with a traceback.
+    end the process by SIGINT with a traceback. A guard that a signal stopped leaves SIGINT and SIGTERM ignored
+    when it ends: the process is on its way out, and the interpreter's own exit restores the default action of a
+    signal it handled, so one landing there would end the process by SIGINT. A guard stopped by :meth:`request`
+    alone (an in-process ``KeyboardInterrupt``) restores the previous handlers.
     """
 
     def __init__(self, what: str):
         super().__init__(what, unit="command")
         self._ignored = 0
+
+    def __exit__(self, *exc: Any) -> None:
+        import signal
+
+        stopped_by_signal = self.signum is not None and bool(self._previous)
+        super().__exit__(*exc)
+        if stopped_by_signal:
+            for name in self.SIGNALS:
+                signal.signal(getattr(signal, name), signal.SIG_IGN)
 
     def _handle(self, signum: int, frame: Any) -> None:
         import signal

@@ -446,3 +446,27 @@ def test_a_signal_on_the_exit_path_is_ignored_once(tmp_path):
     assert proc.stdout.splitlines() == ["exit path survived"], (proc.stdout, proc.stderr)
     assert "armbench job: SIGINT: already stopping" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     assert proc.returncode == -2, proc.stderr
+
+
+def test_a_signal_after_the_guard_ended_is_still_ignored_once(tmp_path):
+    """A command stopped by a signal returns from its guard, and the second signal lands on the rest of its way out
+    (here before ``sys.exit``; also in the interpreter's own exit, which restores default actions): ignored, the
+    exit code stays the command's."""
+    script = tmp_path / "job.py"
+    script.write_text(
+        "import os, signal, sys\n"
+        "from armbench.core.files import ProcessSignals\n"
+        "def main():\n"
+        "    with ProcessSignals('armbench job'):\n"
+        "        try:\n"
+        "            os.kill(os.getpid(), signal.SIGINT)\n"
+        "        except KeyboardInterrupt:\n"
+        "            return 130\n"
+        "code = main()\n"
+        "os.kill(os.getpid(), signal.SIGINT)\n"
+        "print('exit path survived', flush=True)\n"
+        "sys.exit(code)\n")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert proc.stdout.splitlines() == ["exit path survived"], (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    assert proc.returncode == 130, proc.stderr
