@@ -265,3 +265,25 @@ def test_command_line_bad_input(tmp_path, capsys):
     assert main(["study", "--controllers", "lqr", "--out", str(tmp_path / "s")]) == 2
     assert "unknown controller 'lqr'" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()  # nothing ran
+
+
+def test_a_batched_agent_in_the_plan():
+    """ppo-batched: PPO on the native batched env (its own mixture, arms, budget and reward), evaluated like any
+    agent on the study's plant."""
+    from armbench.experiments.study.cells import train_config
+
+    prof = _profile(agents=({"algo": "ppo-batched", "base": "ctc-pd"}, {"algo": "sac", "base": "ctc-pd"}))
+    plan = build_plan(prof, robots=["puma560"], scenarios=["nominal"], seeds=2)
+    assert [e.label for e in plan.entries if e.kind == "residual"] == ["ppo-batched+ctc-pd", "sac+ctc-pd"]
+    jobs = {j.key: j for j in plan.train_jobs}
+    assert set(jobs) == {"train__puma560__ppo-batched+ctc-pd", "train__puma560__sac+ctc-pd"}
+    batched = train_config(jobs["train__puma560__ppo-batched+ctc-pd"])
+    assert (batched.algo, batched.backend, batched.n_envs, batched.reward) == ("ppo", "batched", 384, "log-relative")
+    assert batched.scenario == "nominal|constant|uncertainty"
+    single = train_config(jobs["train__puma560__sac+ctc-pd"])
+    assert (single.backend, single.scenario) == ("pybullet", prof.train.scenario)
+    assert {c.backend for c in plan.cells} == {"pybullet"}
+    with pytest.raises(ValueError, match="batched env, whose bases are"):
+        build_plan(_profile(agents=({"algo": "ppo-batched", "base": "smc"},)))
+    with pytest.raises(ValueError, match="agent algo 'sac-batched' unknown"):
+        build_plan(_profile(agents=({"algo": "sac-batched", "base": "ctc-pd"},)))

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 from armbench.core.files import write_atomically, write_json_atomically
-from armbench.experiments.study.plan import Cell, ReproduceJob, TrainJob, TuneJob
+from armbench.experiments.study.plan import BATCHED_ARMS, BATCHED_SUFFIX, Cell, ReproduceJob, TrainJob, TuneJob
 
 #: results.csv columns besides the identifiers: name -> (unit, meaning). ``_jK`` columns are per joint K (1-based).
 COLUMNS: dict[str, tuple[str, str]] = {
@@ -129,6 +129,8 @@ def describe_run(run: str | Path) -> dict[str, str]:
     if missing:
         raise ValueError(f"--agents: run {str(run)!r} does not say its {missing} (no config on the loaded agent)")
     info["model"] = getattr(cfg, "model", "paper") if info["base"] != "none" else "none"
+    if getattr(cfg, "backend", None) == "batched":  # the study's name of an agent trained on the batched env
+        info["algo"] = f"{info['algo']}{BATCHED_SUFFIX}"
     return {k: str(v) for k, v in info.items()}
 
 
@@ -231,17 +233,32 @@ def run_tune_job(job: TuneJob, out: str | Path) -> dict[str, Any]:
     return result
 
 
+def train_config(job: TrainJob) -> Any:
+    """The :class:`~armbench.agents.TrainConfig` of ``job``. An algorithm named ``<algo>-batched`` (e.g.
+    ``ppo-batched``) trains on the native batched env instead of the study's plant: ``BATCHED_ARMS`` arms, its
+    default mixture (nominal|constant|uncertainty), the agents profile's ``<algo>-batched`` budget and the
+    ``log-relative`` reward (docs/agents.md); the study still evaluates it on its own plant."""
+    from armbench.agents import TrainConfig
+
+    tr = job.train
+    if job.algo.endswith(BATCHED_SUFFIX):
+        return TrainConfig(robot=job.robot, base=job.base, algo=job.algo.removesuffix(BATCHED_SUFFIX),
+                           backend="batched", n_envs=BATCHED_ARMS, seed=tr.seed, profile=tr.profile,
+                           reward="log-relative")
+    return TrainConfig(robot=job.robot, base=job.base, algo=job.algo, scenario=tr.scenario, timesteps=tr.timesteps,
+                       seed=tr.seed, n_envs=tr.n_envs, profile=tr.profile, backend=job.backend, gains=None,
+                       alpha=None)
+
+
 def run_train_job(job: TrainJob, out: str | Path) -> dict[str, Any]:
-    """Train the agent of ``job`` (resumable: ``armbench.agents.train(..., resume=True)``) into
-    ``out/agents/<key>/`` and write ``out/jobs/<key>.json`` with its run folder."""
+    """Train the agent of ``job`` (resumable: ``armbench.agents.train(..., resume=True)``; :func:`train_config`)
+    into ``out/agents/<key>/`` and write ``out/jobs/<key>.json`` with its run folder."""
     import torch
-    from armbench.agents import TrainConfig, train
+    from armbench.agents import train
 
     torch.set_num_threads(1)
     t0 = time.perf_counter()
-    tr = job.train
-    cfg = TrainConfig(robot=job.robot, base=job.base, algo=job.algo, scenario=tr.scenario, timesteps=tr.timesteps,
-                      seed=tr.seed, n_envs=tr.n_envs, profile=tr.profile, backend=job.backend, gains=None, alpha=None)
+    cfg = train_config(job)
     run_dir = train(cfg, out=Path(out) / "agents" / job.key, resume=True, progress=False)
     result = {"key": job.key, "robot": job.robot, "base": job.base, "algo": job.algo,
               "scenario": cfg.scenario, "timesteps": cfg.timesteps, "run": str(run_dir),

@@ -29,7 +29,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from armbench.agents.config import DEFAULT_TRAIN_SCENARIO
+from armbench.agents.config import ALGOS, BATCHED_ALGOS, DEFAULT_TRAIN_SCENARIO
 from armbench.core.robots import ROBOTS, robot_spec
 from armbench.core.seeds import (
     AGENT_EVAL_SEEDS,
@@ -45,6 +45,12 @@ PROFILES_FILE = Path(__file__).with_name("profiles.yaml")
 #: them in advance); on the PUMA the plant's constants are also drawn within tolerance (plant_uncertainty)
 TUNING_SCENARIOS = ("constant", "noise40")
 KINDS = ("baseline", "tuned", "residual", "rl")
+#: an agent's algorithm named ``<algo>-batched`` (profiles.yaml: ``ppo-batched``) trains on the native batched env
+BATCHED_SUFFIX = "-batched"
+#: the arms of a study's batched training (128 per part of the batched default mixture)
+BATCHED_ARMS = 384
+#: the agents' algorithm names a profile accepts
+AGENT_ALGOS = (*ALGOS, *(f"{a}{BATCHED_SUFFIX}" for a in BATCHED_ALGOS))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -291,6 +297,14 @@ def default_entries(profile: Profile) -> list[Entry]:
     out += [Entry(f"{n}:tuned", "tuned", n) for n in tuned]
     for spec in profile.agents:
         algo, b = str(spec.get("algo", "sac")), str(spec.get("base", "none"))
+        if algo not in AGENT_ALGOS:
+            raise ValueError(f"agent algo {algo!r} unknown; accepted: {list(AGENT_ALGOS)}")
+        if algo.endswith(BATCHED_SUFFIX):
+            from armbench.agents.vec_residual import BATCHED_BASES
+
+            if b not in BATCHED_BASES:
+                raise ValueError(f"agent {algo} trains on the batched env, whose bases are {list(BATCHED_BASES)}; "
+                                 f"got base {b!r}")
         if b != "none" and b not in CONTROLLERS:
             raise ValueError(f"agent base {b!r} unknown; accepted: {list(CONTROLLERS)} or 'none'")
         out.append(Entry(algo, "rl", None, algo, model="none") if b == "none"

@@ -11,7 +11,11 @@
 #   tuned           gain tuning (armbench.baselines.tuning): which controllers, method, iterations, tuning seeds
 #                   (200000, ...; held-out seeds of the tuner's own report 300000, ...), on a tuning scenario
 #                   built for the study's task (plan.tuning_scenario)
-#   agents          residual agents (base: a controller) and pure RL (base: none), trained by the study
+#   agents          residual agents (base: a controller) and pure RL (base: none), trained by the study; algo
+#                   sac | td3 | ppo on the study's plant with the train block's settings, or ppo-batched: PPO on
+#                   384 arms of the native batched env (bases pd, pid, ctc-pd, ctc-pid; its own mixture
+#                   nominal|constant|uncertainty, the agents profile's ppo-batched budget, the log-relative reward;
+#                   docs/agents.md), evaluated on the study's plant like every agent
 #   train           scenario the agents train on (a|b|c: a mixture, one part per episode), timesteps, n_envs, agents' profile name, training seed
 #   trace_scenarios scenarios whose first seed keeps its time series (tracking / torque / DOB plots)
 #   reproduce       seed reproductions in the report: tiny | full | none (or --reproduce PATH to link a run)
@@ -61,6 +65,7 @@ full:
     - {algo: sac, base: ctc-pd}
     - {algo: sac, base: smc-cf}
     - {algo: sac, base: dob-ismc}
+    - {algo: ppo-batched, base: ctc-pd}
     - {algo: sac, base: none}
   train:
     scenario: nominal|constant|uncertainty|payload|uncertainty+payload   # time-varying, noise40, sensor-noise, realistic held out
