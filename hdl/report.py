@@ -58,6 +58,12 @@ def markdown_report(report: Mapping[str, Any]) -> str:
                 synthesis_table({report["entity"]: row}), "",
                 f"Target clock {syn['target_mhz']:g} MHz; Fmax from nextpnr's timing analysis after place and route.",
                 ""]
+        fmax, budget = syn.get("fmax_mhz"), cfg.get("latency_budget_us")
+        if fmax and budget:
+            at_fmax = report["latency_cycles"] / float(fmax)
+            out += [f"- target clock: **{'met' if fmax >= syn['target_mhz'] else 'missed'}** (Fmax {fmax:.1f} MHz); "
+                    f"latency at Fmax {at_fmax:.2f} µs, latency budget {budget:g} µs: "
+                    f"**{'met' if at_fmax <= budget else 'missed'}**", ""]
     be = report.get("bit_exact")
     if be:
         out += ["## Verification (GHDL + cocotb)", "",

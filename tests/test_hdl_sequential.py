@@ -651,3 +651,20 @@ def test_export_auto_pid_end_to_end(tmp_path):
     cl = report["closed_loop"]
     assert cl["passed_golden"] and cl["golden_mismatches"] == 0 and cl["samples"] == 200, cl
     assert cl["relative_difference"] <= 0.05
+
+
+@pytest.mark.parametrize("fmax, verdicts", [(86.2, ("missed", "met")), (124.3, ("met", "met")),
+                                            (10.0, ("missed", "missed"))])
+def test_the_report_judges_the_clock_and_the_budget_at_fmax(fmax, verdicts):
+    from armbench.hdl.report import markdown_report
+
+    signals = [{"name": n, "op": op, "width": 18, "format": "s18.10", "range": (-1.0, 1.0), "overflows": 0}
+               for n, op in (("x", "input"), ("y", "output"))]
+    report = {"config": {"controller": "pid", "robot": "puma560", "joints": 6, "latency_budget_us": 10.0,
+                         "scenario": "nominal", "rounding": "nearest"},
+              "quantisation": {"signals": signals, "samples": 10, "overflows_total": 0, "outputs": {}},
+              "entity": "pid", "vhdl": "pid.vhd", "latency_cycles": 263, "multipliers": 1,
+              "synthesis": {"target_mhz": 100.0, "fmax_mhz": fmax, "luts": 10, "flip_flops": 5, "mult18": 1}}
+    line = next(x for x in markdown_report(report).splitlines() if x.startswith("- target clock"))
+    assert f"target clock: **{verdicts[0]}** (Fmax {fmax:.1f} MHz)" in line
+    assert f"latency at Fmax {263 / fmax:.2f} µs, latency budget 10 µs: **{verdicts[1]}**" in line
