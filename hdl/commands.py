@@ -43,7 +43,7 @@ def register(sub: Any) -> None:
     p.add_argument("--scenario", default="nominal", help="scenario of the range-analysis and closed-loop runs")
     p.add_argument("--reuse", type=positive_int, default=1, help="multiplier reuse factor (1 = fully parallel)")
     p.add_argument("--clock-mhz", type=positive_float, default=None,
-                   help="target clock for scheduling and nextpnr, MHz > 0 (default: the architecture's, 100 for "
+                   help="target clock for scheduling and nextpnr, MHz > 0 (default: the architecture's, 80 for "
                         "sequential, 150 for pipeline and carry-save)")
     width = int_at_least(MIN_WIDTH, f"a number of bits >= {MIN_WIDTH}")
     p.add_argument("--input-width", type=width, default=26, help="bits of every input port (default 26)")

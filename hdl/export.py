@@ -36,9 +36,11 @@ from .vhdl import VhdlDesign, generate_vhdl
 CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "dob-ismc", "policy:PATH",
                "best:STUDY_DIR")
 ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
-#: the target clock of each architecture when ``ExportConfig.clock_mhz`` is None, MHz: the sequential datapath
-#: closes at 98–143 MHz on the LFE5U-45F (docs/hdl.md), the pipeline and carry-save forms are scheduled for 150
-DEFAULT_CLOCK_MHZ = {"sequential": 100.0, "carry-save": 150.0, "pipeline": 150.0}
+#: the target clock of each architecture when ``ExportConfig.clock_mhz`` is None, MHz: the sequential designs
+#: closed at 82–143 MHz on the LFE5U-45F (docs/hdl.md; ctc-pid 82.2, smc 86.2), so the budget is judged at 80 MHz,
+#: which they all reach (at 100 MHz ctc-pid's 836-cycle schedule took 10.17 µs at its Fmax); the pipeline and
+#: carry-save forms are scheduled for 150
+DEFAULT_CLOCK_MHZ = {"sequential": 80.0, "carry-save": 150.0, "pipeline": 150.0}
 # the carry-save form's golden model keeps every sum exact (up to ~50 bits for the defaults); its hardware vectors
 # are checked against ExportConfig.max_width instead (armbench.hdl.carry_save.plan_joints)
 CARRY_SAVE_GOLDEN_MAX_WIDTH = 96
@@ -76,7 +78,7 @@ class ExportConfig:
     #: the latency budget, µs (1 % of a 1 ms control period by default): the sequential design's, and auto's test
     latency_budget_us: float = 10.0
     exact_products: bool = True
-    #: target clock, MHz; None = the architecture's default (:data:`DEFAULT_CLOCK_MHZ`: 100 for sequential, 150
+    #: target clock, MHz; None = the architecture's default (:data:`DEFAULT_CLOCK_MHZ`: 80 for sequential, 150
     #: for pipeline and carry-save)
     clock_mhz: float | None = None
     reuse: int = 1
