@@ -140,7 +140,7 @@ def test_controller_labels_carry_the_model():
     models = {e.label: e.model for e in plan.entries}
     assert models["ctc-pd"] == models["dob-ismc"] == "plant"
     assert models["ctc-pd@paper"] == models["dob-ismc@paper"] == "paper"
-    assert models["sac"] == "none" and models["sac+ctc-pd"] == "plant"
+    assert models["sac"] == "none" and models["ppo-batched+ctc-pd"] == "plant"
     with pytest.raises(ValueError, match="unknown controller 'ctc-pd@exact'"):
         build_plan(_profile(controllers=("ctc-pd@exact",)))
 

@@ -36,7 +36,7 @@ quick:
     tune_seeds: 2
     held_out_seeds: 2
   agents:
-    - {algo: sac, base: ctc-pd}
+    - {algo: ppo-batched, base: ctc-pd}   # PPO on 384 batched arms (1.2 M steps); SAC's 15k steps ended as its base
     - {algo: sac, base: none}
   train:
     scenario: nominal|constant|uncertainty|payload|uncertainty+payload   # time-varying, noise40, sensor-noise, realistic held out

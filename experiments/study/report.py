@@ -25,8 +25,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from armbench.agents.config import DEFAULT_BATCHED_TRAIN_SCENARIO
 from armbench.core.files import read_json, write_json_atomically
 from armbench.experiments.study.cells import COLUMNS, ID_COLUMNS
+from armbench.experiments.study.plan import BATCHED_ARMS, BATCHED_SUFFIX
 from armbench.experiments.study.statistics import ALPHA, PairedResult, mean_ci, paired_test, with_holm
 
 #: the metrics of the report's tables: (column, header, factor to the displayed unit)
@@ -464,6 +466,11 @@ def build_report(rows: Sequence[Mapping[str, Any]], out: str | Path, plots: Mapp
         scenario = str(train.get("scenario", "realistic"))
         what = (f"the scenario mixture `{scenario}` (each training episode one part, drawn from its seed)"
                 if "|" in scenario else f"the scenario `{scenario}` only")
+        batched = sorted({str(r.get("algo")) for r in rows if str(r.get("algo", "")).endswith(BATCHED_SUFFIX)})
+        if batched:
+            what += (f" (`{'`, `'.join(batched)}`: PPO on {BATCHED_ARMS} arms of the native batched env, the analytic "
+                     f"URDF plant, on `{DEFAULT_BATCHED_TRAIN_SCENARIO}` with the log-relative reward; evaluated "
+                     f"here on the study's plant, a sim-to-sim transfer)")
         parts.append(f"- Agents are trained on {what} and evaluated on every scenario: the others are a "
                      "generalisation test for them (the classical controllers are not trained at all). Each is "
                      "evaluated as its training selected it (`best_model.zip`: the best paired score against its "
