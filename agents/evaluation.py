@@ -206,12 +206,21 @@ class SelectionResult:
         return float(np.mean(self.scores))
 
 
+def rms_with_divergence(total: Any, steps: Any, diverged: Any, episode_steps: int, joints: int) -> Any:
+    """The RMS tracking error, rad, of episodes whose squared errors summed to ``total`` (rad²) over ``steps`` agent
+    steps and ``joints`` joints, a ``diverged`` episode's remaining steps counted at
+    :data:`~armbench.agents.residual.DIVERGED_ERROR` on every joint; scalars or arrays (one per episode)."""
+    from armbench.agents.residual import DIVERGED_ERROR
+
+    total = total + np.where(diverged, (episode_steps - steps) * joints * DIVERGED_ERROR**2, 0.0)
+    return np.sqrt(total / (np.maximum(episode_steps, steps) * joints))
+
+
 def episode_rms(env: Any, act: Any, seed: int) -> tuple[float, int, bool]:
     """(RMS of the true tracking error over the agent steps and active joints, rad; steps; diverged) of one episode
     of ``env`` reset with ``seed`` under ``act(obs) -> action`` (``None``: action 0, the base alone). A diverged
-    episode's remaining steps count at :data:`~armbench.agents.residual.DIVERGED_ERROR` on every joint."""
-    from armbench.agents.residual import DIVERGED_ERROR
-
+    episode's remaining steps count at :data:`~armbench.agents.residual.DIVERGED_ERROR` on every joint
+    (:func:`rms_with_divergence`)."""
     inner = env.unwrapped
     active = np.asarray(inner.active)
     obs, _ = env.reset(seed=int(seed))
@@ -225,10 +234,7 @@ def episode_rms(env: Any, act: Any, seed: int) -> tuple[float, int, bool]:
         if terminated or truncated:
             diverged = bool(info.get("diverged", False))
             break
-    n = inner.episode_steps
-    if diverged:
-        total += (n - steps) * active.size * DIVERGED_ERROR**2
-    return float(np.sqrt(total / (max(n, steps) * active.size))), steps, diverged
+    return float(rms_with_divergence(total, steps, diverged, inner.episode_steps, active.size)), steps, diverged
 
 
 class Selection:
@@ -290,4 +296,4 @@ class Selection:
 
 
 __all__ = ["TABLE_METRICS", "Evaluation", "base_env", "evaluate", "mean_ci95", "metrics_table", "paired_reduction",
-           "plot_episode", "Selection", "SelectionResult", "episode_rms"]
+           "plot_episode", "Selection", "SelectionResult", "episode_rms", "rms_with_divergence"]

@@ -108,10 +108,23 @@ def default_residual(base: str) -> str:
     return "torque" if base == "none" else "gated"
 
 
-def tracking_cost(e: np.ndarray, error_scale: float = DEFAULT_ERROR_SCALE) -> float:
-    """The log reward's tracking cost log(1 + mean_j (e_j / e0)²) of errors ``e`` (rad), ≥ 0."""
+def tracking_costs(e: np.ndarray, error_scale: float = DEFAULT_ERROR_SCALE) -> np.ndarray:
+    """The log reward's tracking cost log(1 + mean_j (e_j / e0)²) of errors ``e`` (rad) over their last axis (the
+    joints), ≥ 0: one per row of a batch (the same bits as :func:`tracking_cost` of each row)."""
     x = np.asarray(e, dtype=np.float64) / error_scale
-    return float(np.log1p(np.mean(x * x)))
+    return np.log1p(np.mean(x * x, axis=-1))
+
+
+def tracking_cost(e: np.ndarray, error_scale: float = DEFAULT_ERROR_SCALE) -> float:
+    """The log reward's tracking cost log(1 + mean_j (e_j / e0)²) of the joints' errors ``e`` (rad, 1-D), ≥ 0."""
+    return float(tracking_costs(e, error_scale))
+
+
+def action_costs(a: np.ndarray, prev: np.ndarray, weights: Mapping[str, float]) -> np.ndarray:
+    """w_effort ‖a‖² + w_rate ‖a − prev‖² over the last axis of actions ``a`` and the previous ones (one per row of a
+    batch, the same bits as a single row's: numpy's sums, not a BLAS dot, whose order may differ by shape)."""
+    d = a - prev
+    return weights["effort"] * np.sum(a * a, axis=-1) + weights["rate"] * np.sum(d * d, axis=-1)
 
 
 def _positive(name: str, value: Any, unit: str) -> float:
@@ -345,9 +358,7 @@ class ResidualWrapper(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(self._zero_action)
         self._reset_s = None
         inner = self._inner
-        w = inner.reward_weights
-        da = a - self._prev_action
-        action_cost = w["effort"] * float(a @ a) + w["rate"] * float(da @ da)
+        action_cost = float(action_costs(a, self._prev_action, inner.reward_weights))
         diverged = bool(terminated and info.get("diverged", False))
         remaining = max(inner.episode_steps - int(round(inner.time / inner.control_dt)), 0) if diverged else 0
         if self.reward_mode == "log":
@@ -358,7 +369,7 @@ class ResidualWrapper(gym.Wrapper):
         else:
             reward = float(reward) - action_cost
             if diverged:
-                reward -= remaining * w["error"] * self._active.size * DIVERGED_ERROR**2
+                reward -= remaining * inner.reward_weights["error"] * self._active.size * DIVERGED_ERROR**2
         self._prev_action = a
         info = dict(info)
         info["residual_torque"] = self.drive.residual.copy()  # N·m, held over the period (gate applied)
@@ -409,4 +420,5 @@ def make_residual_env(robot: str, scenario: str, base: Any = "ctc-pd", *, alpha:
 
 __all__ = ["DEFAULT_ALPHA", "DEFAULT_ERROR_SCALE", "DEFAULT_GATE", "DIVERGED_ERROR", "LOG_SCALED_TERMS",
            "OBSERVATION_MODES", "OBSERVATION_SCALES", "RESIDUAL_MODES", "REWARD_MODES", "ResidualDrive",
-           "ResidualWrapper", "default_alpha", "default_residual", "make_residual_env", "tracking_cost"]
+           "ResidualWrapper", "action_costs", "default_alpha", "default_residual", "make_residual_env", "tracking_cost",
+           "tracking_costs"]

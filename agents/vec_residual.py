@@ -60,7 +60,9 @@ from armbench.agents.residual import (
     LOG_SCALED_TERMS,
     OBSERVATION_SCALES,
     ResidualWrapper,
+    action_costs,
     tracking_cost,
+    tracking_costs,
 )
 from armbench.baselines.batched import BATCHED_FORMS, BatchedDrive, batched_controller
 from armbench.core.errors import is_integer
@@ -301,26 +303,18 @@ class VecResidualWrapper(gym.vector.VectorWrapper):
             gate[:, act] = np.minimum(1.0, size / self.gate[act])
         drive.residual = residual * gate
         obs, _, terminated, truncated, info = self.env.step(self._zero_action)
-        w = inner.reward_weights
-        prev = drive.prev_action
-        rows = np.flatnonzero(stepping)
-        effort = np.zeros(self.num_envs)
-        rate = np.zeros(self.num_envs)
-        for i in rows:  # 1-D dot products, as the single wrapper's (a matrix form may sum in another order)
-            ai, di = a[i], a[i] - prev[i]
-            effort[i], rate[i] = float(ai @ ai), float(di @ di)
-        action_cost = w["effort"] * effort + w["rate"] * rate
-        e = np.asarray(info["tracking_error"], dtype=np.float64)[:, act] / self.error_scale
-        reward = -np.log1p(np.mean(e * e, axis=1)) - action_cost
+        error = np.asarray(info["tracking_error"], dtype=np.float64)[:, act]
+        reward = -tracking_costs(error, self.error_scale) - action_costs(a, drive.prev_action, inner.reward_weights)
+        elapsed = np.rint(inner.time / inner.control_dt)  # control steps into each arm's episode
         if self._base_cost is not None:
-            step = np.clip(np.rint(inner.time / inner.control_dt).astype(np.intp) - 1, 0, inner.episode_steps - 1)
+            step = np.clip(elapsed.astype(np.intp) - 1, 0, inner.episode_steps - 1)
             reward = reward + self._base_cost[step]
         diverged = np.asarray(terminated & info["diverged"], dtype=bool)
         if diverged.any():
-            remaining = np.maximum(inner.episode_steps - np.rint(inner.time / inner.control_dt), 0)
+            remaining = np.maximum(inner.episode_steps - elapsed, 0)
             reward[diverged] -= (remaining[diverged] + 1) * self._diverged_cost
         reward[~stepping] = 0.0
-        drive.prev_action[rows] = a[rows]
+        drive.prev_action[stepping] = a[stepping]
         self._pending = np.asarray(terminated | truncated, dtype=bool)
         self._reset_torques()
         info = dict(info)
@@ -381,8 +375,7 @@ def base_log_cost(env: VecResidualWrapper, seed: int = REWARD_BASELINE_SEED0) ->
     live = np.ones(arms, dtype=bool)
     for t in range(steps):
         _, _, terminated, truncated, info = env.step(zero)
-        e = np.asarray(info["tracking_error"], dtype=np.float64)[:, env._active] / env.error_scale
-        cost[t, live] = np.log1p(np.mean(e * e, axis=1))[live]
+        cost[t, live] = tracking_costs(np.asarray(info["tracking_error"])[:, env._active], env.error_scale)[live]
         live &= ~(terminated | truncated)
         if not live.any():
             break

@@ -119,17 +119,10 @@ def train(args: argparse.Namespace) -> tuple[Any, dict[str, Any]]:
                    | {"policy_kwargs": str(hp.get("policy_kwargs"))}}
 
 
-def _rms(total: np.ndarray, steps: np.ndarray, diverged: np.ndarray, n: int, k: int) -> np.ndarray:
-    """:func:`~armbench.agents.evaluation.episode_rms`'s figure from per-arm sums of e·e (rad)."""
-    from armbench.agents.residual import DIVERGED_ERROR
-
-    total = total + np.where(diverged, (n - steps) * k * DIVERGED_ERROR**2, 0.0)
-    return np.sqrt(total / (np.maximum(n, steps) * k))
-
-
 def evaluate_batched(model: Any, args: argparse.Namespace, scenario: str, seeds: list[int]) -> dict[str, Any]:
     """One episode per seed on the batched env (arm i: seeds[i]) for the agent and the base alone; per-seed RMS
     (rad) and divergence, or the vector env's refusal."""
+    from armbench.agents.evaluation import rms_with_divergence
     from armbench.agents.vec_residual import make_vec_residual_env
 
     try:
@@ -154,7 +147,8 @@ def evaluate_batched(model: Any, args: argparse.Namespace, scenario: str, seeds:
             steps[live] += 1
             diverged |= live & te
             done |= te | tr
-        out[who] = {"rms": _rms(total, steps, diverged, n, k).tolist(), "diverged": int(diverged.sum())}
+        out[who] = {"rms": rms_with_divergence(total, steps, diverged, n, k).tolist(),
+                    "diverged": int(diverged.sum())}
     env.close()
     return out
 

@@ -347,11 +347,12 @@ class ProcessSignals(StopSignals):
     def __exit__(self, *exc: Any) -> None:
         import signal
 
-        stopped_by_signal = self.signum is not None and bool(self._previous)
-        super().__exit__(*exc)
-        if stopped_by_signal:
-            for name in self.SIGNALS:
-                signal.signal(getattr(signal, name), signal.SIG_IGN)
+        if self.signum is None or not self._previous:
+            super().__exit__(*exc)
+            return
+        for num in self._previous:  # ignored from here on, never the previous handler in between
+            signal.signal(num, signal.SIG_IGN)
+        self._previous = {}
 
     def _handle(self, signum: int, frame: Any) -> None:
         import signal

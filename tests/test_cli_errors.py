@@ -424,11 +424,21 @@ def test_as_a_process(argv, tmp_path):
     assert proc.stdout == "" and not list(tmp_path.iterdir())
 
 
+def _exit_path_job(tmp_path, source: str) -> subprocess.CompletedProcess:
+    """Run the job script ``source``, which prints "exit path survived" once its exit path has taken a signal; the
+    job must print that line alone and no traceback."""
+    script = tmp_path / "job.py"
+    script.write_text(source)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert proc.stdout.splitlines() == ["exit path survived"], (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr, proc.stderr
+    return proc
+
+
 def test_a_signal_on_the_exit_path_is_ignored_once(tmp_path):
     """A job stops on SIGINT and unwinds; a second SIGINT on its way out (after the job's guard ended) is ignored with
     one line, not a traceback; a third ends the process by SIGINT's default action."""
-    script = tmp_path / "job.py"
-    script.write_text(
+    proc = _exit_path_job(tmp_path, (
         "import os, signal\n"
         "from armbench.core.files import ProcessSignals, StopSignals\n"
         "with ProcessSignals('armbench job'):\n"
@@ -441,19 +451,16 @@ def test_a_signal_on_the_exit_path_is_ignored_once(tmp_path):
         "        os.kill(os.getpid(), signal.SIGINT)\n"
         "        print('exit path survived', flush=True)\n"
         "    os.kill(os.getpid(), signal.SIGINT)\n"
-        "    print('not reached', flush=True)\n")
-    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
-    assert proc.stdout.splitlines() == ["exit path survived"], (proc.stdout, proc.stderr)
-    assert "armbench job: SIGINT: already stopping" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+        "    print('not reached', flush=True)\n"))
+    assert "armbench job: SIGINT: already stopping" in proc.stderr, proc.stderr
     assert proc.returncode == -2, proc.stderr
 
 
-def test_a_signal_after_the_guard_ended_is_still_ignored_once(tmp_path):
+def test_a_signal_after_the_guard_ended_is_ignored(tmp_path):
     """A command stopped by a signal returns from its guard, and the second signal lands on the rest of its way out
     (here before ``sys.exit``; also in the interpreter's own exit, which restores default actions): ignored, the
     exit code stays the command's."""
-    script = tmp_path / "job.py"
-    script.write_text(
+    proc = _exit_path_job(tmp_path, (
         "import os, signal, sys\n"
         "from armbench.core.files import ProcessSignals\n"
         "def main():\n"
@@ -465,8 +472,5 @@ def test_a_signal_after_the_guard_ended_is_still_ignored_once(tmp_path):
         "code = main()\n"
         "os.kill(os.getpid(), signal.SIGINT)\n"
         "print('exit path survived', flush=True)\n"
-        "sys.exit(code)\n")
-    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
-    assert proc.stdout.splitlines() == ["exit path survived"], (proc.stdout, proc.stderr)
-    assert "Traceback" not in proc.stderr, proc.stderr
+        "sys.exit(code)\n"))
     assert proc.returncode == 130, proc.stderr

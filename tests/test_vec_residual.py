@@ -15,6 +15,7 @@ from armbench.baselines.batched import batched_drive
 from armbench.envs.scenarios import scenario_env_kwargs
 from armbench.envs.vector_env import TrackingVectorEnv
 from stable_baselines3.common.vec_env import DummyVecEnv
+from vector_helpers import random_actions, run_single_with_autoreset, run_vector
 
 ROBOT = "puma560"
 SHORT = {"episode_seconds": 0.05}  # 5 control steps of 10 ms: 12 steps cross two autoresets
@@ -22,45 +23,15 @@ N_ARMS, N_STEPS, SEED = 3, 12, 11
 TAU_BASE = slice(48, 54)  # the τ_base columns of the PUMA's scaled observation (8 env terms × 6 joints first)
 
 
-def _actions(n_steps, n_envs, k, seed=0):
-    return np.random.default_rng(seed).uniform(-1.2, 1.2, (n_steps, n_envs, k)).astype(np.float32)
-
-
-def _run_vector(venv, actions, seed):
-    obs, _ = venv.reset(seed=seed)
-    out = {"obs": [obs], "reward": [], "terminated": [], "truncated": []}
-    for a in actions:
-        obs, r, te, tr, _ = venv.step(a)
-        for key, value in zip(("obs", "reward", "terminated", "truncated"), (obs, r, te, tr), strict=True):
-            out[key].append(value)
-    return {k: np.array(v) for k, v in out.items()}
-
-
-def _run_single(env, actions, seed):
-    """The single env under the NEXT_STEP convention: the step after an episode's end resets it."""
-    obs, _ = env.reset(seed=seed)
-    out = {"obs": [obs], "reward": [], "terminated": [], "truncated": []}
-    done = False
-    for a in actions:
-        if done:
-            obs, r, te, tr = env.reset()[0], 0.0, False, False
-        else:
-            obs, r, te, tr, _ = env.step(a)
-        done = te or tr
-        for key, value in zip(("obs", "reward", "terminated", "truncated"), (obs, r, te, tr), strict=True):
-            out[key].append(value)
-    return {k: np.array(v) for k, v in out.items()}
-
-
 def _compare(scenario, n_steps=N_STEPS, **kw):
     venv = make_vec_residual_env(ROBOT, scenario, N_ARMS, **kw)
-    actions = _actions(n_steps, N_ARMS, venv.single_action_space.shape[0])
-    vec = _run_vector(venv, actions, SEED)
+    actions = random_actions(n_steps, N_ARMS, venv.single_action_space.shape[0])
+    vec = run_vector(venv, actions, SEED)
     venv.close()
     singles = []
     for i in range(N_ARMS):
         env = make_residual_env(ROBOT, scenario, backend="analytic", model_source="urdf", **kw)
-        singles.append(_run_single(env, actions[:, i], SEED + i))
+        singles.append(run_single_with_autoreset(env, actions[:, i], SEED + i))
         env.close()
     return vec, singles
 
@@ -79,7 +50,7 @@ def test_a_masked_reset_puts_the_arms_at_different_times():
     # arm 1 restarts at step 3 (its generator continued, as the single env's unseeded reset), so the arms' clocks
     # differ afterwards: the gate's reference and the reset torque are per arm
     venv = make_vec_residual_env(ROBOT, "constant", N_ARMS, **SHORT)
-    actions = _actions(N_STEPS, N_ARMS, 6, seed=2)
+    actions = random_actions(N_STEPS, N_ARMS, 6, seed=2)
     mask = np.array([False, True, False])
     obs_v, _ = venv.reset(seed=SEED)
     vec, done = [obs_v], np.zeros(N_ARMS, dtype=bool)
@@ -170,7 +141,7 @@ def test_sb3_adapter_resets_finished_arms_at_once():
     sb3.seed(SEED)
     first = sb3.reset()
     assert first.shape == (2, venv.single_observation_space.shape[0]) and first.dtype == np.float32
-    actions = _actions(5, 2, 6, seed=1)
+    actions = random_actions(5, 2, 6, seed=1)
     for j, a in enumerate(actions):
         obs, reward, dones, infos = sb3.step(a)
         assert np.all(np.isfinite(reward))
@@ -179,7 +150,7 @@ def test_sb3_adapter_resets_finished_arms_at_once():
     # nominal has no draws: the immediate reset observation is the first one (τ_base at the reset state included)
     np.testing.assert_array_equal(obs, first)
     single = make_residual_env(ROBOT, "nominal", backend="analytic", model_source="urdf", **SHORT)
-    final = _run_single(single, actions[:, 0], SEED)["obs"][-1]
+    final = run_single_with_autoreset(single, actions[:, 0], SEED)["obs"][-1]
     np.testing.assert_array_equal(infos[0]["terminal_observation"], final)
     sb3.close()
     single.close()
@@ -219,7 +190,7 @@ def test_mixture_rows_are_their_own_envs():
     alone[0].seed(SEED)
     alone[1].seed(SEED + 2)
     np.testing.assert_array_equal(mix.reset(), np.concatenate([alone[0].reset(), alone[1].reset()]))
-    for a in _actions(7, 3, 6, seed=3):  # through one autoreset
+    for a in random_actions(7, 3, 6, seed=3):  # through one autoreset
         got = mix.step(a)
         want = [alone[0].step(a[:2]), alone[1].step(a[2:])]
         for j in range(3):
@@ -241,8 +212,8 @@ def test_relative_reward_is_the_log_reward_plus_the_bases_cost_at_that_step():
     log = make_vec_residual_env(ROBOT, "sensor-noise", N_ARMS, **SHORT)
     b = rel._base_cost
     assert b.shape == (5,) and np.all(b > 0)
-    actions = _actions(N_STEPS, N_ARMS, 6, seed=4)
-    got, want = _run_vector(rel, actions, SEED), _run_vector(log, actions, SEED)
+    actions = random_actions(N_STEPS, N_ARMS, 6, seed=4)
+    got, want = run_vector(rel, actions, SEED), run_vector(log, actions, SEED)
     step = np.zeros(N_ARMS, dtype=int)
     for j in range(N_STEPS):  # the arms' step in their episode; the step after an end is a reset (reward 0)
         reset = want["terminated"][j - 1] | want["truncated"][j - 1] if j else np.zeros(N_ARMS, dtype=bool)
@@ -254,7 +225,7 @@ def test_relative_reward_is_the_log_reward_plus_the_bases_cost_at_that_step():
     log.close()
     # the base alone scores 0 at every step of a deterministic scenario
     base = make_vec_residual_env(ROBOT, "constant", 2, reward="log-relative", baseline_arms=2, **SHORT)
-    run = _run_vector(base, np.zeros((N_STEPS, 2, 6), dtype=np.float32), SEED)
+    run = run_vector(base, np.zeros((N_STEPS, 2, 6), dtype=np.float32), SEED)
     np.testing.assert_allclose(run["reward"], 0.0, atol=1e-12)
     base.close()
     venv = TrackingVectorEnv(2, robot=ROBOT, **SHORT)

@@ -15,6 +15,7 @@ from armbench.envs.tracking_env import TrackingEnv
 from armbench.envs.vector_env import TrackingVectorEnv
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from vector_helpers import random_actions, run_single_with_autoreset, run_vector
 
 ROBOTS = ["puma560", "prob"]
 ENV_IDS = {"puma560": "armbench/Puma560-v0", "prob": "armbench/PRob-v0"}
@@ -24,40 +25,6 @@ NOISY = [{"name": "sensor-noise"}, {"name": "band-limited-noise"}]
 
 def _single(robot, **kw):
     return TrackingEnv(robot, backend="analytic", model_source="urdf", **kw)
-
-
-def _actions(n_steps, n_envs, k, seed=0):
-    return np.random.default_rng(seed).uniform(-1.2, 1.2, (n_steps, n_envs, k)).astype(np.float32)
-
-
-def _run_vector(venv, actions, seed):
-    obs, _ = venv.reset(seed=seed)
-    out = {"obs": [obs], "reward": [], "terminated": [], "truncated": []}
-    for a in actions:
-        obs, r, te, tr, _ = venv.step(a)
-        out["obs"].append(obs)
-        out["reward"].append(r)
-        out["terminated"].append(te)
-        out["truncated"].append(tr)
-    return {k: np.array(v) for k, v in out.items()}
-
-
-def _run_single_with_autoreset(env, actions, seed):
-    """The single env under the NEXT_STEP convention: the step after an episode's end resets it."""
-    obs, _ = env.reset(seed=seed)
-    out = {"obs": [obs], "reward": [], "terminated": [], "truncated": []}
-    done = False
-    for a in actions:
-        if done:
-            obs, r, te, tr = env.reset()[0], 0.0, False, False
-        else:
-            obs, r, te, tr, _ = env.step(a)
-        done = te or tr
-        out["obs"].append(obs)
-        out["reward"].append(r)
-        out["terminated"].append(te)
-        out["truncated"].append(tr)
-    return {k: np.array(v) for k, v in out.items()}
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
@@ -85,10 +52,10 @@ def test_each_arm_is_the_single_env_bit_for_bit_through_autoreset(robot, integra
     over two episodes (NEXT_STEP autoreset), with per-arm sensor and torque noise draws."""
     opts = {**SHORT, "integrator": integrator, "disturbance": NOISY}
     venv = TrackingVectorEnv(3, robot, **opts)
-    actions = _actions(45, 3, venv.single_action_space.shape[0])
-    got = _run_vector(venv, actions, seed=10)
+    actions = random_actions(45, 3, venv.single_action_space.shape[0])
+    got = run_vector(venv, actions, seed=10)
     for i in range(3):
-        ref = _run_single_with_autoreset(_single(robot, **opts), actions[:, i], seed=10 + i)
+        ref = run_single_with_autoreset(_single(robot, **opts), actions[:, i], seed=10 + i)
         for key in got:
             np.testing.assert_array_equal(got[key][:, i], ref[key], err_msg=f"arm {i} {key}")
     assert not np.array_equal(got["obs"][:, 0], got["obs"][:, 1])  # the arms' draws differ
@@ -99,18 +66,18 @@ def test_parameter_uncertainty_draws_one_plant_per_arm():
 
     opts = {**SHORT, "disturbance": {"name": "parameter-uncertainty", "mass_scale": Range(0.8, 1.2)}}
     venv = TrackingVectorEnv(2, "puma560", **opts)
-    actions = _actions(10, 2, 6)
-    got = _run_vector(venv, actions, seed=3)
+    actions = random_actions(10, 2, 6)
+    got = run_vector(venv, actions, seed=3)
     for i in range(2):
-        ref = _run_single_with_autoreset(_single("puma560", **opts), actions[:, i], seed=3 + i)
+        ref = run_single_with_autoreset(_single("puma560", **opts), actions[:, i], seed=3 + i)
         np.testing.assert_array_equal(got["obs"][:, i], ref["obs"])
     assert not np.array_equal(got["obs"][-1, 0], got["obs"][-1, 1])  # two plants
 
 
 def test_same_seed_same_bits_and_info_masks_on_autoreset():
     venv = TrackingVectorEnv(4, "prob", **SHORT, disturbance=NOISY)
-    actions = _actions(25, 4, 6, seed=1)
-    a, b = _run_vector(venv, actions, seed=7), _run_vector(venv, actions, seed=7)
+    actions = random_actions(25, 4, 6, seed=1)
+    a, b = run_vector(venv, actions, seed=7), run_vector(venv, actions, seed=7)
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])
     assert a["truncated"][19].all() and not a["truncated"][20].any()  # 20 steps, then the reset step
@@ -168,9 +135,9 @@ def test_ctc_drive_in_the_batch_is_the_single_env_drive(robot):
     venv.set_substep_controller(batched_drive(make_controller("ctc-pd", load_model(robot, source="urdf")), venv))
     env = _single(robot, **SHORT)
     attach_controller(make_controller("ctc-pd", env.controller_model()), env)
-    actions = _actions(25, 2, 6, seed=2) * 0.05
-    got = _run_vector(venv, actions, seed=0)
-    ref = _run_single_with_autoreset(env, actions[:, 1], seed=1)
+    actions = random_actions(25, 2, 6, seed=2) * 0.05
+    got = run_vector(venv, actions, seed=0)
+    ref = run_single_with_autoreset(env, actions[:, 1], seed=1)
     for key in got:
         np.testing.assert_array_equal(got[key][:, 1], ref[key])
 
