@@ -2,12 +2,16 @@
 ``--synth``) its synthesis figures against the fully parallel pipeline of the same graph (ECP5, nextpnr-ecp5 Fmax).
 
     .venv/bin/python benchmarks/bench_hdl_sequential.py [--budget-us 10] [--clock-mhz 100]
-        [--controllers smc-cf,pd,smc-full,ctc-pd,pid,ctc-pid,smc] [--synth] [--no-pipeline] [--bit-exact N]
-        [--out build/bench_hdl_sequential]
+        [--controllers smc-cf,pd,smc-full,ctc-pd,pid,ctc-pid,smc] [--robot puma560] [--model paper]
+        [--synth] [--no-pipeline] [--bit-exact N] [--out build/bench_hdl_sequential]
+
+``--model`` is the model of the model-based laws (smc-full, ctc-pd, ctc-pid, smc, dob-ismc): "paper" (default:
+the figures of docs/hdl.md) or "plant" (the URDF model of the PyBullet plant, as the study uses); the range run
+is on the PyBullet plant either way.
 
 Targets: smc-cf (6 joints, gains to 4 signed digits) ≤ 1,000 LUT4-equivalents and 0 MULT18X18D within the budget;
-smc-full (6 joints) fits an LFE5U-25F (24,288 LUT4, 28 MULT18X18D, 56 DP16KD) within the budget. The budget is
-checked at the clock nextpnr reached (Fmax), and at ``--clock-mhz`` without synthesis.
+smc-full and dob-ismc (6 joints) fit an LFE5U-25F (24,288 LUT4, 28 MULT18X18D, 56 DP16KD) within the budget.
+The budget is checked at the clock nextpnr reached (Fmax), and at ``--clock-mhz`` without synthesis.
 
 LUT4-equivalents: LUT4 cells + 2 per CCU2C (a carry cell is two LUT4s and their carry logic) + 4 per
 TRELLIS_DPR16X4 (a 16×4 LUT RAM occupies the four LUT4s of two slices); the slices' PFUMX/L6MUX21 wide-function
@@ -32,16 +36,17 @@ from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
 from armbench.hdl.vhdl import generate_vhdl
 
 CONTROLLERS = ("smc-cf", "pd", "smc-full", "ctc-pd", "pid", "ctc-pid", "smc")
-MODEL_BASED = ("smc-full", "ctc-pd", "ctc-pid", "smc")  # lowered from the paper model
+MODEL_BASED = ("smc-full", "ctc-pd", "ctc-pid", "smc", "dob-ismc")  # the laws with a model (--model)
 LFE5U_25F = {"luts": 24_288, "mult18": 28, "dp16kd": 56}
 SMC_CF_MAX_LUT4 = 1_000
 
 
-def golden_model(controller: str, joints: int = 6):
+def golden_model(controller: str, joints: int = 6, robot: str = "puma560", model: str = "paper"):
     """(golden model, config, logged inputs) of the controller as the export builds it (pipeline formats, which
-    the sequential designs use too; the paper model for the model-based laws)."""
-    model = "paper" if controller in MODEL_BASED else "plant"
-    cfg = ExportConfig(controller=controller, joints=joints, range_seconds=3.0, architecture="pipeline", model=model)
+    the sequential designs use too; ``model`` for the model-based laws)."""
+    model = model if controller in MODEL_BASED else "plant"
+    cfg = ExportConfig(robot=robot, controller=controller, joints=joints, range_seconds=3.0, architecture="pipeline",
+                       model=model)
     dag, overrides, _ = build_controller(cfg)
     qdag, log, _ = quantise(dag, cfg, overrides)
     return qdag, cfg, log
@@ -81,7 +86,7 @@ def target(controller: str, row: dict, budget_us: float) -> str:
     if controller == "smc-cf":
         ok = row["lut4_eq"] <= SMC_CF_MAX_LUT4 and row["mult18"] == 0 and in_budget
         return f"≤ {SMC_CF_MAX_LUT4} LUT4-eq, 0 MULT18, ≤ {budget_us:g} µs: {'met' if ok else 'missed'}"
-    if controller == "smc-full":
+    if controller in ("smc-full", "dob-ismc"):
         ok = (row["lut4_eq"] <= LFE5U_25F["luts"] and row["mult18"] <= LFE5U_25F["mult18"]
               and row["dp16kd"] <= LFE5U_25F["dp16kd"] and in_budget)
         return f"fits LFE5U-25F, ≤ {budget_us:g} µs: {'met' if ok else 'missed'}"
@@ -93,6 +98,9 @@ def main() -> None:
     ap.add_argument("--budget-us", type=float, default=10.0, help="latency budget, µs (default 10)")
     ap.add_argument("--clock-mhz", type=float, default=100.0, help="clock for choosing the units and for nextpnr")
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
+    ap.add_argument("--robot", default="puma560", choices=["puma560", "prob"])
+    ap.add_argument("--model", default="paper", choices=["paper", "plant"],
+                    help="the model of the model-based laws (default paper)")
     ap.add_argument("--synth", action="store_true", help="synthesise (slow: nextpnr under WebAssembly)")
     ap.add_argument("--no-pipeline", action="store_true", help="with --synth: skip the pipeline architecture")
     ap.add_argument("--bit-exact", type=int, default=0, metavar="N",
@@ -102,7 +110,7 @@ def main() -> None:
     rows = []
     checks = {}
     for controller in args.controllers.split(","):
-        qdag, cfg, log = golden_model(controller)
+        qdag, cfg, log = golden_model(controller, robot=args.robot, model=args.model)
         units = choose_units(qdag, args.budget_us, args.clock_mhz)
         lat = sequential_latency(qdag, units, latency_budget_us=args.budget_us, clock_mhz=args.clock_mhz)
         print(f"{controller}: {len(qdag.dag.nodes)} nodes; {units} ALU(s) for {args.budget_us:g} µs at "

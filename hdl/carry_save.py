@@ -24,7 +24,13 @@ the clamps and the output rounding are the only narrowing.
 
 P is computed in the background from the held inputs: ¬q, d = q_d + ¬q + 1, the L and A parts as compressor trees
 of d, T's three copies from those two pairs; it loads one cycle after ``valid`` and is first read by the next
-sample's stage 0, so strobes must be at least LATENCY + 1 cycles apart (as for :mod:`armbench.hdl.vhdl`).
+sample's stage 0. So one sample is in flight at a time (as in :mod:`armbench.hdl.vhdl`): a strobe fewer than
+LATENCY + 1 cycles after the last accepted one (up to and including the edge where ``valid`` rises) is ignored (the
+inputs are not sampled, P is not disturbed) and counted in ``missed_count``. ``rst`` sets P to its value after
+reset (the previous sample 0), the outputs, ``valid`` and the counters to 0 and drops the sample in flight; the
+compressor and chain registers are overwritten by every sample before they are read. Nothing saturates (the sums
+are exact, :func:`plan_joints`), so ``overflow`` is the constant '0' and ``overflow_count`` stays 0: the status
+ports are there for the interface every generated design shares.
 
 Three choices are for the placer and router, not the arithmetic (each measured, docs/hdl.md): the inputs are
 registered three times (one copy per tree, kept apart by different reset values: fewer loads per register); no
@@ -46,7 +52,18 @@ import numpy as np
 from .dag import node_label
 from .fixed import FixedFormat, rescale
 from .golden import QuantisedDag
-from .vhdl import VhdlDesign, architecture_end, bit_string, entity_declaration, port_names, vhdl_name
+from .vhdl import (
+    VhdlDesign,
+    architecture_end,
+    bit_string,
+    entity_declaration,
+    handshake_header_lines,
+    port_names,
+    status_reset_lines,
+    status_signal_lines,
+    status_update_lines,
+    vhdl_name,
+)
 
 GENERATOR = "armbench.hdl.carry_save"
 LATENCY = 4  # stages 0-3 above: strobe edge to valid
@@ -309,11 +326,17 @@ def generate_carry_save_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     :param clock_mhz: the target clock, for the header only (the structure is fixed).
     :param max_width: see :func:`plan_joints`.
 
-    :raises ValueError: see :func:`plan_joints`; the P registers' pipeline longer than LATENCY stages.
+    :raises ValueError: see :func:`plan_joints`; a node that an output or a register needs and that can saturate
+        (the form has no saturation, its ``overflow`` is the constant '0'); the P registers' pipeline longer than
+        LATENCY stages.
     """
     dag = qdag.dag
     entity = vhdl_name(entity or dag.name)
     plans = plan_joints(qdag, max_width)
+    unproven = [node_label(dag, i) for i in sorted(dag.live_nodes()) if qdag.saturates[i]]
+    if unproven:
+        raise ValueError(f"carry-save: {', '.join(unproven)} can saturate, and the carry-save form has no saturation "
+                         "(its overflow flag is constant '0'); give them formats that hold every value")
     ports_in, ports_out = port_names(qdag)
     joints = [_emit_joint(j, plan, ports_in, ports_out[plan.output]) for j, plan in enumerate(plans, start=1)]
     used = sorted({x for plan in plans for s in (plan.l_sum, plan.a_sum) for part in (s.now, s.prev) for x in part})
@@ -328,8 +351,9 @@ def generate_carry_save_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     w("-- a register P holding the previous sample's part. Stage 0: 3:2 compressor trees; 1: carry-save pairs,")
     w("-- offset by the clamp bounds; 2: carry chains (candidates and the sign bits of the bound compares);")
     w("-- 3: the output select. Arithmetic modulo 2^W with W wide enough for every value: no overflow.")
-    w(f"-- Inputs are registered on strobe and held; strobes must be >= {LATENCY + 1} cycles apart. "
-      "rst: synchronous, active high.")
+    w("-- Inputs are registered on strobe and held.")
+    lines += handshake_header_lines(LATENCY)
+    w("-- Nothing saturates (exact sums, the clamps are the law): overflow is the constant '0'.")
     w(f"-- Fixed point: two's complement; every sum exact up to the clamps; output rounding {qdag.rounding!r}.")
     for k, v in dict(parameters or {}).items():
         w(f"-- {k}: {v}")
@@ -359,6 +383,8 @@ def generate_carry_save_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     w("")
     w(f"  signal vpipe : std_logic_vector({LATENCY - 1} downto 0);")
     w("  signal valid_r : std_logic;")
+    w("  signal busy, accept : std_logic;  -- a sample in flight; a strobe that starts one")
+    lines += status_signal_lines()
     for name in used:
         w(f"  signal {', '.join(f'r_{ports_in[name]}_{c}' for c in INPUT_COPIES)} : "
           f"signed({qdag.formats[dag.inputs[name]].width - 1} downto 0);")
@@ -367,30 +393,37 @@ def generate_carry_save_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     for jt in joints:
         lines.extend(jt.decl)
     w("begin")
+    w("  accept <= strobe and not busy;")
     w("  control : process (clk)")
     w("  begin")
     w("    if rising_edge(clk) then")
     w("      -- the inputs are sampled into three copies, one for L's tree (and P), one for A's, one for T's: fewer")
     w("      -- loads per register. Their reset values differ (they are never read before a strobe), so that")
     w("      -- synthesis keeps them apart")
-    w("      if strobe = '1' then")
+    w("      if accept = '1' then")
     for name in used:
         w(f"        r_{ports_in[name]}_t <= {ports_in[name]};")
     w("      end if;")
     w("      if rst = '1' then")
     w("        vpipe <= (others => '0');")
     w("        valid_r <= '0';")
+    w("        busy <= '0';")
+    lines.extend(status_reset_lines())
     for name in used:
         w(f"        r_{ports_in[name]}_l <= (others => '0');")
         w(f"        r_{ports_in[name]}_a <= (others => '1');")
     w("      else")
-    w("        if strobe = '1' then  -- sample the inputs")
+    w("        if accept = '1' then  -- sample the inputs")
     for name in used:
         w(f"          r_{ports_in[name]}_l <= {ports_in[name]};")
         w(f"          r_{ports_in[name]}_a <= {ports_in[name]};")
+    w("          busy <= '1';")
+    w(f"        elsif vpipe({LATENCY - 1}) = '1' then")
+    w("          busy <= '0';")
     w("        end if;")
-    w(f"        vpipe <= vpipe({LATENCY - 2} downto 0) & strobe;")
+    w(f"        vpipe <= vpipe({LATENCY - 2} downto 0) & accept;")
     w(f"        valid_r <= vpipe({LATENCY - 1});")
+    lines.extend(status_update_lines("strobe = '1' and busy = '1'", f"vpipe({LATENCY - 1}) = '1'", "'0'"))
     w("      end if;")
     w("    end if;")
     w("  end process;")

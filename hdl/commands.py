@@ -34,10 +34,17 @@ def register(sub: Any) -> None:
                         "| smc (sign or sat switching) | dob-ismc (observer, LDLT solves) | policy:PATH | "
                         "best:STUDY_DIR (default smc-cf)")
     p.add_argument("--model", default="plant", choices=list(CONTROLLER_MODELS),
-                   help="the model of a model-based law (smc-full, ctc-pd, ctc-pid, dob-ismc): plant or paper; their "
-                        "front ends lower the seed paper's closed form only, so they need --model paper (plant is "
-                        "refused, with the reason); unused by smc-cf, pd and policies; best: takes the study's "
-                        "(default plant)")
+                   help="the model of a model-based law (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, pid with gravity "
+                        "compensation): plant (the URDF model of the PyBullet plant) or paper (the seed paper's "
+                        "closed form); unused by smc-cf, pd and policies; best: takes the study's (default plant)")
+    p.add_argument("--state-samples", type=non_negative_int, default=None,
+                   help="random states (joint ranges, speed limits, errors up to 0.05 rad and 0.5 rad/s) added to "
+                        "the range run, so that the formats hold the model over the state space (default: 2000 for "
+                        "a law on the plant model, 0 otherwise)")
+    p.add_argument("--plant", default="pybullet", choices=["pybullet", "analytic"],
+                   help="the plant of the range-analysis and closed-loop runs: pybullet (the study's plant) or "
+                        "analytic (RK4 on the model --model names: URDF for plant, the seed closed form for paper; "
+                        "default pybullet)")
     p.add_argument("--out", default="build/hdl", help="output directory (default build/hdl)")
     p.add_argument("--joints", type=positive_int, default=6, help="controlled joints 1..N (default 6)")
     p.add_argument("--scenario", default="nominal", help="scenario of the range-analysis and closed-loop runs")
@@ -118,7 +125,8 @@ def _export_hdl(args: argparse.Namespace) -> int:
                        max_width=args.max_width, rounding=args.rounding, vectors=args.vectors,
                        gain_digits=args.gain_digits or None, architecture=args.architecture,
                        latency_budget_us=args.latency_budget_us,
-                       closed_loop_seconds=args.seconds, seed=args.seed, simulate=not args.no_sim,
+                       closed_loop_seconds=args.seconds, seed=args.seed, plant=args.plant,
+                       state_samples=args.state_samples, simulate=not args.no_sim,
                        synth=not args.no_synth, placer=args.placer)
     check_output_dir(cfg.out)
     if (cfg.simulate or cfg.synth) and not ghdl_available():

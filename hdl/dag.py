@@ -226,6 +226,21 @@ class Dag:
         core = [i for i in range(n) if after[i] and feeds[i]]
         return ([i for i in range(n) if not after[i]], core, [i for i in range(n) if after[i] and not feeds[i]])
 
+    def live_nodes(self) -> set[int]:
+        """Node ids that an output or a register (delay, state) needs: the registers and outputs themselves and
+        every node they read, through a state's next value too. The other nodes reach nothing observable, and the
+        generated hardware does not compute them."""
+        live: set[int] = set()
+        stack = [i for i, n in enumerate(self.nodes) if n.op in ("output", "delay", "state")]
+        while stack:
+            i = stack.pop()
+            if i not in live:
+                live.add(i)
+                stack.extend(self.nodes[i].args)
+                if i in self._next:
+                    stack.append(self._next[i])
+        return live
+
     def op_counts(self) -> Counter:
         """How many nodes of each op."""
         return Counter(n.op for n in self.nodes)

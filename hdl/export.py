@@ -28,6 +28,7 @@ from armbench.core.files import write_text_atomically
 from .dag import Dag, node_label
 from .fixed import FixedFormat
 from .frontends.shift_add import is_shift_add
+from .frontends.smc_full import model_description
 from .golden import FloatStepper, QuantisedDag, sqnr_db
 from .ranges import assign_formats, log_closed_loop, node_ranges
 from .synth import ECP5_45F_MULT18
@@ -36,6 +37,9 @@ from .vhdl import VhdlDesign, generate_vhdl
 CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "dob-ismc", "policy:PATH",
                "best:STUDY_DIR")
 ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
+PLANTS = ("pybullet", "analytic")
+#: random states added to the range run of a law on the plant model by default (ExportConfig.state_samples)
+STATE_SAMPLES = 2000
 #: the target clock of each architecture when ``ExportConfig.clock_mhz`` is None, MHz: the sequential designs
 #: closed at 82–143 MHz on the LFE5U-45F (docs/hdl.md; ctc-pid 82.2, smc 86.2), so the budget is judged at 80 MHz,
 #: which they all reach (at 100 MHz ctc-pid's 836-cycle schedule took 10.17 µs at its Fmax); the pipeline and
@@ -52,9 +56,10 @@ class ExportConfig:
 
     robot: str = "puma560"
     controller: str = "smc-cf"
-    #: the model of a model-based law (smc-full, ctc-pd): "plant" or "paper" (armbench.envs.dynamics.
-    #: CONTROLLER_MODELS); their front ends lower "paper" only and refuse "plant" (frontends.smc_full). The
-    #: model-free laws (smc-cf, pd) and policies use no model. best:STUDY_DIR takes the study's.
+    #: the model of a model-based law (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, pid with gravity compensation):
+    #: "plant" (the URDF model of the PyBullet plant, frontends.plant_model) or "paper" (the seed paper's closed
+    #: form; armbench.envs.dynamics.CONTROLLER_MODELS). The model-free laws (smc-cf, pd) and policies use no
+    #: model. best:STUDY_DIR takes the study's.
     model: str = "plant"
     out: str = "build/hdl"
     joints: int = 6
@@ -85,6 +90,15 @@ class ExportConfig:
     vectors: int = 10_000
     closed_loop_seconds: float = 2.0
     range_seconds: float = 3.0
+    #: the plant of the range-analysis and closed-loop runs: "pybullet" (the study's plant) or "analytic" (the
+    #: RK4-integrated model ``model`` names: the URDF model for "plant", the seed paper's closed form for "paper")
+    plant: str = "pybullet"
+    #: random states (q inside the joint ranges, q̇ inside the speed limits, tracking errors up to 0.05 rad and
+    #: 0.5 rad/s: :func:`~armbench.hdl.frontends.smc_full.reference_inputs`) added to the range run, so that the
+    #: formats hold the model's terms over the state space and tracking errors beyond the run's; None = the
+    #: default, :data:`STATE_SAMPLES` for a law on the plant model (whose recursions have terms that a nominal
+    #: run hardly moves: 42 % RMS excess under the time-varying disturbance without them), 0 otherwise
+    state_samples: int | None = None
     seed: int = 0
     simulate: bool = True
     synth: bool = True
@@ -125,6 +139,10 @@ class ExportConfig:
             ("vectors", is_integer(self.vectors) and self.vectors >= 1, "an integer >= 1"),
             ("closed_loop_seconds", positive(self.closed_loop_seconds), "a finite number > 0 (s)"),
             ("range_seconds", positive(self.range_seconds), "a finite number > 0 (s)"),
+            ("plant", self.plant in PLANTS, f"one of {PLANTS}"),
+            ("state_samples", self.state_samples is None or (is_integer(self.state_samples)
+                                                              and self.state_samples >= 0),
+             "None (the default) or an integer >= 0"),
             ("seed", is_integer(self.seed) and self.seed >= 0, "an integer >= 0"),
             ("placer", self.placer is None or self.placer in NEXTPNR_PLACERS, f"None or one of {NEXTPNR_PLACERS}"),
         ]
@@ -173,6 +191,8 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
                                                                      if k != "gravity_compensation"}),
                   "gravity_compensation": g["gravity_compensation"]}
         params["integrator"] = f"∫e ← ∫e + e·Ts, Ts = {pid.SAMPLE_TIME:g} s, {pid.INTEGRAL_WIDTH}-bit accumulators"
+        if g["gravity_compensation"]:
+            params["model"] = model_description(model)
         return dag, pid.format_overrides(dag), params
     if spec in ("ctc-pid", "smc"):
         from .frontends import ctc_pid, smc
@@ -180,20 +200,21 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         front = ctc_pid if spec == "ctc-pid" else smc
         dag = front.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
         return dag, front.format_overrides(dag), {"controller": spec, "robot": cfg.robot, "joints": cfg.joints,
-                                                  "model": "paper (the seed paper's closed form)"}
+                                                  "model": model_description(model)}
     if spec == "dob-ismc":
         from .frontends import dob_ismc
 
         dag = dob_ismc.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
-        overrides = dob_ismc.format_overrides(dag, cfg.robot, gains, width=cfg.width, margin_bits=cfg.margin_bits)
-        return dag, overrides, dob_ismc.header_parameters(cfg.robot, cfg.joints)
+        overrides = dob_ismc.format_overrides(dag, cfg.robot, gains, width=cfg.width, margin_bits=cfg.margin_bits,
+                                              model=model)
+        return dag, overrides, dob_ismc.header_parameters(cfg.robot, cfg.joints, model=model)
     if spec in ("ctc-pd", "smc-full"):
         from .frontends import smc_full
 
         build = smc_full.build_ctc_dag if spec == "ctc-pd" else smc_full.build_dag
         dag = build(cfg.robot, gains, joints=cfg.joints, model=model)
         return dag, {}, {"controller": spec, "robot": cfg.robot, "joints": cfg.joints,
-                         "model": "paper (the seed paper's closed form)"}
+                         "model": model_description(model)}
     if spec.startswith("policy:"):
         raise ValueError("policies go through the layer-structured MLP path: use export(), which calls "
                          "export_policy() for 'policy:PATH'")
@@ -350,10 +371,35 @@ def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | Non
                      "and residual/rl policies with a run directory")
 
 
+def plant_of(cfg: ExportConfig) -> dict[str, str]:
+    """The :class:`~armbench.hdl.sim.plant.PlantLoop` plant arguments of ``cfg`` (``ExportConfig.plant``)."""
+    if cfg.plant == "pybullet":
+        return {"backend": "pybullet"}
+    return {"backend": "analytic", "model_source": "urdf" if cfg.model == "plant" else "seed"}
+
+
+def state_samples_of(cfg: ExportConfig, dag: Dag) -> int:
+    """The random states of ``dag``'s range run (``ExportConfig.state_samples``; None: :data:`STATE_SAMPLES` for a
+    law on the plant model, 0 otherwise)."""
+    from .frontends.smc_full import model_suffix
+
+    if cfg.state_samples is not None:
+        return int(cfg.state_samples)
+    return STATE_SAMPLES if dag.name.endswith(model_suffix("plant")) else 0
+
+
 def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = None
              ) -> tuple[QuantisedDag, dict[str, np.ndarray], dict[int, tuple[float, float]]]:
-    """Range analysis on a closed-loop float run and the formats: (golden model, logged inputs, ranges)."""
-    log = log_closed_loop(dag, cfg.robot, cfg.scenario, cfg.range_seconds, joints=cfg.joints, seed=cfg.seed)
+    """Range analysis on a closed-loop float run (followed by :func:`state_samples_of` random states) and the
+    formats: (golden model, logged inputs, ranges)."""
+    from .frontends.smc_full import reference_inputs
+
+    log = log_closed_loop(dag, cfg.robot, cfg.scenario, cfg.range_seconds, joints=cfg.joints, seed=cfg.seed,
+                          **plant_of(cfg))
+    extra = state_samples_of(cfg, dag)
+    if extra:
+        states = reference_inputs(cfg.robot, extra, seed=cfg.seed + 1)
+        log = {k: np.concatenate([v, np.asarray(states[k], dtype=np.float64)]) for k, v in log.items()}
     ranges = node_ranges(dag, log)
     max_width = CARRY_SAVE_GOLDEN_MAX_WIDTH if _explicit_architecture(cfg) == "carry-save" else cfg.max_width
     formats = assign_formats(dag, ranges, width=cfg.width, input_width=cfg.input_width,
@@ -428,32 +474,22 @@ def test_vectors(qdag: QuantisedDag, n: int, seed: int, log: Mapping[str, np.nda
 
 def simulate_bit_exact(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, build_dir: Path, n: int,
                        seed: int, log: Mapping[str, np.ndarray] | None = None) -> dict[str, Any]:
-    """GHDL + cocotb: the entity against the golden model on ``n`` vectors; a summary with the pass flag."""
-    from .sim.runner import run_cocotb
-    from .sim.tb_vectors import read_result, write_vectors
+    """GHDL + cocotb: the entity against the golden model on ``n`` vectors (every output and the ``overflow`` flag
+    of every sample, the counters); a summary with the pass flag."""
+    from .sim.tb_vectors import simulate_vectors
 
-    build_dir = Path(build_dir).resolve()  # the simulator runs in its own directory
-    vectors = test_vectors(qdag, n, seed, log)
-    res = qdag.evaluate_int(vectors)
-    expected = {design.ports_out[name]: res.values[i] for name, i in qdag.dag.outputs.items()}
-    inputs = {design.ports_in[name]: v for name, v in vectors.items()}
-    build_dir.mkdir(parents=True, exist_ok=True)
-    vec = write_vectors(build_dir / "vectors.npz", inputs, expected, design.latency)
-    result = build_dir / "result.npz"
-    sim = run_cocotb([vhdl_path], design.entity, "armbench.hdl.sim.tb_vectors", build_dir / "ghdl",
-                     extra_env={"ARMBENCH_TB_VECTORS": str(vec), "ARMBENCH_TB_RESULT": str(result)},
-                     testcase="bit_exact", build_root=build_dir / "ghdl-build")
-    equal = None
-    if result.exists():
-        got = read_result(result)
-        equal = int(sum(int(np.sum(got[p] != np.asarray(expected[p], dtype=object))) for p in expected))
-    return {"passed": sim.passed, "vectors": n, "outputs_compared": n * len(expected), "outputs_differing": equal,
-            "golden_overflows": int(sum(res.overflows.values())), "log_tail": sim.log[-3000:] if not sim.passed else ""}
+    run = simulate_vectors(qdag, design, vhdl_path, build_dir, test_vectors(qdag, n, seed, log))
+    sim = run.sim
+    return {"passed": sim.passed, "vectors": n, "outputs_compared": n * len(run.expected),
+            "outputs_differing": run.outputs_differing, "golden_overflows": run.saturations,
+            "overflow_samples": int(np.sum(run.expected_overflow)), "overflow_differing": run.overflow_differing,
+            "log_tail": sim.log[-3000:] if not sim.passed else ""}
 
 
 def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path, build_dir: Path,
                          cfg: ExportConfig, reference: Dag | None = None) -> dict[str, Any]:
-    """GHDL controller vs float controller on the analytic plant: per-joint RMS tracking errors of both.
+    """GHDL controller vs float controller on ``cfg``'s plant (:func:`plant_of`): per-joint RMS tracking errors of
+    both.
 
     :param reference: the float controller (default: the quantised design's own float graph)."""
     from .sim.plant import run_loop
@@ -461,7 +497,7 @@ def simulate_closed_loop(qdag: QuantisedDag, design: VhdlDesign, vhdl_path: Path
     from .sim.tb_closed_loop import write_config
 
     loop_kwargs = dict(robot=cfg.robot, scenario=cfg.scenario, seconds=cfg.closed_loop_seconds, joints=cfg.joints,
-                       seed=cfg.seed)
+                       seed=cfg.seed, **plant_of(cfg))
     build_dir = Path(build_dir).resolve()
     reference = reference or qdag.dag
     float_loop, _ = run_loop(FloatStepper(reference).step, qdag.dag.inputs, **loop_kwargs)
@@ -500,15 +536,17 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     progress(f"[1/6] front end: {cfg.controller} for {cfg.robot}, {cfg.joints} joints")
     dag, overrides, params = build_controller(cfg)
     progress(f"      graph {dag.name}: {dict(dag.op_counts())}")
-    progress(f"[2/6] ranges: float controller in scenario {cfg.scenario!r} for {cfg.range_seconds:g} s")
+    progress(f"[2/6] ranges: float controller in scenario {cfg.scenario!r} for {cfg.range_seconds:g} s on the "
+             f"{cfg.plant} plant")
     qdag, log, ranges = quantise(dag, cfg, overrides)
     progress("[3/6] golden model and quantisation report")
     qrep = quantisation_report(qdag, log, ranges)
     arch = architecture_of(cfg, qdag)
     clock = clock_of(cfg, arch)
     progress(f"[4/6] VHDL, {arch} architecture{' (auto)' if cfg.architecture == 'auto' else ''}, for {clock:g} MHz")
-    params = {**params, "scenario": cfg.scenario, "input_width": cfg.input_width, "width": cfg.width,
-              "output_width": cfg.output_width, "margin_bits": cfg.margin_bits, "rounding": qdag.rounding}
+    params = {**params, "scenario": cfg.scenario, "plant": cfg.plant, "input_width": cfg.input_width,
+              "width": cfg.width, "output_width": cfg.output_width, "margin_bits": cfg.margin_bits,
+              "rounding": qdag.rounding}
     resolved = dataclasses.replace(cfg, architecture=arch, clock_mhz=clock)  # auto decided once
     design = generate(qdag, resolved, params)
     if cfg.synth and design.dsp_estimate > ECP5_45F_MULT18:
@@ -526,7 +564,8 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
         progress(f"[5/6] GHDL: bit-exact on {cfg.vectors} vectors")
         report["bit_exact"] = simulate_bit_exact(qdag, design, vhdl_path, out / "sim", cfg.vectors, cfg.seed, log)
         progress(f"      passed: {report['bit_exact']['passed']}")
-        progress(f"[5/6] GHDL: closed loop for {cfg.closed_loop_seconds:g} s against the float controller")
+        progress(f"[5/6] GHDL: closed loop for {cfg.closed_loop_seconds:g} s on the {cfg.plant} plant against the "
+                 "float controller")
         report["closed_loop"] = simulate_closed_loop(qdag, design, vhdl_path, out / "sim", cfg,
                                                      reference_dag(cfg, dag))
         cl = report["closed_loop"]

@@ -165,6 +165,14 @@ def rescale(ints, from_frac: int, to: FixedFormat, rounding: Rounding = "nearest
 
     :returns: (ints of ``to``, number of values that saturated).
     """
+    out, saturated = rescale_flags(ints, from_frac, to, rounding)
+    return out, int(np.count_nonzero(saturated))
+
+
+def rescale_flags(ints, from_frac: int, to: FixedFormat, rounding: Rounding = "nearest"
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`rescale` with the saturations per value: (ints of ``to``, bool array of ``ints``' shape, True where
+    the re-aligned value did not fit ``to`` and was saturated)."""
     check_rounding(rounding)
     arr = np.asarray(ints)
     if arr.dtype != object and not np.issubdtype(arr.dtype, np.integer):
@@ -175,7 +183,9 @@ def rescale(ints, from_frac: int, to: FixedFormat, rounding: Rounding = "nearest
         peak = int(np.max(np.abs(arr))) if arr.size else 0
         if peak.bit_length() + (-s) + 1 > INT64_SAFE_BITS:
             arr = as_ints(arr, INT64_SAFE_BITS + 1)
-    return to.saturate(shift_right(arr, s, rounding))
+    shifted = shift_right(arr, s, rounding)
+    saturated = np.asarray((shifted < to.min_int) | (shifted > to.max_int), dtype=bool)
+    return to.saturate(shifted)[0], saturated
 
 
 def format_for_range(lo: float, hi: float, frac: int, margin_bits: int = 1) -> FixedFormat:
@@ -196,4 +206,4 @@ def format_for_range(lo: float, hi: float, frac: int, margin_bits: int = 1) -> F
 
 
 __all__ = ["INT64_SAFE_BITS", "ROUNDINGS", "FixedFormat", "Rounding", "as_ints", "check_rounding", "clip_ints",
-           "format_for_range", "rescale", "shift_right"]
+           "format_for_range", "rescale", "rescale_flags", "shift_right"]

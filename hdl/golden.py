@@ -36,7 +36,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .dag import Dag, node_label
-from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, check_rounding, clip_ints, rescale
+from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, check_rounding, clip_ints, rescale_flags
 
 TABLE_OPS = {"sin": np.sin, "cos": np.cos, "tanh": np.tanh}
 DEFAULT_TABLE_BITS = 10
@@ -44,12 +44,16 @@ DEFAULT_TABLE_BITS = 10
 
 @dataclasses.dataclass
 class GoldenResult:
-    """Integer value of every node (id → (T,) ints), saturations per node, and the final register state (delay or
-    state node id → the integer it holds at the sample after the last)."""
+    """Integer value of every node (id → (T,) ints), saturations per node (samples whose re-alignment of that node
+    saturated; a clamp's own clipping is the law, not a saturation), the final register state (delay or state node
+    id → the integer it holds at the sample after the last), and per sample whether any node that an output or a
+    register needs (:meth:`~armbench.hdl.dag.Dag.live_nodes`, what the hardware computes) saturated: the generated
+    designs' ``overflow`` output."""
 
     values: dict[int, np.ndarray]
     overflows: dict[int, int]
     state: dict[int, int]
+    overflow_per_sample: np.ndarray  # (T,) bool
 
 
 class QuantisedDag:
@@ -237,7 +241,7 @@ class QuantisedDag:
         arrays = {k: as_ints(np.atleast_1d(np.asarray(v)), bits) for k, v in input_ints.items()}
         length = max(a.shape[0] for a in arrays.values()) if arrays else 1
         values: dict[int, np.ndarray] = {}
-        overflows: dict[int, int] = {}
+        saturated: dict[int, np.ndarray] = {}  # node → (T,) bool: its re-alignment saturated at that sample
         state = dict(state or {})
         nexts = self.dag.state_next
         before, core, rest = self._partition
@@ -246,50 +250,55 @@ class QuantisedDag:
             return int(state.get(i, self.init_ints.get(i, 0)))
 
         for i in before:
-            values[i], overflows[i] = self._node_int(i, values, arrays, length, bits, first(i))
+            values[i], saturated[i] = self._node_int(i, values, arrays, length, bits, first(i))
         if core:  # the feedback loop, one sample at a time (the same integer operations on one sample)
             samples: dict[int, list[int]] = {i: [] for i in core}
+            flags: dict[int, list[bool]] = {i: [] for i in core}
             current: dict[int, np.ndarray] = {}
-            for i in core:
-                overflows[i] = 0
             for k in range(length):
                 for i in core:
                     node = self.dag.nodes[i]
                     if node.op in ("state", "delay"):
                         x = nexts[i] if node.op == "state" else node.args[0]
                         prev = first(i) if k == 0 else (samples[x][k - 1] if x in samples else values[x][k - 1])
-                        v = as_ints(np.array([int(prev)], dtype=object), bits)
+                        v, over = as_ints(np.array([int(prev)], dtype=object), bits), np.zeros(1, dtype=bool)
                     else:
                         step = {j: current[j] if j in current else values[j][k:k + 1] for j in node.args}
                         v, over = self._node_int(i, step, {}, 1, bits, 0)
-                        overflows[i] += over
                     current[i] = v
                     samples[i].append(v[0])
+                    flags[i].append(bool(over[0]))
             values.update({i: as_ints(np.array(samples[i], dtype=object), bits) for i in core})
+            saturated.update({i: np.array(flags[i], dtype=bool) for i in core})
         for i in rest:
             if self.dag.nodes[i].op == "state":
                 head = as_ints(np.array([first(i)], dtype=object), bits)
-                values[i], overflows[i] = as_ints(np.concatenate([head, values[nexts[i]][:-1]]), bits), 0
+                values[i] = as_ints(np.concatenate([head, values[nexts[i]][:-1]]), bits)
+                saturated[i] = np.zeros(length, dtype=bool)
             else:
-                values[i], overflows[i] = self._node_int(i, values, arrays, length, bits, first(i))
+                values[i], saturated[i] = self._node_int(i, values, arrays, length, bits, first(i))
         new_state: dict[int, int] = {}
         for i, node in enumerate(self.dag.nodes):
             if node.op == "delay":
                 new_state[i] = int(values[node.args[0]][-1])
             elif node.op == "state":
                 new_state[i] = int(values[nexts[i]][-1])
+        per_sample = np.zeros(length, dtype=bool)
+        for i in self.dag.live_nodes():
+            per_sample |= saturated[i]
         return GoldenResult({i: values[i] for i in range(len(self.dag.nodes))},
-                            {i: overflows[i] for i in range(len(self.dag.nodes))}, new_state)
+                            {i: int(np.count_nonzero(saturated[i])) for i in range(len(self.dag.nodes))}, new_state,
+                            per_sample)
 
     def _node_int(self, i: int, values: Mapping[int, np.ndarray], arrays: Mapping[str, np.ndarray], length: int,
-                  bits: int, first: int) -> tuple[np.ndarray, int]:
-        """(integers, saturations) of node ``i`` (not a state) over ``length`` samples from its arguments'
-        ``values``; ``first``: a delay's value at the first sample."""
+                  bits: int, first: int) -> tuple[np.ndarray, np.ndarray]:
+        """(integers, (``length``,) bool: saturated at that sample) of node ``i`` (not a state) over ``length``
+        samples from its arguments' ``values``; ``first``: a delay's value at the first sample."""
         node = self.dag.nodes[i]
         f = self.formats[i]
         a = [values[j] for j in node.args]
         fa = [self.formats[j] for j in node.args]
-        over = 0
+        over = np.zeros(length, dtype=bool)
         if node.op == "input":
             v = np.broadcast_to(arrays[node.param], (length,)).copy()
             bad = (v < f.min_int) | (v > f.max_int)
@@ -301,16 +310,16 @@ class QuantisedDag:
         elif node.op in ("add", "sub"):
             frac = self.raw[i].frac
             x, y = (_shl(a[k], frac - fa[k].frac) for k in range(2))
-            v, over = rescale(x + y if node.op == "add" else x - y, frac, f, self.rounding)
+            v, over = rescale_flags(x + y if node.op == "add" else x - y, frac, f, self.rounding)
         elif node.op == "mul":
-            v, over = rescale(a[0] * a[1], self.raw[i].frac, f, self.rounding)
+            v, over = rescale_flags(a[0] * a[1], self.raw[i].frac, f, self.rounding)
         elif node.op == "neg":
-            v, over = rescale(-a[0], fa[0].frac, f, self.rounding)
+            v, over = rescale_flags(-a[0], fa[0].frac, f, self.rounding)
         elif node.op == "clamp":
             lo, hi = self.clamp_ints[i]
-            v, over = rescale(clip_ints(a[0], lo, hi)[0], fa[0].frac, f, self.rounding)
+            v, over = rescale_flags(clip_ints(a[0], lo, hi)[0], fa[0].frac, f, self.rounding)
         elif node.op == "relu":
-            v, over = rescale(clip_ints(a[0], 0, None)[0], fa[0].frac, f, self.rounding)
+            v, over = rescale_flags(clip_ints(a[0], 0, None)[0], fa[0].frac, f, self.rounding)
         elif node.op in TABLE_OPS:
             addr = (a[0] - fa[0].min_int) >> self.table_shift[i]
             v = self.tables[i][as_ints(addr, INT64_SAFE_BITS)]
@@ -319,15 +328,15 @@ class QuantisedDag:
         elif node.op == "select":
             frac = self.raw[i].frac
             x, y = (as_ints(_shl(a[k], frac - fa[k].frac), bits) for k in (1, 2))
-            v, over = rescale(np.where(a[0] >= 0, x, y), frac, f, self.rounding)
+            v, over = rescale_flags(np.where(a[0] >= 0, x, y), frac, f, self.rounding)
         elif node.op == "sign":
-            v, over = rescale(as_ints((a[0] > 0).astype(np.int64) - (a[0] < 0).astype(np.int64), bits), 0, f,
-                              self.rounding)
+            v, over = rescale_flags(as_ints((a[0] > 0).astype(np.int64) - (a[0] < 0).astype(np.int64), bits), 0, f,
+                                    self.rounding)
         elif node.op in ("output", "cast"):
-            v, over = rescale(a[0], fa[0].frac, f, self.rounding)
+            v, over = rescale_flags(a[0], fa[0].frac, f, self.rounding)
         else:  # pragma: no cover - rejected in __init__
             raise AssertionError(node.op)
-        return as_ints(v, bits), int(over)
+        return as_ints(v, bits), over
 
     def evaluate(self, inputs: Mapping[str, object]) -> tuple[dict[str, np.ndarray], GoldenResult]:
         """Float inputs → float outputs of the quantised design (and the integer result of every node)."""

@@ -57,6 +57,8 @@ def const_format(value: float, width: int) -> FixedFormat:
 
 def width_format(lo: float, hi: float, width: int, margin_bits: int) -> FixedFormat:
     """``width`` bits, the integer bits [lo, hi] needs plus ``margin_bits``, the rest fraction bits."""
+    if lo == hi == 0.0:  # a signal that is always 0: the floor's magnitude (any fraction would fit 0 itself)
+        lo, hi = -RANGE_FLOOR, RANGE_FLOOR
     peak = max(abs(lo), abs(hi), RANGE_FLOOR)
     frac = width - 1 - margin_bits - (math.floor(math.log2(peak)) + 1)
     while format_for_range(lo, hi, frac, margin_bits).width > width:
@@ -224,10 +226,12 @@ def _exact_full(dag: Dag, i: int, formats: Mapping[int, FixedFormat]) -> FixedFo
 
 
 def log_closed_loop(dag: Dag, robot: str = "puma560", scenario: str = "nominal", seconds: float = 3.0,
-                    joints: int | None = None, seed: int = 0) -> dict[str, np.ndarray]:
+                    joints: int | None = None, seed: int = 0, backend: str = "analytic",
+                    model_source: str = "seed") -> dict[str, np.ndarray]:
     """Input samples of ``dag`` logged while its float evaluation controls ``robot`` in ``scenario``.
 
-    One sample per 1 ms control period on the analytic plant (:class:`armbench.hdl.sim.plant.PlantLoop`).
+    One sample per 1 ms control period on the plant ``backend`` / ``model_source``
+    (:class:`armbench.hdl.sim.plant.PlantLoop`).
     """
     from .golden import FloatStepper
     from .sim.plant import run_loop
@@ -235,7 +239,7 @@ def log_closed_loop(dag: Dag, robot: str = "puma560", scenario: str = "nominal",
     n = joints if joints is not None else len(dag.outputs)
     stepper = FloatStepper(dag)
     _, log = run_loop(stepper.step, dag.inputs, robot=robot, scenario=scenario, seconds=seconds, joints=n,
-                      seed=seed)
+                      seed=seed, backend=backend, model_source=model_source)
     return {k: np.asarray(v) for k, v in log.items()}
 
 

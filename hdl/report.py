@@ -72,6 +72,10 @@ def markdown_report(report: Mapping[str, Any]) -> str:
                 f"{be['outputs_differing']} differing; the golden model saturated {be['golden_overflows']} times on "
                 + ("these vectors (overflow cases exercised)." if be["golden_overflows"] else
                    "these vectors: the formats prove that no internal signal can overflow.")]
+        if "overflow_samples" in be:
+            out += [f"- `overflow` flag vs the golden model: {be['overflow_differing']} of {be['vectors']} samples "
+                    f"differing ({be['overflow_samples']} samples saturated); `overflow_count` and `missed_count` "
+                    "checked after every sample."]
     cl = report.get("closed_loop")
     if cl and "rms_hdl_all" in cl:
         out += [f"- closed loop, {cl['seconds']:g} s on the analytic plant ({cl['samples']} control periods): RMS "

@@ -67,8 +67,18 @@ Schedule and registers
     read (interval colouring: as many slots as values live at once).
 
 Timing: strobe at edge E0; the op of program cycle t is issued in clock cycle t + FETCH_CYCLES; LATENCY = last
-issue + FETCH_CYCLES + UNIT_LATENCY + 1 (the copy of the staged outputs to the ports, with ``valid``). Strobes must
-be at least LATENCY + 1 cycles apart.
+issue + FETCH_CYCLES + UNIT_LATENCY + 1 (the copy of the staged outputs to the ports, with ``valid``).
+
+Strobe, reset and status (the ports of :func:`~armbench.hdl.vhdl.entity_declaration`)
+    A strobe is accepted only when no program runs: one fewer than LATENCY + 1 cycles after the last accepted
+    strobe (up to and including the edge where ``valid`` rises) is ignored (the inputs are not sampled, the
+    program goes on) and counted in ``missed_count``. ``rst`` stops the program: the microcode address is the
+    no-op word and the fetched word's copy is cleared, so that no word of the interrupted program reaches the
+    ALUs; delays, states, outputs, ``valid`` and the counters take their reset values. Saturation is the mask of
+    w and a bit from the microcode (both 0 for an operation whose result the formats prove to fit), and the same
+    test gives the ALU's saturation flag at t+5; a sticky bit ORs the flags of a sample's operations (cleared by
+    its strobe) into ``overflow``, latched with ``valid`` (the golden model's ``overflow_per_sample``: each node's
+    last operation is its re-alignment, exactly the golden model's).
 
 New ops slot in through :data:`_LOWER` (op name → lowering function returning micro-ops); registers are the ops of
 :data:`STATE_OPS`, each written by a move. An op with no lowering is refused with a ValueError naming it.
@@ -84,10 +94,22 @@ from collections.abc import Callable, Mapping
 
 from .dag import node_label
 from .golden import TABLE_OPS, QuantisedDag
-from .vhdl import VhdlDesign, architecture_end, bit_string, dsp_blocks, entity_declaration, port_names, vhdl_name
+from .vhdl import (
+    VhdlDesign,
+    architecture_end,
+    bit_string,
+    dsp_blocks,
+    entity_declaration,
+    handshake_header_lines,
+    port_names,
+    status_reset_lines,
+    status_signal_lines,
+    status_update_lines,
+    vhdl_name,
+)
 
 GENERATOR = "armbench.hdl.sequential"
-GENERATOR_VERSION = "1"
+GENERATOR_VERSION = "2"
 # the microcode ROM has at least this many words (no-ops after the program): Yosys maps a ROM this deep to block RAM
 # (DP16KD, 512 words of 36 bits) rather than to LUTs
 UCODE_MIN_DEPTH = 512
@@ -332,15 +354,7 @@ def lower(qdag: QuantisedDag) -> tuple[list[MicroOp], list[tuple[int, ...]]]:
     :raises ValueError: a node whose op the sequential datapath does not map (naming the op)."""
     dag = qdag.dag
     nexts = dag.state_next
-    needed: set[int] = set()
-    stack = [i for i, n in enumerate(dag.nodes) if n.op == "output" or n.op in STATE_OPS]
-    while stack:  # dead nodes (read by nothing that reaches an output or a register) get no operation
-        i = stack.pop()
-        if i not in needed:
-            needed.add(i)
-            stack.extend(dag.nodes[i].args)
-            if i in nexts:
-                stack.append(nexts[i])
+    needed = dag.live_nodes()  # dead nodes (read by nothing that reaches an output or a register): no operation
     consumers: dict[int, int] = {}
     for n in dag.nodes:
         for j in n.args:
@@ -644,7 +658,7 @@ class _Plan:
                       "aaddr": max(self.addr_bits, _bits(len(consts["a"]))), "bsel": _bits(len(sources["b"])),
                       "baddr": max(self.addr_bits, _bits(len(consts["b"]))), "op": _bits(len(OPS)),
                       "l": _bits(self.lmax + 1),
-                      "rsh": _bits(self.rsh_max + 1), **({"mask": self.width - 1} if has_sat else {}),
+                      "rsh": _bits(self.rsh_max + 1), **({"sat": 1, "mask": self.width - 1} if has_sat else {}),
                       "tab": _bits(max(len(tables), 1)),
                       "wr": 1, "waddr": self.addr_bits, "dsel": _bits(len(self.targets) + 1)}
             fields = {}
@@ -687,7 +701,10 @@ class _Plan:
         values = {"asel": u.sources["a"].index(self._source(op.a)), "bsel": u.sources["b"].index(self._source(op.b)),
                   "aaddr": self._address(op.a, u, "a"), "baddr": self._address(op.b, u, "b"),
                   "op": OPS.index(op.op), "l": op.l, "rsh": self.kmax - (1 - op.s),
-                  **({"mask": ((1 << (self.width - 1)) - 1) & ~((1 << (op.w - 1)) - 1)} if u.has_sat else {}),
+                  # no saturation (and no flag) where the formats prove that the result fits
+                  **({"sat": int(op.saturates),
+                      "mask": ((1 << (self.width - 1)) - 1) & ~((1 << (op.w - 1)) - 1) if op.saturates else 0}
+                     if u.has_sat else {}),
                   "tab": op.table or 0}
         if op.dest[0] == "rf":
             if op.dest[1] in self.sch.slots:
@@ -731,7 +748,7 @@ def _source_expr(p: _Plan, v: Value, u: _Unit, port: str, sig: dict[int, str]) -
     return f"U{u.index}_{port.upper()}K(to_integer(unsigned(u{u.index}_c0({low + kb - 1} downto {low}))))"
 
 
-_INTERNAL = re.compile(r"(uc_r|uc_f|uc_addr|cnt|run|valid_r|ucode|ucode_t|trom|trom_t|program|latency"
+_INTERNAL = re.compile(r"(uc_r|uc_f|uc_addr|cnt|run|valid_r|ovf_acc|ucode|ucode_t|trom|trom_t|program|latency"
                        r"|u\d+_.*|rf\d+(_t)?|src\d+_t|in_.*|out_.*|stage_.*|d\d+_.*)", re.IGNORECASE)
 
 
@@ -822,7 +839,10 @@ def _unit_lines(p: _Plan, u: _Unit, sig: dict[int, str]) -> tuple[list[str], lis
              f"    sgn := (others => {n}_r5({p.res - 1}));",
              f"    v := resize({n}_r5, {W});"]
     if u.has_sat:
-        conc += [f"    if (({n}_r5 xor sgn) and {n}_m5) /= 0 then  -- bits above w-1 not all the sign: saturate",
+        decl.append(f"  signal {n}_ov5 : std_logic;  -- this cycle's result saturated")
+        conc += [f"    {n}_ov5 <= '0';",
+                 f"    if (({n}_r5 xor sgn) and {n}_m5) /= 0 then  -- bits above w-1 not all the sign: saturate",
+                 f"      {n}_ov5 <= '1';",
                  f"      if {n}_r5({p.res - 1}) = '1' then v := resize({n}_m5, {W}); else v := resize(not {n}_m5, "
                  f"{W}); end if;",
                  "    end if;"]
@@ -851,7 +871,8 @@ def _unit_lines(p: _Plan, u: _Unit, sig: dict[int, str]) -> tuple[list[str], lis
     else:
         clk.append(f"        {n}_r5 <= resize(shift_right({n}_t4{rnd}, 1), {p.res});")
     if u.has_sat:
-        clk.append(f"        {n}_m5 <= signed(std_logic_vector'(std_logic_vector'({p.res - 1} downto {W - 1} => '1')"
+        clk.append(f"        {n}_m5 <= signed(std_logic_vector'(std_logic_vector'({p.res - 1} downto {W - 1} => "
+                   f"{n}_c4({u.fields['sat'][0]}))"
                    f" & {_field(n + '_c4', u, 'mask')}));")
     if u.has_tab:
         tb = p.table_bits
@@ -903,8 +924,8 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
              "--",
              f"-- Sequential datapath: {len(sch.ops)} operations on {sch.units} ALU(s) (asked for {units}), a "
              f"{n_prog}-cycle program ({sch.priority} priority); LATENCY = {sch.latency} clock cycles",
-             f"-- from the strobe edge to valid ({sch.latency / clock_mhz:.3f} us at {clock_mhz:g} MHz). Strobes must "
-             f"be >= {sch.latency + 1} cycles apart. rst: synchronous, active high.",
+             f"-- from the strobe edge to valid ({sch.latency / clock_mhz:.3f} us at {clock_mhz:g} MHz).",
+             *handshake_header_lines(sch.latency),
              "-- Inputs are registered on strobe and held; outputs are staged and change only with valid; delays are",
              "-- written by one move each after their last reader.",
              f"-- Register file: {' + '.join(str(s) for s in sch.bank_sizes) or '0'} slots of {p.width} bits "
@@ -939,7 +960,9 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     lines += [f"  signal uc_r, uc_f : std_logic_vector({p.word - 1} downto 0);  -- microcode: ROM output, its copy",
               f"  signal uc_addr : unsigned({abits - 1} downto 0);",
               f"  signal cnt : unsigned({cbits - 1} downto 0);",
-              "  signal run, valid_r : std_logic;"]
+              "  signal run, valid_r : std_logic;",
+              "  signal ovf_acc : std_logic;  -- some result of the sample in flight saturated so far",
+              *status_signal_lines()]
     for name in ports_in:
         lines.append(f"  signal {sig[dag.inputs[name]]} : signed({qdag.formats[dag.inputs[name]].width - 1} downto 0);")
     for i in p.delays:
@@ -954,13 +977,17 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     for decl, _, _, _ in parts:
         lines += decl
     lines += ["begin",
-              "  -- the microcode address: 0 on strobe, the cycle while running, else the no-op word",
-              f"  uc_addr <= to_unsigned(0, {abits}) when strobe = '1' and rst = '0' else "
-              f"resize(cnt, {abits}) when run = '1' and cnt < PROGRAM else to_unsigned(PROGRAM, {abits});",
+              "  -- the microcode address: 0 on an accepted strobe, the cycle while running, else (and in reset) the",
+              "  -- no-op word",
+              f"  uc_addr <= to_unsigned(0, {abits}) when strobe = '1' and run = '0' and rst = '0' else "
+              f"resize(cnt, {abits}) when run = '1' and rst = '0' and cnt < PROGRAM else "
+              f"to_unsigned(PROGRAM, {abits});",
               "  process (clk) begin  -- the microcode ROM (block RAM, registered read)",
               "    if rising_edge(clk) then", "      uc_r <= UCODE(to_integer(uc_addr));",
-              "      uc_f <= uc_r;  -- a fabric copy: the block RAM's clock-to-out is slow", "    end if;",
-              "  end process;"]
+              "      if rst = '1' then  -- the no-op: no word of an interrupted program reaches the ALUs",
+              "        uc_f <= (others => '0');", "      else",
+              "        uc_f <= uc_r;  -- a fabric copy: the block RAM's clock-to-out is slow", "      end if;",
+              "    end if;", "  end process;"]
     for b, size in enumerate(sch.bank_sizes):
         if size:
             u = p.units[b]
@@ -982,14 +1009,20 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
                    f"          {target} <= resize(u{u.index}_wdata, {qdag.formats[i].width});", "        end if;"]
     lines += ["  process (clk) begin", "    if rising_edge(clk) then", "      if rst = '1' then",
               "        run <= '0';", "        valid_r <= '0';", "        cnt <= (others => '0');",
+              "        ovf_acc <= '0';", *status_reset_lines(),
               *[f"        {sig[i]} <= {_reset_value(qdag, i)};" for i in p.delays],
               *[f"        out_{port} <= (others => '0');" for port in ports_out.values()],
               *[r for _, _, _, reset in parts for r in reset],
               "      else"]
-    lines += ["        if strobe = '1' then  -- sample the inputs, start the program"]
+    flags = [f"u{u.index}_ov5" for u in p.units if u.has_sat]
+    lines += ["        if strobe = '1' and run = '0' then  -- sample the inputs, start the program"]
     lines += [f"          {sig[dag.inputs[name]]} <= {port};" for name, port in ports_in.items()]
-    lines += ["          run <= '1';", "          cnt <= to_unsigned(1, cnt'length);",
-              "        elsif run = '1' then", "          cnt <= cnt + 1;", "        end if;",
+    lines += ["          run <= '1';", "          cnt <= to_unsigned(1, cnt'length);", "          ovf_acc <= '0';",
+              "        elsif run = '1' then", "          cnt <= cnt + 1;",
+              *([f"          ovf_acc <= {' or '.join(['ovf_acc', *flags])};  -- sticky: a result saturated"]
+                if flags else []),
+              "        end if;",
+              *status_update_lines("strobe = '1' and run = '1'", "run = '1' and cnt = LATENCY", "ovf_acc"),
               "        valid_r <= '0';",
               "        if run = '1' and cnt = LATENCY then  -- the program is through: outputs and valid",
               "          run <= '0';", "          valid_r <= '1';",

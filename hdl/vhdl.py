@@ -4,14 +4,22 @@ The generated entity computes exactly what the golden model computes (same raw w
 2^(s−1) then shift right arithmetically, same saturation, same table contents):
 
 - ports: ``clk``, ``rst`` (synchronous, active high), ``strobe`` (one-cycle pulse: a new sample on the inputs),
-  one ``signed`` port per graph input and output, ``valid`` (one-cycle pulse: new outputs);
-- the inputs are registered on ``strobe`` and held, outputs are registered and change only with ``valid``;
+  one ``signed`` port per graph input and output, ``valid`` (one-cycle pulse: new outputs), and the status ports
+  every generated controller has (:func:`entity_declaration`): ``overflow``, ``overflow_count``, ``missed_count``;
+- the inputs are registered on an accepted ``strobe`` and held, outputs are registered and change only with
+  ``valid``;
 - a pipeline: each node is placed in a stage by a timing model (:func:`schedule`, budget from the target clock);
   stage k is computed in the k-th cycle after the strobe edge, and a value read later is taken from its register,
   loaded as the sample passes stage k. The outputs are valid ``LATENCY`` = (last stage + 1) clock cycles after
   the strobe edge; the ``delay`` registers (the previous sample) and the ``state`` registers (each loads its next
-  value) are updated on that same edge, once per sample, so strobes must be at least ``LATENCY + 1`` cycles apart
-  (the control period is 1 ms); reset sets a delay to 0 and a state to its init;
+  value) are updated on that same edge, once per sample; reset sets a delay to 0 and a state to its init;
+- one sample in flight at a time: a strobe fewer than ``LATENCY + 1`` cycles after the last accepted one (up to
+  and including the edge where ``valid`` rises) is ignored (inputs not sampled, no register of the sample in
+  flight disturbed) and counted in ``missed_count``; the control period is 1 ms, far longer;
+- ``overflow`` (with ``valid``): some re-alignment of that sample saturated, the golden model's
+  ``overflow_per_sample``; each node's saturation flag (only where the formats do not prove that it fits) is
+  registered where it is computed, and the flags of each stage are OR-ed in the next into a one-bit register per
+  stage that follows the sample (the last stage's flags straight into ``overflow``);
 - ``select`` is a mux on the sign bit of its condition, ``sign`` a zero test and the sign bit (a 2-bit result);
 - a reuse factor R > 1 shares ⌈products / R⌉ multiplier units: each unit computes one product per stage, its
   operands selected by the stage the sample is in (the schedule puts at most that many products in a stage);
@@ -30,7 +38,7 @@ from .dag import Dag, node_label
 from .golden import TABLE_OPS, QuantisedDag
 
 GENERATOR = "armbench.hdl.vhdl"
-GENERATOR_VERSION = "2"
+GENERATOR_VERSION = "3"
 # held for the whole sample period: read directly, never re-registered
 STABLE_OPS = ("input", "const", "delay", "state")
 TABLE_READ_STAGES = 2  # a table value is read two stages after its own: the block RAM's register, then a fabric one
@@ -49,8 +57,11 @@ RESERVED = {
     "transport", "type", "unaffected", "units", "until", "use", "variable", "wait", "when", "while", "with", "xnor",
     "xor", "context", "force", "parameter", "release", "default", "protected", "sequence", "property", "clk", "rst",
     "strobe", "valid", "std_logic", "signed", "unsigned", "integer", "rescale", "clampv", "selectv", "relu",
-    "muxv", "signv",
+    "muxv", "signv", "realign", "overflows", "rescale_ov", "overflow", "overflow_count", "missed_count",
+    "overflow_r", "overflow_cnt", "missed_cnt", "busy", "accept", "ovf_pipe",
 }
+#: bits of the ``overflow_count`` and ``missed_count`` ports (unsigned, saturating at all ones)
+COUNTER_BITS = 16
 
 
 @dataclasses.dataclass(frozen=True)
@@ -228,25 +239,84 @@ def port_names(qdag: QuantisedDag) -> tuple[dict[str, str], dict[str, str]]:
 def entity_declaration(qdag: QuantisedDag, entity: str, ports_in: Mapping[str, str],
                        ports_out: Mapping[str, str]) -> list[str]:
     """The header's port list, the library clauses and the entity (clk, rst, strobe, the graph's ports as
-    ``signed`` in their formats, valid): the interface every generated controller shares."""
+    ``signed`` in their formats, valid, the status ports): the interface every generated controller shares.
+
+    Status ports: ``overflow`` (changes with ``valid``: '1' when some re-alignment of that sample saturated, the
+    golden model's ``overflow_per_sample``; a clamp node's own clipping is the law, not an overflow),
+    ``overflow_count`` (samples with ``overflow`` = '1' since reset) and ``missed_count`` (strobes ignored because
+    a sample was in flight, since reset), unsigned :data:`COUNTER_BITS` bits saturating at all ones."""
     dag = qdag.dag
     lines = ["-- Ports:"]
     lines += [f"--   {p:<12} in   {qdag.formats[dag.inputs[name]]}" for name, p in ports_in.items()]
     lines += [f"--   {p:<12} out  {qdag.formats[dag.outputs[name]]}" for name, p in ports_out.items()]
-    lines += ["", "library ieee;", "use ieee.std_logic_1164.all;", "use ieee.numeric_std.all;", "",
+    lines += ["-- Status: overflow (with valid: a re-alignment of that sample saturated), overflow_count (such samples",
+              f"-- since reset) and missed_count (strobes ignored while a sample was in flight), {COUNTER_BITS} bits "
+              "saturating.",
+              "", "library ieee;", "use ieee.std_logic_1164.all;", "use ieee.numeric_std.all;", "",
               f"entity {entity} is", "  port (", "    clk    : in  std_logic;", "    rst    : in  std_logic;",
               "    strobe : in  std_logic;"]
     lines += [f"    {p} : in  signed({qdag.formats[dag.inputs[name]].width - 1} downto 0);"
               for name, p in ports_in.items()]
     lines += [f"    {p} : out signed({qdag.formats[dag.outputs[name]].width - 1} downto 0);"
               for name, p in ports_out.items()]
-    return lines + ["    valid  : out std_logic", "  );", f"end entity {entity};", ""]
+    return lines + ["    valid  : out std_logic;", "    overflow : out std_logic;",
+                    f"    overflow_count : out unsigned({COUNTER_BITS - 1} downto 0);",
+                    f"    missed_count : out unsigned({COUNTER_BITS - 1} downto 0)", "  );",
+                    f"end entity {entity};", ""]
+
+
+def handshake_header_lines(latency: int) -> list[str]:
+    """The header's comment on strobe spacing, reset and the status ports, for a design of ``latency`` cycles."""
+    return [f"-- One sample in flight at a time: a strobe fewer than {latency + 1} cycles after the last accepted one "
+            "(up to and",
+            "-- including the edge where valid rises) is ignored: the inputs are not sampled, no register of the "
+            "sample in",
+            "-- flight changes, and missed_count counts it. rst (synchronous, active high) returns every register "
+            "(delays,",
+            "-- states, outputs, valid, the status counters) to its reset value; the sample in flight is dropped.",
+            "-- overflow (with valid): some re-alignment of the sample saturated (the golden model's "
+            "overflow_per_sample)."]
+
+
+def status_signal_lines() -> list[str]:
+    """Declarations of the status registers behind the status ports (:func:`entity_declaration`)."""
+    return ["  signal overflow_r : std_logic;  -- the status: see the header",
+            f"  signal overflow_cnt, missed_cnt : unsigned({COUNTER_BITS - 1} downto 0);"]
+
+
+def status_reset_lines(indent: str = "        ") -> list[str]:
+    """The status registers' synchronous reset (inside the reset branch of a clocked process)."""
+    return [f"{indent}overflow_r <= '0';", f"{indent}overflow_cnt <= (others => '0');",
+            f"{indent}missed_cnt <= (others => '0');"]
+
+
+def status_update_lines(missed: str, done: str, flag: str, indent: str = "        ") -> list[str]:
+    """The status registers' updates (inside the non-reset branch of a clocked process).
+
+    :param missed: VHDL condition: a strobe arrives while a sample is in flight (ignored, counted).
+    :param done: VHDL condition: the edge where ``valid`` rises (the sample's outputs are latched).
+    :param flag: VHDL ``std_logic`` expression, valid on that edge: the sample saturated somewhere (``'0'`` for
+        a design that cannot saturate: ``overflow_count`` then stays 0)."""
+    lines = [f"{indent}if {missed} then  -- a strobe while a sample is in flight: ignored, counted (saturating)",
+             f"{indent}  if missed_cnt /= (missed_cnt'range => '1') then",
+             f"{indent}    missed_cnt <= missed_cnt + 1;",
+             f"{indent}  end if;",
+             f"{indent}end if;",
+             f"{indent}if {done} then  -- the sample's overflow flag, with valid",
+             f"{indent}  overflow_r <= {flag};"]
+    if flag != "'0'":
+        lines += [f"{indent}  if ({flag}) = '1' and overflow_cnt /= (overflow_cnt'range => '1') then",
+                  f"{indent}    overflow_cnt <= overflow_cnt + 1;",
+                  f"{indent}  end if;"]
+    return lines + [f"{indent}end if;"]
 
 
 def architecture_end(ports_out: Mapping[str, str]) -> list[str]:
     """The end of every generated architecture: each output port driven by its register ``out_<port>``, ``valid``
-    by ``valid_r``."""
-    return [f"  {p} <= out_{p};" for p in ports_out.values()] + ["  valid <= valid_r;", "end architecture rtl;"]
+    by ``valid_r``, the status ports by their registers (:func:`status_signal_lines`)."""
+    return [f"  {p} <= out_{p};" for p in ports_out.values()] + [
+        "  valid <= valid_r;", "  overflow <= overflow_r;", "  overflow_count <= overflow_cnt;",
+        "  missed_count <= missed_cnt;", "end architecture rtl;"]
 
 
 @dataclasses.dataclass
@@ -301,6 +371,7 @@ class _Pipeline:
     registered: set[int]  # nodes read after their own stage: they have a register <sig>_r
     twice: set[int]  # tables among them: read through a second, fabric register <sig>_rr
     last: int  # the last stage
+    flagged: dict[int, int]  # live nodes whose re-alignment can saturate → their stage: a flag <sig>_ov each
 
     @property
     def dag(self) -> Dag:
@@ -310,6 +381,26 @@ class _Pipeline:
     def latency(self) -> int:
         """Clock cycles from the strobe edge to valid outputs."""
         return self.last + 1
+
+    @property
+    def chain(self) -> range:
+        """The stages k with a register ``ovf_pipe(k)``: the sample saturated in a stage before k (from the stage
+        after the first flag's to the one before the last)."""
+        return range(min(self.flagged.values(), default=self.last) + 1, self.last)
+
+    def flag_registers(self) -> list[int]:
+        """Flagged nodes before the last stage: each flag is registered where it is computed (``<sig>_ov_r``), so
+        that the OR of a stage's flags has a cycle of its own and pulls no datapath together."""
+        return [i for i, s in self.flagged.items() if s < self.last]
+
+    def overflow_at(self, stage: int) -> str:
+        """VHDL, in stage ``stage``'s cycle: '1' when the sample saturated in a stage before it (its ``ovf_pipe``
+        and the registered flags of the stage before), or, at the last stage, in that stage itself."""
+        terms = [f"ovf_pipe({stage - 1})"] if stage - 1 in self.chain else []
+        terms += [f"{self.sig[i]}_ov_r" for i, s in self.flagged.items() if s == stage - 1]
+        if stage == self.last:
+            terms += [f"{self.sig[i]}_ov" for i, s in self.flagged.items() if s == stage]
+        return " or ".join(terms) or "'0'"
 
     def ref_at(self, j: int, stage: int) -> str:
         """Node ``j`` read in pipeline stage ``stage``: its signal in its own stage, its register later (a table's
@@ -386,8 +477,11 @@ def _plan_pipeline(qdag: QuantisedDag, clock_mhz: float, tm: TimingModel, n_unit
     registered |= {j for j in ends if dag.nodes[j].op not in STABLE_OPS and stages[j] < last}
     # tables read from stage + 2 on: their (block RAM) register, then a copy in a fabric register
     twice = {j for j in registered if dag.nodes[j].op in TABLE_OPS}
+    # the saturation flags of what the outputs and registers need (the golden model's overflow_per_sample)
+    flagged = {i: stages[i] for i in sorted(dag.live_nodes()) if qdag.saturates[i]
+               and dag.nodes[i].op not in STABLE_OPS and dag.nodes[i].op not in TABLE_OPS}
     return _Pipeline(qdag, stages, compare, issue, units, unit_muls, unit_widths, _signal_names(dag, ports_in),
-                     registered, twice, last)
+                     registered, twice, last, flagged)
 
 
 def _header_lines(p: _Pipeline, entity: str, clock_mhz: float, reuse: int, n_units: int | None, n_mul: int,
@@ -401,8 +495,8 @@ def _header_lines(p: _Pipeline, entity: str, clock_mhz: float, reuse: int, n_uni
              f"-- Pipeline: LATENCY = {p.latency} clock cycles from the strobe edge to valid outputs "
              f"(stages scheduled for {clock_mhz:g} MHz).",
              "-- Inputs are registered on strobe and held; outputs and the delay registers (previous sample) update on",
-             f"-- the edge where valid rises. Strobes must be >= {p.latency + 1} cycles apart. rst: synchronous, "
-             "active high.",
+             "-- the edge where valid rises.",
+             *handshake_header_lines(p.latency),
              *(["-- State registers (feedback) load their next values on that edge too, once per sample; rst sets "
                 "them to their init."] if p.dag.state_next else []),
              f"-- Fixed point: two's complement, sN.F = N bits with F fraction bits; rounding {rounding!r}"
@@ -418,13 +512,10 @@ def _header_lines(p: _Pipeline, entity: str, clock_mhz: float, reuse: int, n_uni
 
 # the architecture's functions: re-alignment (rounding, saturation) and the clamps' selects
 _RESCALE_FUNCTION = """\
-  -- x (any width) * 2^-s re-aligned to w bits: round (add 2^(s-1)) when rnd, shift, saturate when sat
-  -- (sat is false only where the formats prove that the value fits)
-  function rescale(x : signed; s : integer; w : positive; rnd : boolean; sat : boolean := true)
-    return signed is
+  -- x (any width) * 2^-s re-aligned for w bits: round (add 2^(s-1)) when rnd, shift; wide enough to saturate
+  function realign(x : signed; s : integer; w : positive; rnd : boolean) return signed is
     constant L : positive := maximum(x'length + 2 + maximum(-s, 0), w + 1);
     variable v : signed(L - 1 downto 0);
-    variable r : signed(w - 1 downto 0);
   begin
     v := resize(x, L);
     if s > 0 then
@@ -435,13 +526,36 @@ _RESCALE_FUNCTION = """\
     elsif s < 0 then
       v := shift_left(v, -s);
     end if;
-    r := v(w - 1 downto 0);
-    -- overflow when the bits above w-1 are not copies of the sign bit: saturate (no comparator chain)
-    if sat and v(L - 1 downto w - 1) /= (L - 1 downto w - 1 => v(L - 1)) then
-      r := (others => not v(L - 1));
-      r(w - 1) := v(L - 1);
+    return v;
+  end function;
+
+  -- '1' when v does not fit w bits: the bits above w-1 are not copies of the sign bit (no comparator chain)
+  function overflows(v : signed; w : positive) return std_logic is
+  begin
+    if v(v'high downto v'low + w - 1) /= (v'high downto v'low + w - 1 => v(v'high)) then
+      return '1';
+    end if;
+    return '0';
+  end function;
+
+  -- x re-aligned to w bits and saturated when sat (sat is false only where the formats prove that it fits)
+  function rescale(x : signed; s : integer; w : positive; rnd : boolean; sat : boolean := true)
+    return signed is
+    constant v : signed := realign(x, s, w, rnd);
+    variable r : signed(w - 1 downto 0);
+  begin
+    r := v(v'low + w - 1 downto v'low);
+    if sat and overflows(v, w) = '1' then
+      r := (others => not v(v'high));
+      r(w - 1) := v(v'high);
     end if;
     return r;
+  end function;
+
+  -- the saturation flag of rescale(x, s, w, rnd): '1' when it saturates
+  function rescale_ov(x : signed; s : integer; w : positive; rnd : boolean) return std_logic is
+  begin
+    return overflows(realign(x, s, w, rnd), w);
   end function;
 """
 _SELECT_FUNCTION = """\
@@ -492,8 +606,9 @@ _CLAMP_FUNCTION = """\
 
 
 def _function_lines(split_clamps: bool, ops: frozenset[str] = frozenset()) -> list[str]:
-    """The architecture's functions: ``rescale``, ``selectv`` (only with split clamps), ``muxv`` and ``signv`` (only
-    with select and sign nodes, ``ops``) and ``clampv``."""
+    """The architecture's functions: ``rescale`` (with ``realign``, ``overflows`` and the flag ``rescale_ov``),
+    ``selectv`` (only with split clamps), ``muxv`` and ``signv`` (only with select and sign nodes, ``ops``) and
+    ``clampv``."""
     parts = [_RESCALE_FUNCTION, *([_SELECT_FUNCTION] if split_clamps else []),
              *([_MUX_FUNCTION] if "select" in ops else []), *([_SIGN_FUNCTION] if "sign" in ops else []),
              _CLAMP_FUNCTION]
@@ -542,6 +657,11 @@ def _signal_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
         if i in p.compare:
             lines.append(f"  signal {sig[i]}_lt, {sig[i]}_gt, {sig[i]}_lt_r, {sig[i]}_gt_r : std_logic;"
                          "  -- split clamp")
+    lines += [f"  signal {sig[i]}_ov{', ' + sig[i] + '_ov_r' if st < p.last else ''} : std_logic;  -- saturates "
+              f"(stage {st})" for i, st in p.flagged.items()]
+    if p.chain:
+        lines.append(f"  signal ovf_pipe : std_logic_vector({p.chain[-1]} downto {p.chain[0]});  -- per stage: the "
+                     "sample saturated before it")
     lines += [f"  signal out_{port} : {p.signal_type(p.dag.outputs[name])};" for name, port in ports_out.items()]
     for u, members in p.unit_muls.items():
         wa, wb = p.unit_widths[u]
@@ -549,7 +669,9 @@ def _signal_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
                   f"{len(members)} products",
                   f"  signal mu{u}_b, mu{u}_b_r, mu{u}_b_rr : signed({wb - 1} downto 0);",
                   f"  signal mu{u}_p_r, mu{u}_p_rr : signed({wa + wb - 1} downto 0);"]
-    return lines + ["  signal valid_r : std_logic;"]
+    return lines + ["  signal valid_r : std_logic;",
+                    "  signal busy, accept : std_logic;  -- a sample in flight; a strobe that starts one",
+                    *status_signal_lines()]
 
 
 def _operand_select_lines(p: _Pipeline) -> list[str]:
@@ -565,15 +687,32 @@ def _operand_select_lines(p: _Pipeline) -> list[str]:
     return lines
 
 
-def _rescale_call(p: _Pipeline, i: int, x: str, shift: int) -> str:
+@dataclasses.dataclass(frozen=True)
+class _Realign:
+    """A node's re-alignment: the VHDL ``x`` (``shift`` more fraction bits than the node) to ``width`` bits."""
+
+    x: str
+    shift: int
+    width: int
+    rnd: bool
+    sat: bool  # False where the formats prove that the value fits (no saturation logic, no flag)
+
+    def call(self) -> str:
+        """The ``rescale`` call: the node's value."""
+        return f"rescale({self.x}, {self.shift}, {self.width}, {str(self.rnd).lower()}{'' if self.sat else ', false'})"
+
+    def flag(self) -> str:
+        """The ``rescale_ov`` call: '1' when the re-alignment saturates."""
+        return f"rescale_ov({self.x}, {self.shift}, {self.width}, {str(self.rnd).lower()})"
+
+
+def _rescale_call(p: _Pipeline, i: int, x: str, shift: int) -> _Realign:
     """``x`` (``shift`` more fraction bits than node ``i``) re-aligned to node ``i``'s format, saturating only
     where the formats do not prove that it fits."""
-    rnd = "true" if p.qdag.rounding == "nearest" else "false"
-    nosat = "" if p.qdag.saturates[i] else ", false"
-    return f"rescale({x}, {shift}, {p.qdag.formats[i].width}, {rnd}{nosat})"
+    return _Realign(x, shift, p.qdag.formats[i].width, p.qdag.rounding == "nearest", bool(p.qdag.saturates[i]))
 
 
-def _sum_expression(p: _Pipeline, i: int) -> str:
+def _sum_expression(p: _Pipeline, i: int) -> _Realign:
     """add/sub: both operands aligned to the raw format's fraction bits, then re-aligned."""
     node, raw = p.dag.nodes[i], p.qdag.raw[i]
     terms = [f"shift_left(resize({p.ref(j, i)}, {raw.width}), {raw.frac - p.qdag.formats[j].frac})"
@@ -582,7 +721,7 @@ def _sum_expression(p: _Pipeline, i: int) -> str:
     return _rescale_call(p, i, f"{terms[0]} {sign} {terms[1]}", raw.frac - p.qdag.formats[i].frac)
 
 
-def _product_expression(p: _Pipeline, i: int) -> str:
+def _product_expression(p: _Pipeline, i: int) -> _Realign:
     """mul: a shift (by a power of two), a shared unit's product register, or a ``*`` of its own."""
     node, raw = p.dag.nodes[i], p.qdag.raw[i]
     shift = raw.frac - p.qdag.formats[i].frac
@@ -594,7 +733,7 @@ def _product_expression(p: _Pipeline, i: int) -> str:
     return _rescale_call(p, i, f"{p.ref(node.args[0], i)} * {p.ref(node.args[1], i)}", shift)
 
 
-def _unary_expression(p: _Pipeline, i: int) -> str:
+def _unary_expression(p: _Pipeline, i: int) -> _Realign:
     """neg, clamp (not split), relu, cast, output: the operation at the argument's fraction bits, re-aligned."""
     node, sig = p.dag.nodes[i], p.sig[i]
     j = node.args[0]
@@ -613,10 +752,10 @@ def _split_clamp_lines(p: _Pipeline, i: int) -> list[str]:
                            p.qdag.formats[j].frac - p.qdag.formats[i].frac)
     return [f"  {sig}_lt <= '1' when {x} < {sig}_lo else '0';  -- compare in stage {p.compare[i]}",
             f"  {sig}_gt <= '1' when {x} > {sig}_hi else '0';",
-            f"  {sig} <= {select};"]
+            *_assignment_lines(p, i, select)]
 
 
-def _select_expression(p: _Pipeline, i: int) -> str:
+def _select_expression(p: _Pipeline, i: int) -> _Realign:
     """select: a and b aligned to the raw format's fraction bits, the mux on c's sign bit, then re-aligned."""
     c, a, b = p.dag.nodes[i].args
     raw, fc = p.qdag.raw[i], p.qdag.formats[c]
@@ -624,7 +763,7 @@ def _select_expression(p: _Pipeline, i: int) -> str:
     return _rescale_call(p, i, f"muxv({p.ref(c, i)}({fc.width - 1}), {a_x}, {b_x})", raw.frac - p.qdag.formats[i].frac)
 
 
-def _sign_expression(p: _Pipeline, i: int) -> str:
+def _sign_expression(p: _Pipeline, i: int) -> _Realign:
     """sign: −1, 0 or +1 (2 bits, frac 0), re-aligned."""
     return _rescale_call(p, i, f"signv({p.ref(p.dag.nodes[i].args[0], i)})", -p.qdag.formats[i].frac)
 
@@ -639,8 +778,19 @@ def _table_expression(p: _Pipeline, i: int) -> str:
     return f"{p.sig[i]}_rom(to_integer(unsigned(std_logic_vector'({addr}))))"
 
 
+def _assignment_lines(p: _Pipeline, i: int, expr: _Realign | str) -> list[str]:
+    """Node ``i``'s concurrent assignment, and its saturation flag's when it has one (:attr:`_Pipeline.flagged`)."""
+    if isinstance(expr, str):
+        return [f"  {p.sig[i]} <= {expr};"]
+    lines = [f"  {p.sig[i]} <= {expr.call()};"]
+    if i in p.flagged:
+        lines.append(f"  {p.sig[i]}_ov <= {expr.flag()};")
+    return lines
+
+
 def _datapath_lines(p: _Pipeline) -> list[str]:
-    """The combinational datapath: one concurrent assignment per node (two more for a split clamp's flags)."""
+    """The combinational datapath: one concurrent assignment per node (two more for a split clamp's flags), and
+    the saturation flags."""
     lines = ["  -- combinational datapath (stage by stage)"]
     for i, node in enumerate(p.dag.nodes):
         if node.op in STABLE_OPS:
@@ -648,6 +798,7 @@ def _datapath_lines(p: _Pipeline) -> list[str]:
         if node.op == "clamp" and i in p.compare:
             lines += _split_clamp_lines(p, i)
             continue
+        expr: _Realign | str
         if node.op in ("add", "sub"):
             expr = _sum_expression(p, i)
         elif node.op == "mul":
@@ -662,14 +813,16 @@ def _datapath_lines(p: _Pipeline) -> list[str]:
             expr = _unary_expression(p, i)
         else:  # pragma: no cover - QuantisedDag rejects other ops
             raise AssertionError(node.op)
-        lines.append(f"  {p.sig[i]} <= {expr};")
+        lines += _assignment_lines(p, i, expr)
     return lines
 
 
 def _reset_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
     """The synchronous reset: every register to 0, a state to its init."""
     sig = p.sig
-    lines = ["        vpipe <= (others => '0');", "        valid_r <= '0';"]
+    lines = ["        vpipe <= (others => '0');", "        valid_r <= '0';", "        busy <= '0';",
+             *(["        ovf_pipe <= (others => '0');"] if p.chain else []),
+             *[f"        {sig[i]}_ov_r <= '0';" for i in p.flag_registers()], *status_reset_lines()]
     for i, node in enumerate(p.dag.nodes):
         if i in p.registered:
             lines.append(f"        {sig[i]}_r <= (others => '0');")
@@ -691,10 +844,15 @@ def _stage_register_lines(p: _Pipeline, ports_in: Mapping[str, str]) -> list[str
     """The input registers (on strobe), the stage pipeline ``vpipe``, each stage's registers (loaded as the sample
     passes it), the shared multipliers' pipelines, the tables' fabric copies and the split clamps' flags."""
     sig = p.sig
-    lines = ["        if strobe = '1' then  -- sample the inputs"]
+    lines = ["        if accept = '1' then  -- sample the inputs"]
     lines += [f"          {sig[p.dag.inputs[name]]} <= {port};" for name, port in ports_in.items()]
-    lines += ["        end if;", ("        vpipe <= vpipe(LATENCY - 2 downto 0) & strobe;" if p.latency > 1
-                                   else "        vpipe(0) <= strobe;")]
+    lines += ["          busy <= '1';", "        elsif vpipe(LATENCY - 1) = '1' then", "          busy <= '0';",
+              "        end if;", ("        vpipe <= vpipe(LATENCY - 2 downto 0) & accept;" if p.latency > 1
+                                 else "        vpipe(0) <= accept;")]
+    if p.flagged:
+        lines.append("        -- the saturation flags, stage by stage with the sample")
+        lines += [f"        {sig[i]}_ov_r <= {sig[i]}_ov;" for i in p.flag_registers()]
+        lines += [f"        ovf_pipe({k}) <= {p.overflow_at(k)};" for k in p.chain]
     if p.registered:
         lines.append("        -- pipeline registers")
     for i in sorted(p.registered):
@@ -724,7 +882,8 @@ def _output_lines(p: _Pipeline, ports_out: Mapping[str, str]) -> list[str]:
     lines += [f"          {p.sig[i]} <= {p.end_ref(node.args[0])};" for i, node in enumerate(p.dag.nodes)
               if node.op == "delay"]
     lines += [f"          {p.sig[i]} <= {p.end_ref(x)};  -- state: its next value" for i, x in p.dag.state_next.items()]
-    return lines + ["        end if;"]
+    return lines + ["        end if;", *status_update_lines("strobe = '1' and busy = '1'", "vpipe(LATENCY - 1) = '1'",
+                                                           p.overflow_at(p.last))]
 
 
 def _process_lines(p: _Pipeline, ports_in: Mapping[str, str], ports_out: Mapping[str, str]) -> list[str]:
@@ -761,6 +920,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
              *_constant_lines(p),
              *_signal_lines(p, ports_out),
              "begin",
+             "  accept <= strobe and not busy;",
              *_operand_select_lines(p),
              *_datapath_lines(p),
              *_process_lines(p, ports_in, ports_out),
@@ -769,6 +929,7 @@ def generate_vhdl(qdag: QuantisedDag, entity: str | None = None, *, clock_mhz: f
     return VhdlDesign(entity, text, p.latency, p.stages, ports_in, ports_out, clock_mhz, n_mul, n_dsp)
 
 
-__all__ = ["GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "architecture_end", "bit_string",
-           "constant_products", "dsp_blocks", "dsp_count", "entity_declaration", "generate_vhdl", "is_multiplier",
-           "op_delay", "port_names", "power_of_two_product", "schedule", "vhdl_name"]
+__all__ = ["COUNTER_BITS", "GENERATOR", "GENERATOR_VERSION", "TimingModel", "VhdlDesign", "architecture_end",
+           "bit_string", "constant_products", "dsp_blocks", "dsp_count", "entity_declaration", "generate_vhdl",
+           "handshake_header_lines", "is_multiplier", "op_delay", "port_names", "power_of_two_product", "schedule",
+           "status_reset_lines", "status_signal_lines", "status_update_lines", "vhdl_name"]

@@ -88,6 +88,7 @@ def test_ghdl_bit_exact_10000_vectors(carry_save_design, tmp_path):
     res = simulate_bit_exact(qdag, design, path, tmp_path / "sim", 10_000, seed=0, log=log)
     assert res["passed"], res["log_tail"]
     assert res["outputs_differing"] == 0 and res["outputs_compared"] == 60_000
+    assert res["overflow_samples"] == 0 and res["overflow_differing"] == 0  # exact sums: the flag stays 0
     # every output path of every joint is exercised: both torque clamps, and unclamped outputs from each of the
     # three candidates (A above Ka: L + Ka; below −Ka: L − Ka; in between: T = L + A)
     vectors = export_vectors(qdag, 10_000, 0, log)
@@ -119,7 +120,7 @@ def test_ghdl_detects_a_wrong_golden_model(carry_save_design, tmp_path):
 
 @needs_ghdl
 def test_ghdl_p_registers_are_ready_at_the_minimum_strobe_spacing(tmp_path):
-    """The testbench spaces strobes LATENCY + 1 cycles apart, the documented minimum: the design passes, and the
+    """The testbench spaces strobes LATENCY + 1 cycles apart, the closest accepted: the design passes, and the
     same design with its P registers loading one cycle later (ready only for LATENCY + 2) fails."""
     cfg = ExportConfig(joints=2, range_seconds=1.0, architecture="carry-save")
     dag, overrides, _ = build_controller(cfg)

@@ -16,6 +16,7 @@ from armbench.hdl.sim.runner import ghdl_available
 
 needs_ghdl = pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PATH (sudo apt-get install ghdl)")
 ROBOTS = ("puma560", "prob")
+MODELS = ("paper", "plant")
 
 
 def _labelled(dag: Dag) -> dict[str, int]:
@@ -43,18 +44,19 @@ def test_newton_iterations_meet_the_bound_and_are_the_fewest():
         assert np.all((wild >= 0.25) & (wild <= 1.0))  # the clamps: a finite range whatever the pivot
 
 
+@pytest.mark.parametrize("model_name", MODELS)
 @pytest.mark.parametrize("robot", ROBOTS)
-def test_pivot_bounds_hold_on_independent_poses(robot):
+def test_pivot_bounds_hold_on_independent_poses(robot, model_name):
     """Every pivot of M̂(q) lies in its documented range on fresh poses, beyond one turn too (M̂ is 2π-periodic);
     a constant pivot is M̂'s constant diagonal entry."""
-    model = load_model(robot)
-    lo, hi = dob_ismc.pivot_bounds(robot)
+    model = smc_full.nominal_model(robot, model_name)
+    lo, hi = dob_ismc.pivot_bounds(robot, model=model_name)
     q = np.random.default_rng(12345).uniform(-2 * math.pi, 2 * math.pi, (10_000, 6))
     chol = np.linalg.cholesky(model.mass_matrix(q))
     d = np.einsum("bii->bi", chol) ** 2
     assert np.all(d >= lo) and np.all(d <= hi), (d.min(0) - lo, hi - d.max(0))
     assert np.all(hi - lo <= 1.2 * (d.max(0) - d.min(0)) + 3 * dob_ismc.PIVOT_FLOOR * hi)  # and not loose
-    for rec in dob_ismc.reciprocal_plan(robot):
+    for rec in dob_ismc.reciprocal_plan(robot, model=model_name):
         j = rec.pivot - 1
         if rec.constant:
             np.testing.assert_allclose(d[:, j], rec.d_lo, rtol=1e-12)
@@ -62,24 +64,25 @@ def test_pivot_bounds_hold_on_independent_poses(robot):
             assert rec.bound <= dob_ismc.RECIPROCAL_TOLERANCE and rec.iterations >= 0
 
 
-def test_ldl_solve_equals_numpy():
+@pytest.mark.parametrize("model_name", MODELS)
+def test_ldl_solve_equals_numpy(model_name):
     """M̂(q) v = b through the graph's LDLᵀ (model lowering, fill pattern, reciprocals, substitutions) against
-    np.linalg.solve, on random poses; the default reciprocals' residuals stay within their bounds."""
-    model = load_model("puma560")
+    np.linalg.solve on the model's own M̂ (the seed model's or the URDF model's generated code), on random poses;
+    the default reciprocals' residuals stay within their bounds."""
+    model = smc_full.nominal_model("puma560", model_name)
     rng = np.random.default_rng(3)
     n_poses = 300
     q = rng.uniform(-math.pi, math.pi, (n_poses, 6))
     b = rng.normal(scale=20.0, size=(n_poses, 6))
     want = np.linalg.solve(model.mass_matrix(q), b[..., None])[..., 0]
-    _, _, m_sym, _, _ = smc_full._model_expressions("puma560", "products")
     for tolerance, rtol in ((1e-15, 1e-12), (dob_ismc.RECIPROCAL_TOLERANCE, 1e-4)):
         dag = Dag("solve")
         qn = [dag.input(f"q{i + 1}") for i in range(6)]
         qdn = [dag.input(f"qd{i + 1}") for i in range(6)]
         bn = [dag.input(f"b{i + 1}") for i in range(6)]
-        m_nodes, _ = dob_ismc.model_terms(dag, "puma560", "products", qn, qdn)
-        plan = dob_ismc.reciprocal_plan("puma560", tolerance=tolerance)
-        lower, r = dob_ismc.ldl_factor(dag, m_nodes, 6, dob_ismc._fill_pattern(m_sym), plan)
+        m_nodes, _ = dob_ismc.model_terms(dag, "puma560", "products", qn, qdn, model_name)
+        plan = dob_ismc.reciprocal_plan("puma560", tolerance=tolerance, model=model_name)
+        lower, r = dob_ismc.ldl_factor(dag, m_nodes, 6, dob_ismc.factor_pattern("puma560", model=model_name), plan)
         for i, v in enumerate(dob_ismc.ldl_solve(dag, lower, r, bn)):
             dag.output(f"v{i + 1}", v)
         feed = {**{f"q{i + 1}": q[:, i] for i in range(6)}, **{f"qd{i + 1}": 0.0 for i in range(6)},
@@ -92,17 +95,20 @@ def test_ldl_solve_equals_numpy():
             if f"rcp{rec.pivot}" in labels:  # a Newton iterate (not a constant)
                 piv, rcp = (out[str(labels[f"{name}{rec.pivot}"])] for name in ("piv", "rcp"))
                 assert np.all(np.abs(1.0 - piv * rcp) <= rec.bound * (1 + 1e-9) + 1e-15)
-    assert dag.op_counts()["mul"] < 6**3  # structural zeros skipped
+    if model_name == "paper":
+        assert dag.op_counts()["mul"] < 6**3  # structural zeros skipped
 
 
 # -- the float Dag against the Python controller in closed loop ---------------------------------------------------
 @functools.cache
-def _closed_loop(robot: str, scenario: str, seconds: float, gains: tuple = ()) -> tuple[dict, np.ndarray]:
-    """(input log, the Python controller's torques clipped at the limits (T, 6)) of "dob-ismc" controlling
-    ``robot`` in ``scenario``; the controller is replayed on the log from a reset, called at t = k·1 ms."""
+def _closed_loop(robot: str, scenario: str, seconds: float, gains: tuple = (), model_name: str = "paper"
+                 ) -> tuple[dict, np.ndarray]:
+    """(input log, the Python controller's torques clipped at the limits (T, 6)) of "dob-ismc" on ``model_name``
+    controlling ``robot`` in ``scenario``; the controller is replayed on the log from a reset, called at
+    t = k·1 ms."""
     from armbench.hdl.sim.plant import JOINT_SIGNALS, run_loop
 
-    model = load_model(robot)
+    model = smc_full.nominal_model(robot, model_name)
     lim = model.limits.torque
     ctrl = make_controller("dob-ismc", model, **dict(gains))
 
@@ -119,7 +125,9 @@ def _closed_loop(robot: str, scenario: str, seconds: float, gains: tuple = ()) -
 
     ctrl.reset()
     names = [f"{s}{i + 1}" for s in JOINT_SIGNALS for i in range(6)]
-    _, log = run_loop(step, names, robot=robot, scenario=scenario, seconds=seconds, joints=6)
+    # the plant the controller's model describes: the observer then sees the disturbance, not a model mismatch
+    source = "seed" if model_name == "paper" else "urdf"
+    _, log = run_loop(step, names, robot=robot, scenario=scenario, seconds=seconds, joints=6, model_source=source)
     log = {k: np.asarray(v) for k, v in log.items()}
     ctrl.reset()
     want = np.array([torque(k, {name: v[k] for name, v in log.items()}) for k in range(len(log["q1"]))])
@@ -131,23 +139,27 @@ def _torques(dag: Dag, log: dict) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     return np.stack([out[str(dag.outputs[f"tau{i + 1}"])] for i in range(6)], -1), out
 
 
+@pytest.mark.parametrize("model_name", MODELS)
 @pytest.mark.parametrize("robot, seconds", [("puma560", 0.5), ("prob", 0.3)])
-def test_dag_replays_the_controller_in_closed_loop(robot, seconds):
-    """Under the time-varying disturbance (the observer at work): with reciprocals to float precision the graph
-    is the controller to 1e-9; with the default (fixed-point) reciprocals it stays within their bound, which the
-    logged pivots meet."""
-    log, want = _closed_loop(robot, "time-varying", seconds)
+def test_dag_replays_the_controller_in_closed_loop(robot, seconds, model_name):
+    """Under the time-varying disturbance (the observer at work), the controller on the seed paper's model or on
+    the plant's URDF model: with reciprocals to float precision the graph is the controller to 1e-9; with the
+    default (fixed-point) reciprocals it stays within their bound, which the logged pivots meet."""
+    log, want = _closed_loop(robot, "time-varying", seconds, model_name=model_name)
     scale = np.abs(want).max()
     assert (np.abs(want) < 0.999 * load_model(robot).limits.torque).mean() > 0.5
-    exact = dob_ismc.build_dag(robot, tolerance=1e-15)
-    assert exact.op_counts()["state"] == 1 + 4 * 6  # first; σ, ξ, y_(k−1), τ̄ + d̂ per joint
+    exact = dob_ismc.build_dag(robot, tolerance=1e-15, model=model_name)
+    plan = dob_ismc.reciprocal_plan(robot, model=model_name)
+    # first; σ, ξ, τ̄ + d̂ and b per joint; sample k−1's L and varying reciprocals
+    assert exact.op_counts()["state"] == (1 + 4 * 6 + len(dob_ismc.factor_pattern(robot, model=model_name))
+                                          + sum(not rec.constant for rec in plan))
     got, _ = _torques(exact, log)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * scale)
-    dag = dob_ismc.build_dag(robot)
+    dag = dob_ismc.build_dag(robot, model=model_name)
     got, out = _torques(dag, log)
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-6 * scale)
     labels = _labelled(dag)
-    for rec in dob_ismc.reciprocal_plan(robot):
+    for rec in plan:
         piv = out[str(labels[f"piv{rec.pivot}"])]
         assert np.all((piv >= rec.d_lo) & (piv <= rec.d_hi))
         if f"rcp{rec.pivot}" in labels:
@@ -155,7 +167,7 @@ def test_dag_replays_the_controller_in_closed_loop(robot, seconds):
     # the observer matters on this run: its estimate is near the 3 N·m disturbance on every joint
     dhat = np.stack([out[str(labels[f"dhat{i + 1}"])] for i in range(6)], -1)
     assert np.all(dhat[-1] > 2.0)
-    ablated, _ = _torques(dob_ismc.build_dag(robot, {"observer": False}), log)
+    ablated, _ = _torques(dob_ismc.build_dag(robot, {"observer": False}, model=model_name), log)
     assert np.abs(ablated - want).max() > 1.0
 
 
@@ -172,7 +184,7 @@ def test_dag_replays_the_controller_with_sat_switching():
 
 @pytest.mark.parametrize("kwargs, match", [
     (dict(joints=3), "joints=3"),
-    (dict(model="plant"), "closed-form model only"),
+    (dict(model="urdf"), "unknown controller model"),
     (dict(ts=0.0), "ts must be"),
     (dict(tolerance=1.5), "tolerance must be"),
     (dict(robot="kuka"), "unknown robot"),
@@ -211,8 +223,8 @@ def test_export_registers_dob_ismc(tmp_path):
         assert isinstance(f, FixedFormat) and f.width == 18 and f.max_value >= bounds["dhat"][i]
         assert bounds["dhat"][i] >= (1 - 1e-12) * load_model("puma560").limits.torque[i]  # |d̂| up to the limit
         assert overrides[f"xi{i + 1}"].width == dob_ismc.OBSERVER_WIDTH
-    with pytest.raises(ValueError, match="closed-form model only"):
-        build_controller(ExportConfig(controller="dob-ismc"))
+    plant, _, plant_params = build_controller(ExportConfig(controller="dob-ismc"))  # the default model: plant
+    assert plant.name == dag.name + "_plant" and plant_params["model"].startswith("plant")
     (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": "dob-ismc", "kind": "classical",
                                                                 "model": "paper", "gains": {"mu": 7.0},
                                                                 "run": None}}))

@@ -130,3 +130,13 @@ def test_an_unknown_nextpnr_router_or_placer_is_refused_before_any_tool_runs(tmp
     with pytest.raises(ValueError, match=f"{option} must be one of .* got '{value}'"):
         synthesise([tmp_path / "missing.vhd"], "top", tmp_path / "out", **{option: value})
     assert not (tmp_path / "out").exists()
+
+
+def test_width_format_of_a_signal_that_never_left_zero():
+    """A range of exactly [0, 0] (a signal that stayed 0 on the log) gets the documented floor magnitude, in the
+    asked width, instead of climbing fraction bits forever."""
+    from armbench.hdl.ranges import RANGE_FLOOR, width_format
+
+    f = width_format(0.0, 0.0, 18, 1)
+    assert f.width == 18 and f.max_value >= RANGE_FLOOR and f.max_value < 8 * RANGE_FLOOR
+    assert width_format(-RANGE_FLOOR, RANGE_FLOOR, 18, 1) == f

@@ -17,8 +17,8 @@ def _joint(x: dict, name: str, k: int) -> np.ndarray:
     return np.array([x[f"{name}{i + 1}"][k] for i in range(6)])
 
 
-def _controller_torques(name: str, x: dict, **gains) -> np.ndarray:
-    model = load_model("puma560")
+def _controller_torques(name: str, x: dict, model_name: str = "paper", robot: str = "puma560", **gains) -> np.ndarray:
+    model = smc_full.nominal_model(robot, model_name)
     ctrl = make_controller(name, model, **gains)
     lim = model.limits.torque
     out = []
@@ -65,6 +65,25 @@ def test_ctc_dag_equals_the_controller():
     np.testing.assert_allclose(got, _controller_torques("ctc-pd", x), rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("robot", ["puma560", "prob"])
+@pytest.mark.parametrize("controller, build", [
+    ("ctc-pd", smc_full.build_ctc_dag),
+    ("smc-cf", smc_full.build_dag),  # the study's smc-cf is the HDL's smc-full
+])
+def test_plant_model_dags_equal_the_controller_on_the_urdf_model(robot, controller, build):
+    """On the plant's own model (the URDF model of the PyBullet plant, its generated code in the controller) the
+    graph is the controller, on random states; and it is not the paper model's graph."""
+    x = smc_full.reference_inputs(robot, N_STATES, seed=7)
+    want = _controller_torques(controller, x, "plant", robot)
+    dag = build(robot, model="plant")
+    assert dag.name.endswith("_plant")
+    inside = np.abs(want) < 0.999 * load_model(robot).limits.torque
+    assert inside.mean() > 0.5
+    np.testing.assert_allclose(_dag_torques(dag, x), want, rtol=0, atol=1e-9 * np.abs(want).max())
+    paper = _dag_torques(build(robot, model="paper"), x)
+    assert np.abs(paper[inside] - want[inside]).max() > 1e-3
+
+
 def test_dynamics_dag_equals_the_model():
     model = load_model("puma560")
     rng = np.random.default_rng(4)
@@ -105,27 +124,25 @@ def test_bad_input_names_the_cause(kwargs, match):
 
 
 @pytest.mark.parametrize("controller", ["smc-full", "ctc-pd"])
-def test_model_based_front_ends_lower_the_paper_model_only(controller, tmp_path):
-    """The controller's model is explicit: "plant" (ExportConfig's default, as everywhere) is refused with the
-    reason, never replaced by the paper model silently; a study's best.json that names the model is honoured."""
+def test_model_based_front_ends_take_the_model_named(controller, tmp_path):
+    """The controller's model is explicit: "plant" (ExportConfig's default, as everywhere) builds the URDF model's
+    design, "paper" the closed form's, anything else is refused; a study's best.json that names the model is
+    honoured."""
     import json
 
     from armbench.hdl.export import ExportConfig, build_controller
 
-    with pytest.raises(ValueError, match="closed-form model only.*--model paper"):
-        build_controller(ExportConfig(controller=controller))
-    assert build_controller(ExportConfig(controller=controller, model="paper"))[2]["model"].startswith("paper")
+    plant, _, params = build_controller(ExportConfig(controller=controller))
+    assert params["model"].startswith("plant") and plant.name.endswith("_plant")
+    paper, _, params = build_controller(ExportConfig(controller=controller, model="paper"))
+    assert params["model"].startswith("paper") and plant.name == paper.name + "_plant"
     with pytest.raises(ValueError, match="unknown controller model"):
         build_controller(ExportConfig(controller=controller, model="urdf"))
     name = "smc-cf" if controller == "smc-full" else controller
-    for model, ok in (("plant", False), ("paper", True)):
+    for model, want in (("plant", plant.name), ("paper", paper.name)):
         (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": name, "kind": "baseline",
                                                                     "model": model, "gains": {}, "run": None}}))
-        if ok:
-            build_controller(ExportConfig(controller=f"best:{tmp_path}"))
-        else:
-            with pytest.raises(ValueError, match="closed-form model only"):
-                build_controller(ExportConfig(controller=f"best:{tmp_path}"))
+        assert build_controller(ExportConfig(controller=f"best:{tmp_path}", model="paper"))[0].name == want
 
 
 @pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PATH (sudo apt-get install ghdl)")
@@ -197,6 +214,7 @@ def test_best_pd_of_a_study_exports_with_its_gains(tmp_path):
     ("output_width", 0), ("width", 1), ("clock_mhz", float("nan")), ("clock_mhz", 0.0), ("joints", 7),
     ("joints", 0), ("reuse", 0), ("closed_loop_seconds", float("inf")), ("gain_digits", 0), ("rounding", "up"),
     ("seed", -1), ("model", "urdf"), ("robot", "ur5"), ("architecture", "systolic"), ("margin_bits", -1),
+    ("plant", "mujoco"), ("state_samples", -1), ("state_samples", 1.5),
 ])
 def test_export_config_refuses_values_out_of_range(field, value):
     """Library callers get the same checks as the command line: no width of 0 silently becoming 18."""
@@ -207,13 +225,14 @@ def test_export_config_refuses_values_out_of_range(field, value):
 
 
 # -- the front ends with state registers: compared with the Python controllers on a logged closed loop ----------
-def _closed_loop(name: str, robot: str, joints: int, seconds: float = 0.5, **gains):
-    """(input log, the Python controller's torques clipped at the limits (T, joints)) of ``name`` controlling
-    ``robot`` (joints beyond ``joints`` locked) in the nominal scenario; the controller is replayed on the log from
-    a reset, called at t = k·1 ms like the loop did."""
+def _closed_loop(name: str, robot: str, joints: int, seconds: float = 0.5, model_name: str = "paper", **gains):
+    """(input log, the Python controller's torques clipped at the limits (T, joints)) of ``name`` on
+    ``model_name`` controlling ``robot`` (joints beyond ``joints`` locked) in the nominal scenario, on the analytic
+    plant of that model; the controller is replayed on the log from a reset, called at t = k·1 ms like the loop
+    did."""
     from armbench.hdl.sim.plant import JOINT_SIGNALS, run_loop
 
-    model = load_model(robot)
+    model = smc_full.nominal_model(robot, model_name)
     n, lim = int(model.n_dof), model.limits.torque
     ctrl = make_controller(name, model, **gains)
 
@@ -235,7 +254,8 @@ def _closed_loop(name: str, robot: str, joints: int, seconds: float = 0.5, **gai
 
     ctrl.reset()
     names = [f"{s}{i + 1}" for s in JOINT_SIGNALS for i in range(joints)]
-    _, log = run_loop(step, names, robot=robot, seconds=seconds, joints=joints)
+    _, log = run_loop(step, names, robot=robot, seconds=seconds, joints=joints,
+                      model_source="seed" if model_name == "paper" else "urdf")
     log = {k: np.asarray(v) for k, v in log.items()}
     ctrl.reset()
     want = np.array([torque(k, {name: v[k] for name, v in log.items()}) for k in range(len(log["q1"]))])
@@ -247,20 +267,21 @@ def _law_torques(dag, log: dict, joints: int) -> np.ndarray:
     return np.stack([out[f"tau{i + 1}"] for i in range(joints)], -1)
 
 
-@pytest.mark.parametrize("robot, joints, gains", [
-    ("puma560", 3, {}),
-    ("puma560", 6, {"gravity_compensation": True}),  # Ĝ(q) of the paper model (all joints)
+@pytest.mark.parametrize("robot, joints, gains, model_name", [
+    ("puma560", 3, {}, "paper"),
+    ("puma560", 6, {"gravity_compensation": True}, "paper"),  # Ĝ(q) of the paper model (all joints)
+    ("prob", 6, {"gravity_compensation": True}, "plant"),  # Ĝ(q) of the URDF model
 ])
-def test_pid_dag_equals_the_controller_on_a_closed_loop(robot, joints, gains):
+def test_pid_dag_equals_the_controller_on_a_closed_loop(robot, joints, gains, model_name):
     from armbench.hdl.frontends import pid
 
-    log, want = _closed_loop("pid", robot, joints, **gains)
-    dag = pid.build_dag(robot, gains, joints=joints)
+    log, want = _closed_loop("pid", robot, joints, model_name=model_name, **gains)
+    dag = pid.build_dag(robot, gains, joints=joints, model=model_name)
     assert dag.op_counts()["state"] == joints + 1  # an integral per joint and the first-sample flag
     got = _law_torques(dag, log, joints)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
     assert (np.abs(want) < 0.999 * load_model(robot).limits.torque[:joints]).mean() > 0.5
-    without = _law_torques(pid.build_dag(robot, {**gains, "ki": 0.0}, joints=joints), log, joints)
+    without = _law_torques(pid.build_dag(robot, {**gains, "ki": 0.0}, joints=joints, model=model_name), log, joints)
     assert np.abs(without - want).max() > 1e-3  # the integral term matters on this run
 
 
@@ -269,8 +290,8 @@ def test_pid_front_end_refuses_bad_input():
 
     with pytest.raises(ValueError, match="joints=3"):  # gravity couples all joints
         pid.build_dag("puma560", {"gravity_compensation": True}, joints=3)
-    with pytest.raises(ValueError, match="closed-form model only"):
-        pid.build_dag("puma560", {"gravity_compensation": True}, model="plant")
+    with pytest.raises(ValueError, match="unknown controller model"):
+        pid.build_dag("puma560", {"gravity_compensation": True}, model="urdf")
     with pytest.raises(ValueError, match="gravity_compensation must be True or False"):
         pid.build_dag("puma560", {"gravity_compensation": "yes"})
     with pytest.raises(ValueError, match="ts must be"):
@@ -279,13 +300,14 @@ def test_pid_front_end_refuses_bad_input():
         pid.build_dag("puma560", {"lam": 1.0})
 
 
-def test_ctc_pid_dag_equals_the_controller_on_a_closed_loop():
+@pytest.mark.parametrize("model_name", ["paper", "plant"])
+def test_ctc_pid_dag_equals_the_controller_on_a_closed_loop(model_name):
     from armbench.hdl.frontends import ctc_pid
 
-    log, want = _closed_loop("ctc-pid", "puma560", 6)
-    got = _law_torques(ctc_pid.build_dag("puma560"), log, 6)
+    log, want = _closed_loop("ctc-pid", "puma560", 6, model_name=model_name)
+    got = _law_torques(ctc_pid.build_dag("puma560", model=model_name), log, 6)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * np.abs(want).max())
-    pd_law = _law_torques(smc_full.build_ctc_dag("puma560", gains={"kp": 70.0, "kv": 15.0}), log, 6)
+    pd_law = _law_torques(smc_full.build_ctc_dag("puma560", gains={"kp": 70.0, "kv": 15.0}, model=model_name), log, 6)
     assert np.abs(pd_law - want).max() > 1e-4  # the integral term matters on this run
 
 

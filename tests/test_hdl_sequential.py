@@ -164,6 +164,8 @@ def emulate(qdag: QuantisedDag, inputs: dict[str, np.ndarray]) -> dict[str, list
                 half = (1 << (op.s - 1)) if qdag.rounding == "nearest" and op.s > 0 else 0
                 r = (pre + half) >> op.s if op.s >= 0 else pre << -op.s
                 res = min(max(r, -(1 << (op.w - 1))), (1 << (op.w - 1)) - 1)
+                # where the formats prove that the result fits, the ALU has no saturation (and no flag) for it
+                assert op.saturates or res == r, (op, r)
             if op.dest[0] == "rf":
                 vals[op.dest[1]] = res
             elif op.dest[0] == "out":
@@ -396,6 +398,7 @@ def test_ghdl_every_op_bit_exact_in_tb_vectors(units, tmp_path):
     res = simulate_bit_exact(qdag, design, path, tmp_path / "sim", 400, seed=units, log=inputs)
     assert res["passed"], res["log_tail"]
     assert res["outputs_differing"] == 0 and res["outputs_compared"] == 4 * 400 and res["golden_overflows"] > 0
+    assert res["overflow_differing"] == 0 and 0 < res["overflow_samples"] < 400  # the flag, bit for bit
     vectors = make_vectors(qdag, 1500, units + 10, inputs)
     overflows, got = assert_native_bit_exact(qdag, design, vectors, tmp_path / "native")
     assert overflows > 0

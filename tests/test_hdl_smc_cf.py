@@ -162,8 +162,9 @@ def test_vhdl_is_reproducible_and_documented(smc_cf_design, smc_cf_multiplier_de
 @pytest.mark.parametrize("which, vectors, saturates", [("smc_cf_design", 10_000, False),
                                                        ("smc_cf_multiplier_design", 2_000, True)])
 def test_ghdl_bit_exact(which, vectors, saturates, request, tmp_path):
-    """Both forms bit for bit in GHDL: the shift-add form's exact formats cannot overflow (only the law's clamps
-    limit); in the multiplier form the full-range vectors drive internal signals into saturation."""
+    """Both forms bit for bit in GHDL, the overflow flag too: the shift-add form's exact formats cannot overflow
+    (only the law's clamps limit); in the multiplier form the full-range vectors drive internal signals into
+    saturation on some samples."""
     _, qdag, log, design = request.getfixturevalue(which)
     path = tmp_path / "smc_cf.vhd"
     path.write_text(design.text)
@@ -171,6 +172,7 @@ def test_ghdl_bit_exact(which, vectors, saturates, request, tmp_path):
     assert res["passed"], res["log_tail"]
     assert res["outputs_differing"] == 0 and res["outputs_compared"] == 6 * vectors
     assert (res["golden_overflows"] > 0) == saturates
+    assert res["overflow_differing"] == 0 and (0 < res["overflow_samples"] < vectors) == saturates  # the flag
 
 
 @needs_ghdl

@@ -1,13 +1,14 @@
-"""Front end "ctc-pid": PID computed torque (:mod:`armbench.baselines.ctc`) on the seed paper's model, as a Dag.
+"""Front end "ctc-pid": PID computed torque (:mod:`armbench.baselines.ctc`) on the plant's or the seed paper's
+model, as a Dag.
 
 The law (e = q_d − q in rad, ė = q̇_d − q̇ in rad/s; Kp 1/s², Kv 1/s, Ki 1/s³)::
 
     ∫e_k = ∫e_(k−1) + e_k·Ts   (k ≥ 1; ∫e_0 = 0: the first sample after reset does not integrate)   (rad·s)
     τ    = clamp(M̂(q)(q̈_d + Kv ė + Kp e + Ki ∫e) + Ĉ(q, q̇) q̇ + Ĝ(q), ± the torque limits)         (N·m)
 
-M̂, Ĉ q̇ and Ĝ are lowered as for ctc-pd (:mod:`armbench.hdl.frontends.smc_full`, all joints, ``model="paper"``
-only); each ∫e is a ``state`` register (:func:`armbench.hdl.frontends.pid.integrator`), Ts the control period.
-Inputs ``q_d{i}``, ``qd_d{i}``, ``qdd_d{i}``, ``q{i}``, ``qd{i}``; outputs ``tau{i}``.
+M̂, Ĉ q̇ and Ĝ are lowered as for ctc-pd (:mod:`armbench.hdl.frontends.smc_full`, all joints, ``model`` "plant"
+or "paper"); each ∫e is a ``state`` register (:func:`armbench.hdl.frontends.pid.integrator`), Ts the control
+period. Inputs ``q_d{i}``, ``qd_d{i}``, ``qdd_d{i}``, ``q{i}``, ``qd{i}``; outputs ``tau{i}``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     :param gains: overrides of the default "ctc-pid" gains (``kp``, ``kv``, ``ki``; gains.yaml).
     :param joints: must be the robot's number of joints (the model couples them all).
     :param ts: the control period, s (the integrators' step).
+    :param model: the controller's model, "plant" or "paper" (:mod:`armbench.hdl.frontends.smc_full`).
     """
     return smc_full.computed_torque_dag("ctc-pid", robot, gains, joints, trig, model, ts)
 

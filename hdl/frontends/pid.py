@@ -12,9 +12,10 @@ that is −1 at the first sample after reset and 0 afterwards (:func:`integrator
 ``integral_width`` bits (:func:`format_overrides`, default 32). Otherwise its increments, about 10⁻⁴ of its range,
 would be rounded away. It is narrowed (``cast``, 18 bits) for the Ki multiplier.
 
-``gravity_compensation=True`` adds Ĝ(q) of the seed paper's closed-form model (``model="paper"`` only, all joints,
-as the smc-full front end lowers it). Inputs ``q_d{i}``, ``qd_d{i}``, ``q{i}``, ``qd{i}``, outputs ``tau{i}``. The
-gains are exact, on multipliers: the signed-digit (shift-add) form of pd is not built for pid.
+``gravity_compensation=True`` adds Ĝ(q) of the controller's model (``model``: "plant", the URDF model, or "paper",
+the seed paper's closed form; all joints, as the smc-full front end lowers it). Inputs ``q_d{i}``, ``qd_d{i}``,
+``q{i}``, ``qd{i}``, outputs ``tau{i}``. The gains are exact, on multipliers: the signed-digit (shift-add) form of pd
+is not built for pid.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from typing import Any
 
 from armbench.hdl.dag import Dag
 
+from . import smc_full
 from .gains import joint_gains
 from .smc_cf import SAMPLE_TIME
 
@@ -67,7 +69,7 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     """The PID law of ``robot`` for joints 1..``joints`` as a :class:`Dag` (module docstring).
 
     :param ts: the control period, s (the integrators' step).
-    :param model: the model of Ĝ(q) with ``gravity_compensation``: only ``"paper"`` (unused without it).
+    :param model: the model of Ĝ(q) with ``gravity_compensation``, "plant" or "paper" (unused without it).
     :param trig: the lowering of Ĝ(q) (:data:`armbench.hdl.frontends.smc_full.TRIG_FORMS`).
     """
     from armbench.core.errors import is_finite_real
@@ -75,14 +77,12 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     if not (is_finite_real(ts) and ts > 0):
         raise ValueError(f"pid: ts must be the control period in s (a finite number > 0), got {ts!r}")
     g = pid_gains(robot, gains, joints)
-    dag = Dag(f"pid_{robot}_{joints}j" + ("_g" if g["gravity_compensation"] else ""))
+    gravity_name = ("_g" + smc_full.model_suffix(model)) if g["gravity_compensation"] else ""
+    dag = Dag(f"pid_{robot}_{joints}j" + gravity_name)
     x = {name: [dag.input(f"{name}{i + 1}") for i in range(joints)] for name in ("q_d", "qd_d", "q", "qd")}
     gravity = None
     if g["gravity_compensation"]:
-        from . import smc_full
-
-        smc_full.check_model(model, "pid with gravity_compensation")
-        gravity = smc_full.gravity_torque(dag, robot, trig, x["q"], joints)
+        gravity = smc_full.gravity_torque(dag, robot, trig, x["q"], joints, model)
     first = first_sample_flag(dag) if any(g["ki"] > 0) else None
     for i in range(joints):
         j = i + 1

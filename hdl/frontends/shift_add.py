@@ -11,6 +11,7 @@ from __future__ import annotations
 import heapq
 import math
 import re
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from armbench.hdl.dag import Dag
@@ -41,6 +42,38 @@ def signed_digits(value: float, digits: int) -> list[tuple[int, int]]:
     return terms
 
 
+def join_lowest(items: Sequence[tuple[int, int, int]], combine: Callable[[int, int, int, int], tuple[int, int]],
+                on_join: Callable[[int, bool, int], int] | None = None) -> tuple[int, int, int]:
+    """Join (level, sign, node) items two lowest levels first (a Huffman code on arrival levels, so a late operand
+    passes through few operations) with ``combine(a, sign_a, b, sign_b) -> (node, sign)``; a joined node's level is
+    one more than its operands' larger. ``on_join(node, is_root, count)`` may replace (label) each joined node.
+    Returns the root's (level, sign, node)."""
+    heap = [(level, k, sign, node) for k, (level, sign, node) in enumerate(items)]
+    heapq.heapify(heap)
+    count = len(heap)
+    while len(heap) > 1:
+        la, _, sa, a = heapq.heappop(heap)
+        lb, _, sb, b = heapq.heappop(heap)
+        node, sign = combine(a, sa, b, sb)
+        if on_join is not None:
+            node = on_join(node, not heap, count)
+        heapq.heappush(heap, (max(la, lb) + 1, count, sign, node))
+        count += 1
+    level, _, sign, node = heap[0]
+    return level, sign, node
+
+
+def signed_sum(dag: Dag) -> Callable[[int, int, int, int], tuple[int, int]]:
+    """The :func:`join_lowest` combiner of sign·node terms into their sum: an add for equal signs, one subtraction
+    (positive) for mixed signs, so the sum needs no negation of its own."""
+    def combine(a: int, sa: int, b: int, sb: int) -> tuple[int, int]:
+        if sa == sb:
+            return dag.add(a, b), sa
+        return (dag.sub(a, b), 1) if sa > 0 else (dag.sub(b, a), 1)
+
+    return combine
+
+
 def shift_add(dag: Dag, products: list[tuple[float, int, int]], digits: int, label: str) -> int:
     """Σ gain·x over ``products`` [(gain, node, level)] as a balanced tree of shifted copies of the nodes.
 
@@ -48,28 +81,17 @@ def shift_add(dag: Dag, products: list[tuple[float, int, int]], digits: int, lab
     tree is built like a Huffman code on arrival levels (``level``: adders in series before the node), so a late
     operand (Δe) passes through as few adders as possible; a negative term is subtracted where it meets a positive
     one, and a sum of gains > 0 always has a positive root."""
-    items: list[tuple[int, int, int, int]] = []  # (level, order, sign, node)
+    items: list[tuple[int, int, int]] = []  # (level, sign, node)
     for gain, node, level in products:
         if gain == 0.0:
             continue
         for sign, exp in signed_digits(gain, digits):
             term = dag.mul(node, dag.const(2.0**exp))
-            items.append((level, len(items), sign, dag.set_label(term, f"{label}{TERM_SUFFIX}{len(items)}")))
+            items.append((level, sign, dag.set_label(term, f"{label}{TERM_SUFFIX}{len(items)}")))
     if not items:
         return dag.const(0.0)
-    heapq.heapify(items)
-    count = len(items)
-    while len(items) > 1:
-        la, _, sa, a = heapq.heappop(items)
-        lb, _, sb, b = heapq.heappop(items)
-        if sa == sb:
-            node, sign = dag.add(a, b), sa
-        else:
-            node, sign = (dag.sub(a, b), 1) if sa > 0 else (dag.sub(b, a), 1)
-        name = label if not items else f"{label}_a{count}"  # the last pair is the root
-        heapq.heappush(items, (max(la, lb) + 1, count, sign, dag.set_label(node, name)))
-        count += 1
-    level, _, sign, root = items[0]
+    _, sign, root = join_lowest(items, signed_sum(dag), lambda node, is_root, count: dag.set_label(
+        node, label if is_root else f"{label}_a{count}"))
     if sign < 0:  # pragma: no cover - only with a negative gain sum, which smc_cf_gains rules out
         raise AssertionError("negative shift-add root")
     return root

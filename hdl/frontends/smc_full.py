@@ -26,13 +26,12 @@ measured, so the graph has no ``delay``; the only registers are the integrals �
 position, velocity, acceleration), ``q{i}``, ``qd{i}`` (measured position, velocity). Outputs ``tau{i}`` (N·m).
 Inputs the law does not use are still declared, so every robot has the same 5n ports.
 
-The controller's model (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`): these front ends lower the seed
-paper's closed form (``model="paper"``) only. The plant's own model (``"plant"``: the URDF model, a straight-line
-program from :mod:`armbench.envs.dynamics.urdf_symbolic`, not a closed form) is not lowered yet, and asking for
-it is refused with that reason, never replaced silently; on the PUMA 560 the two models differ by at most 0.14 %,
-on the P-Rob by 13–58 %.
+The controller's model (:data:`armbench.envs.dynamics.CONTROLLER_MODELS`): ``model="paper"``, the seed paper's
+closed form, lowered as below; ``model="plant"`` (the default of the study and of ``export-hdl``), the plant's own
+URDF model, a straight-line program lowered by :mod:`armbench.hdl.frontends.plant_model` (M̂·q̈_r + Ĉ q̇ + Ĝ as one
+Newton–Euler pass). On the PUMA 560 the two models differ by at most 0.14 %, on the P-Rob by 13–58 %.
 
-Lowering of the nominal model (the sympy expressions of :mod:`armbench.envs.dynamics.symbolic` at the nominal
+Lowering of the paper's nominal model (the sympy expressions of :mod:`armbench.envs.dynamics.symbolic` at the nominal
 parameters, constants folded): C·q̇ is expanded and collected on the products q̇_j q̇_k (each product computed
 once, shared by all rows), then ``sympy.cse`` runs over every entry of M, the collected coefficients and G together;
 n-ary sums become chains of add/sub, products chains of mul (a constant factor last; 2·x becomes x + x), integer
@@ -248,8 +247,12 @@ def _declare_inputs(dag: Dag, n: int) -> dict[str, list[int]]:
 
 
 def _model_torque(dag: Dag, robot: str, trig: str, q_nodes: list[int], qd_nodes: list[int],
-                  acc_nodes: list[int]) -> list[int]:
-    """Nodes of M̂(q)·acc + Ĉ(q, q̇)·q̇ + Ĝ(q) (N·m), one per joint."""
+                  acc_nodes: list[int], model: str = "paper") -> list[int]:
+    """Nodes of M̂(q)·acc + Ĉ(q, q̇)·q̇ + Ĝ(q) (N·m), one per joint, of ``model`` (``trig``: the paper model's)."""
+    if check_model(model) == "plant":
+        from .plant_model import plant_inverse_dynamics
+
+        return plant_inverse_dynamics(dag, robot, q_nodes, qd_nodes, acc_nodes)
     q, qd, M, terms, G = _model_expressions(robot, trig)
     n = len(q)
     low = _Lowering(dag, {**dict(zip(q, q_nodes, strict=True)), **dict(zip(qd, qd_nodes, strict=True))})
@@ -301,25 +304,46 @@ def _scale(dag: Dag, a: int, k: float) -> int:
     return dag.mul(a, dag.const(k))
 
 
-def check_model(model: str, controller: str) -> None:
-    """``ValueError`` unless ``model`` is ``"paper"``, the only model these front ends lower (module docstring)."""
+def check_model(model: str) -> str:
+    """``model`` if it is one of :data:`armbench.envs.dynamics.CONTROLLER_MODELS` (``ValueError`` otherwise)."""
     from armbench.envs.dynamics import check_controller_model
 
-    if check_controller_model(model) != "paper":
-        raise ValueError(f"the HDL front end of {controller!r} lowers the seed paper's closed-form model only "
-                         f"(model 'paper'); the plant's own model (URDF, a straight-line program) is not lowered yet. "
-                         f"Export with model 'paper' (export-hdl --model paper): it differs from the plant's by "
-                         f"<= 0.14 % on the PUMA 560 and 13-58 % on the P-Rob")
+    return check_controller_model(model)
 
 
-def gravity_torque(dag: Dag, robot: str, trig: str, q_nodes: Sequence[int], joints: int) -> list[int]:
-    """Nodes of Ĝ(q) (N·m), one per joint, of ``robot``'s nominal closed-form model, from the position nodes
-    ``q_nodes`` (all joints: gravity couples them).
+def nominal_model(robot: str, model: str):
+    """The :class:`~armbench.envs.dynamics.RobotModel` a model-based law of ``robot`` is built on for ``model``:
+    the URDF model of the PyBullet plant ("plant") or the seed paper's closed form ("paper")."""
+    from armbench.envs.dynamics import controller_model
+
+    return controller_model(robot, check_model(model), backend="pybullet")
+
+
+def model_description(model: str) -> str:
+    """The header's words for ``model``."""
+    return ("plant (the URDF model of the PyBullet plant, rotor inertia included)" if check_model(model) == "plant"
+            else "paper (the seed paper's closed form)")
+
+
+def model_suffix(model: str) -> str:
+    """The suffix of a design's name for ``model``: "_plant" for the plant's model, none for the paper's (the
+    names of the designs built before the plant model was lowered)."""
+    return "_plant" if check_model(model) == "plant" else ""
+
+
+def gravity_torque(dag: Dag, robot: str, trig: str, q_nodes: Sequence[int], joints: int,
+                   model: str = "paper") -> list[int]:
+    """Nodes of Ĝ(q) (N·m), one per joint, of ``robot``'s nominal ``model``, from the position nodes ``q_nodes``
+    (all joints: gravity couples them).
 
     :raises ValueError: ``joints`` is not the robot's number of joints."""
     from armbench.envs.dynamics import load_model
 
     _check_joints(load_model(robot), joints)
+    if check_model(model) == "plant":
+        from .plant_model import plant_gravity
+
+        return plant_gravity(dag, robot, q_nodes)
     q, _, _, _, G = _model_expressions(robot, trig)
     return _Lowering(dag, dict(zip(q, q_nodes, strict=True))).lower_all(list(G))
 
@@ -340,23 +364,21 @@ def sliding_mode_dag(controller: str, robot: str = "puma560", gains: Mapping[str
     first sample after reset not integrating (:func:`armbench.hdl.frontends.pid.integrator`).
 
     :param surface, switching: None = the controller's default (gains.yaml, then ``gains``); else they win.
-    :param model: the controller's model: only ``"paper"`` (module docstring).
+    :param model: the controller's model, "plant" or "paper" (module docstring).
     """
     from armbench.baselines import make_controller
-    from armbench.envs.dynamics import load_model
 
     from .pid import first_sample_flag, integrator
 
-    check_model(model, controller if name is None else name)
     options = {k: v for k, v in (("surface", surface), ("switching", switching)) if v is not None}
-    robot_model = load_model(robot)
+    robot_model = nominal_model(robot, model)
     n = _check_joints(robot_model, joints)
     ctrl = make_controller(controller, robot_model, **{**dict(gains or {}), **options})
     lam, k, kb, phi = ctrl.lam, ctrl.k, ctrl.kb, ctrl.switch.phi
     surface, switching = ctrl.surface, ctrl.switch.kind
     ki = (0.5 * lam) ** 2  # (λ/2)², 1/s², as the controller computes it
     limit = robot_model.limits.torque
-    dag = Dag(name or f"{controller.replace('-', '_')}_{robot}_{surface}_{switching}")
+    dag = Dag((name or f"{controller.replace('-', '_')}_{robot}_{surface}_{switching}") + model_suffix(model))
     x = _declare_inputs(dag, n)
     e = [dag.sub(x["q_d"][i], x["q"][i]) for i in range(n)]
     ed = [dag.sub(x["qd_d"][i], x["qd"][i]) for i in range(n)]
@@ -372,7 +394,7 @@ def sliding_mode_dag(controller: str, robot: str = "puma560", gains: Mapping[str
             si = dag.add(_scale(dag, e[i], float(lam[i])), _scale(dag, dag.set_label(dag.cast(integral),
                                                                                      f"int{i + 1}_n"), float(ki[i])))
             s.append(dag.add(si, ed[i]) if surface == "pid" else si)
-    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], acc)
+    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], acc, model)
     for i in range(n):
         if switching == "sign":
             sw = _scale(dag, dag.sign(s[i]), float(k[i]))
@@ -392,8 +414,8 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     :param joints: must be the robot's number of joints (the model couples them all).
     :param surface: ``"pd"`` (seed 000's FPGA design), ``"pi"`` or ``"pid"`` (∫e in a state register).
     :param switching: ``"sat"`` (seed 000 eq 136, the FPGA's boundary-layer sgn) or ``"sign"``.
-    :param trig: ``"products"`` or ``"sums"`` (module docstring).
-    :param model: the controller's model: only ``"paper"`` (module docstring).
+    :param trig: ``"products"`` or ``"sums"`` (module docstring; the paper model's lowering).
+    :param model: the controller's model, "plant" or "paper" (module docstring).
     """
     default = surface == "pd" and switching == "sat"
     return sliding_mode_dag("smc-cf", robot, gains, joints, surface, switching, trig, model,
@@ -412,19 +434,17 @@ def computed_torque_dag(controller: str, robot: str = "puma560", gains: Mapping[
     (:func:`armbench.hdl.frontends.pid.integrator`); joints with Ki = 0 have none.
 
     :param gains: overrides of the controller's default gains (``kp`` 1/s², ``kv`` 1/s, ``ki`` 1/s³).
-    :param model: the controller's model: only ``"paper"`` (module docstring).
+    :param model: the controller's model, "plant" or "paper" (module docstring).
     """
     from armbench.baselines import make_controller
-    from armbench.envs.dynamics import load_model
 
     from .pid import first_sample_flag, integrator
 
-    check_model(model, controller)
-    robot_model = load_model(robot)
+    robot_model = nominal_model(robot, model)
     n = _check_joints(robot_model, joints)
     ctrl = make_controller(controller, robot_model, **dict(gains or {}))
     limit = robot_model.limits.torque
-    dag = Dag(f"{controller.replace('-', '_')}_{robot}")
+    dag = Dag(f"{controller.replace('-', '_')}_{robot}" + model_suffix(model))
     x = _declare_inputs(dag, n)
     first = first_sample_flag(dag) if np.any(ctrl.ki > 0) else None
     v = []
@@ -436,7 +456,7 @@ def computed_torque_dag(controller: str, robot: str = "puma560", gains: Mapping[
             integral = integrator(dag, e, first, ts, f"int{i + 1}")
             vi = dag.add(vi, _scale(dag, dag.set_label(dag.cast(integral), f"int{i + 1}_n"), float(ctrl.ki[i])))
         v.append(vi)
-    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], v)
+    tau_model = _model_torque(dag, robot, trig, x["q"], x["qd"], v, model)
     for i in range(n):
         dag.output(f"tau{i + 1}", dag.clamp(tau_model[i], -float(limit[i]), float(limit[i])))
     return dag
@@ -447,7 +467,7 @@ def build_ctc_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None
     """"ctc-pd": τ = M̂(q)(q̈_d + Kv ė + Kp e) + Ĉ q̇ + Ĝ, clamped at the torque limits (same inputs/outputs).
 
     :param gains: overrides of the default "ctc-pd" gains (``kp`` 1/s², ``kv`` 1/s).
-    :param model: the controller's model: only ``"paper"`` (module docstring).
+    :param model: the controller's model, "plant" or "paper" (module docstring).
     """
     return computed_torque_dag("ctc-pd", robot, gains, joints, trig, model)
 
@@ -511,5 +531,6 @@ def reference_inputs(robot: str, n_samples: int, seed: int = 0, *, error: float 
     return out
 
 
-__all__ = ["JOINT_INPUTS", "TRIG_FORMS", "build_ctc_dag", "build_dag", "computed_torque_dag", "dynamics_dag",
-           "gravity_torque", "op_summary", "reference_inputs", "sliding_mode_dag"]
+__all__ = ["JOINT_INPUTS", "TRIG_FORMS", "build_ctc_dag", "build_dag", "check_model", "computed_torque_dag",
+           "dynamics_dag", "gravity_torque", "model_description", "model_suffix", "nominal_model", "op_summary",
+           "reference_inputs", "sliding_mode_dag"]

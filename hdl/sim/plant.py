@@ -1,4 +1,4 @@
-"""The closed loop of a hardware controller with the analytic PUMA (or P-Rob) plant, one sample per control period.
+"""The closed loop of a hardware controller with the PUMA (or P-Rob) plant, one sample per control period.
 
 A :class:`PlantLoop` hands out the controller's input samples (by the naming convention of the HDL front ends,
 per joint i = 1..n: ``q_d{i}``, ``qd_d{i}``, ``qdd_d{i}`` reference position/speed/acceleration, ``q{i}``, ``qd{i}``
@@ -17,17 +17,20 @@ JOINT_SIGNALS = ("q_d", "qd_d", "qdd_d", "q", "qd")
 
 
 class PlantLoop:
-    """``robot`` under ``scenario`` on the analytic backend for ``seconds``; joints beyond ``joints`` locked.
+    """``robot`` under ``scenario`` for ``seconds``; joints beyond ``joints`` locked. The plant: ``backend``
+    "pybullet" (the study's plant) or "analytic" (the RK4-integrated model ``model_source``: "seed", the seed
+    paper's closed form, or "urdf", the URDF model of the PyBullet plant; analytic only).
 
     Use: ``while not loop.done: tau = controller(loop.observe(names)); loop.apply(tau)``; then :meth:`rms_error`.
     """
 
     def __init__(self, robot: str = "puma560", scenario: str = "nominal", seconds: float = 2.0, joints: int = 6,
-                 seed: int = 0, control_dt: float = 1e-3):
+                 seed: int = 0, control_dt: float = 1e-3, backend: str = "analytic", model_source: str = "seed"):
         from armbench.envs.scenarios import make_scenario_env
 
-        self.env = make_scenario_env(robot, scenario, backend="analytic", episode_seconds=float(seconds),
-                                     control_dt=float(control_dt), active_joints=list(range(int(joints))))
+        extra = {"model_source": model_source} if backend == "analytic" else {}
+        self.env = make_scenario_env(robot, scenario, backend=backend, episode_seconds=float(seconds),
+                                     control_dt=float(control_dt), active_joints=list(range(int(joints))), **extra)
         self.base = self.env.unwrapped
         self.joints = int(joints)
         self.env.reset(seed=int(seed))
