@@ -1,4 +1,4 @@
-"""Synthesis benchmark of the HDL exports against the issue-7 targets (ECP5 LFE5U-45F, nextpnr-ecp5 Fmax).
+"""Synthesis benchmark of the HDL exports against their first targets (ECP5 LFE5U-45F, nextpnr-ecp5 Fmax).
 
     .venv/bin/python benchmarks/bench_hdl.py [--out build/bench_hdl] [--clock-mhz 150] [--skip-full] [--skip-cf]
         [--policy RUN]

@@ -363,6 +363,13 @@ class GoldenStepper:
         self.state = res.state
         return {name: int(res.values[i][0]) for name, i in self.qdag.dag.outputs.items()}
 
+    def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
+        """:meth:`step_int` on float samples: the inputs quantised to their formats (saturating), the output
+        integers as floats (a drop-in for :meth:`FloatStepper.step`, e.g. in a closed loop)."""
+        ints, _ = self.qdag.quantise_inputs({k: [v] for k, v in inputs.items()})
+        out = self.step_int({k: int(v[0]) for k, v in ints.items()})
+        return {k: float(self.qdag.output_format(k).to_float(np.array([v]))[0]) for k, v in out.items()}
+
 
 class FloatStepper:
     """One sample at a time through the float graph (``Dag.evaluate`` semantics, delay and state registers kept)."""

@@ -142,6 +142,11 @@ def test_golden_model_is_close_to_float(which, request):
     for t in range(30):
         out = stepper.step_int({k: int(v[t]) for k, v in ints.items()})
         assert out == {n: int(whole.values[i][t]) for n, i in qdag.dag.outputs.items()}
+    floats = qdag.stepper()  # and on float samples: the same outputs, as floats of the output formats
+    for t in range(30):
+        out = floats.step({k: float(v[t]) for k, v in log.items()})
+        assert out == {n: float(qdag.output_format(n).to_float(np.array([whole.values[i][t]]))[0])
+                       for n, i in qdag.dag.outputs.items()}
 
 
 def test_vhdl_is_reproducible_and_documented(smc_cf_design, smc_cf_multiplier_design):
