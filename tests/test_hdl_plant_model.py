@@ -85,9 +85,9 @@ def test_signed_shallow_lowering_is_shallower_and_has_no_inner_negations(robot):
     for i, e in enumerate(program.torque):
         plain.output(f"tau{i}", low(e))
     assert _depth(dag) < _depth(plain)
-    negations = [i for i, node in enumerate(dag.nodes) if node.op == "neg"]
-    assert all(any(dag.nodes[k].op == "output" and k_arg == i for k in range(len(dag.nodes))
-                   for k_arg in dag.nodes[k].args) for i in negations)
+    negations = {i for i, node in enumerate(dag.nodes) if node.op == "neg"}
+    output_args = {a for node in dag.nodes if node.op == "output" for a in node.args}
+    assert negations <= output_args
     assert plain.op_counts()["neg"] > len(negations)
 
 

@@ -86,6 +86,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from armbench.envs.dynamics import check_controller_model
 from armbench.hdl.dag import Dag
 from armbench.hdl.fixed import FixedFormat
 
@@ -193,7 +194,7 @@ def _mass_structure(robot: str, trig: str, model: str) -> tuple[int, set[tuple[i
                                                                   bool]:
     """(n, M̂'s structurally nonzero entries (i, j) below the diagonal, each diagonal entry's value if constant
     (else None), whether M̂ depends on q only through sin/cos of integer combinations of q) of ``model``."""
-    if smc_full.check_model(model) == "plant":
+    if check_controller_model(model) == "plant":
         from .plant_model import plant_mass_pattern
 
         pattern = plant_mass_pattern(robot)
@@ -396,7 +397,7 @@ def model_terms(dag: Dag, robot: str, trig: str, q_nodes: Sequence[int], qd_node
     """(M̂'s lower triangle (i ≥ j, structural zeros absent) → node in kg·m², ĥ = Ĉ q̇ + Ĝ per joint in N·m) of
     ``robot``'s nominal ``model``: the closed form lowered as :mod:`~armbench.hdl.frontends.smc_full` lowers it
     (one cse), or the plant's program (:func:`~armbench.hdl.frontends.plant_model.plant_terms`)."""
-    if smc_full.check_model(model) == "plant":
+    if check_controller_model(model) == "plant":
         from .plant_model import plant_terms
 
         m_nodes, h = plant_terms(dag, robot, q_nodes, qd_nodes)
@@ -520,16 +521,16 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
     lower, r = ldl_factor(dag, m_nodes, n, pattern, plan)
     y_now = ldl_solve(dag, lower, r, [dag.sub(h[i], pp_reg[i]) for i in range(n)])
     half = dag.const(0.5 * float(ts))
-    xi = []
+    steps = []
     for i in range(n):
-        step = dag.set_label(dag.add(xi_reg[i], dag.mul(dag.add(y_prev[i], y_now[i]), half)), f"xi_step{i + 1}")
-        xi.append(dag.set_label(dag.select(first, step, dag.neg(x["qd"][i])), f"xi_now{i + 1}"))
-        dag.set_next(xi_reg[i], xi[-1])
+        steps.append(dag.set_label(dag.add(xi_reg[i], dag.mul(dag.add(y_prev[i], y_now[i]), half)),
+                                   f"xi_step{i + 1}"))
+        dag.set_next(xi_reg[i], dag.set_label(dag.select(first, steps[i], dag.neg(x["qd"][i])), f"xi_now{i + 1}"))
     # u = ξ + q̇ = X⁻¹ d̂ (rad/s): step + q̇, or 0 at the first sample (ξ_0 = −q̇_0), a select with a 0 branch (one
     # op) beside ξ's own select, not after it
     zero = dag.const(0.0)
-    u = [dag.set_label(dag.select(first, dag.set_label(dag.add(xi_step, x["qd"][i]), f"u{i + 1}_p1"), zero),
-                       f"u{i + 1}") for i, xi_step in enumerate(dag.nodes[v].args[1] for v in xi)]
+    u = [dag.set_label(dag.select(first, dag.set_label(dag.add(step, x["qd"][i]), f"u{i + 1}_p1"), zero),
+                       f"u{i + 1}") for i, step in enumerate(steps)]
     xm = np.asarray(ctrl.observer.x, dtype=np.float64)
     d_hat = []
     for i in range(n):
@@ -613,30 +614,26 @@ def format_overrides(dag: Dag, robot: str = "puma560", gains: Mapping[str, Any] 
         raise ValueError(f"margin_bits must be an int >= 0, got {margin_bits!r}")
     labels = set(dag.labels.values())
     out: dict[str, FixedFormat | int] = {lab: state_width for lab in labels if re.fullmatch(r"sig(_step)?\d+", lab)}
-    lo, hi = pivot_bounds(robot, model=model)
+    plans = {rec.pivot: rec for rec in reciprocal_plan(robot, model=model)}
     ids = {lab: i for i, lab in dag.labels.items()}
-    for lab in labels:  # Newton's unclamped iterates: the interval they rise in toward 1/d
-        m = re.fullmatch(r"rcp(\d+)(_x\d+)?", lab)
-        if m and dag.nodes[ids[lab]].op not in ("clamp", "const"):
-            j = int(m.group(1)) - 1
-            # the final reciprocal shares its format with the register of it (rp{j}), which is built first
-            key = f"rp{j + 1}" if m.group(2) is None and f"rp{j + 1}" in labels else lab
-            out[key] = width_format(1.0 / float(hi[j]), 1.0 / float(lo[j]), width, margin_bits)
-    plans = {rec.pivot: rec for rec in reciprocal_plan(robot, model=model)} if any(
-        re.fullmatch(r"rcp\d+_(x|e|[cq][gs])\d+", lab) for lab in labels) else {}
-    for lab in labels:  # a segmented start's steps and their sums: [v_last − v_0, v_0] holds each, logged or not
-        m = re.fullmatch(r"rcp(\d+)_([cq])[gs]\d+", lab)
-        if m:
-            starts = plans[int(m.group(1))].starts()
-            values = 2.0 * starts if m.group(2) == "c" else starts * starts
-            out[lab] = width_format(float(values.min() - values.max()), float(values.max()), width, margin_bits)
-    for lab in labels:  # Newton's residuals 1 − d·x_k: their a-priori bound, above the fixed-point noise floor
-        m = re.fullmatch(r"rcp(\d+)_e(\d+)", lab)
-        if m:
-            j, k = int(m.group(1)) - 1, int(m.group(2))
-            first = max(plans[j + 1].rho() ** 2, float(hi[j] / lo[j]) * 2.0 ** -(width - 3))
-            b = first ** (2 ** (k - 1))  # e_k = e_1^(2^(k−1))
+    for lab in labels:
+        m = re.fullmatch(r"rcp(\d+)(?:_(x|e|cg|cs|qg|qs)(\d+))?", lab)
+        if not m:
+            continue
+        rec, part = plans[int(m.group(1))], m.group(2)
+        if part in (None, "x") and dag.nodes[ids[lab]].op not in ("clamp", "const"):
+            # Newton's unclamped iterates: the interval they rise in toward 1/d; the final reciprocal shares its
+            # format with its register (rp{j}), which is built first
+            key = f"rp{rec.pivot}" if part is None and f"rp{rec.pivot}" in labels else lab
+            out[key] = width_format(1.0 / rec.d_hi, 1.0 / rec.d_lo, width, margin_bits)
+        elif part == "e":  # Newton's residuals 1 − d·x_k: their a-priori bound, above the fixed-point noise floor
+            first = max(rec.rho() ** 2, rec.d_hi / rec.d_lo * 2.0 ** -(width - 3))
+            b = first ** (2 ** (int(m.group(3)) - 1))  # e_k = e_1^(2^(k−1))
             out[lab] = width_format(-b, b, width, margin_bits)
+        elif part is not None and part != "x":  # a segmented start's steps and their sums: [v_last − v_0, v_0]
+            starts = rec.starts()
+            values = 2.0 * starts if part[0] == "c" else starts * starts
+            out[lab] = width_format(float(values.min() - values.max()), float(values.max()), width, margin_bits)
     if not any(re.fullmatch(r"xi\d+", lab) for lab in labels):
         return out  # no observer
     bounds = observer_bounds(robot, gains, model)

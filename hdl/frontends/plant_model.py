@@ -35,7 +35,7 @@ import sympy as sp
 from armbench.hdl.dag import Dag
 
 from .shift_add import join_lowest, signed_sum
-from .smc_full import _SharedDag
+from .smc_full import _SharedDag, constant_factor_groups, unit_factors
 
 #: what each program computes: (mass matrix, Newton–Euler with q̇, with q̈)
 KINDS = {"terms": (True, True, False), "inverse": (False, True, True), "gravity": (False, False, False)}
@@ -122,12 +122,8 @@ class _SignedLowering:
         if e.is_Symbol:
             raise ValueError(f"free symbol {e} has no node")
         if e.is_Add:
-            groups: dict[float, list[sp.Expr]] = {}
-            for term in sp.Add.make_args(e):  # terms with the same constant factor (up to sign) share one multiply
-                c, rest = term.as_coeff_Mul()
-                groups.setdefault(abs(float(c)), []).append(rest if c > 0 else -rest)
             terms: list[tuple[int, int]] = []
-            for c, members in groups.items():
+            for c, members in constant_factor_groups(e).items():
                 if c == 1.0 or len(members) == 1:
                     terms += [self.value(m * sp.Float(c) if c != 1.0 else m) for m in members]
                 else:
@@ -136,13 +132,7 @@ class _SignedLowering:
             return self._sum(terms)
         if e.is_Mul or e.is_Pow:
             c, rest = e.as_coeff_Mul()
-            factors: list[tuple[int, int]] = []
-            for f in sp.Mul.make_args(rest):
-                base, ex = f.as_base_exp()
-                if not (ex.is_Integer and int(ex) >= 1):
-                    raise ValueError(f"cannot lower the power {f} (only positive integer exponents)")
-                factors += [self.value(base)] * int(ex)
-            n, sign = self._product(factors)
+            n, sign = self._product([self.value(f) for f in unit_factors(rest)])
             return self._scale(n, abs(float(c))), sign * (-1 if c < 0 else 1)
         raise ValueError(f"cannot lower {type(e).__name__} {e} (the plant program has sums, products and powers)")
 

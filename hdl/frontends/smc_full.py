@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 import sympy as sp
+from armbench.envs.dynamics import check_controller_model
 from armbench.hdl.dag import Dag
 
 from .smc_cf import SAMPLE_TIME
@@ -146,6 +147,29 @@ class _SharedDag:
         return self._node("cos", a)
 
 
+def constant_factor_groups(e: sp.Expr) -> dict[float, list[sp.Expr]]:
+    """The terms of the sum ``e`` grouped by the magnitude of their numeric coefficient: |c| → the terms divided by
+    |c| (sign kept), so that a group of several shares one multiply, c·(m1 − m2) rather than c·m1 − c·m2."""
+    groups: dict[float, list[sp.Expr]] = {}
+    for term in sp.Add.make_args(e):
+        c, rest = term.as_coeff_Mul()
+        groups.setdefault(abs(float(c)), []).append(rest if c > 0 else -rest)
+    return groups
+
+
+def unit_factors(product: sp.Expr) -> list[sp.Expr]:
+    """The factors of a product without numeric coefficient, each integer power written out (x³ → x, x, x).
+
+    :raises ValueError: a power that is not a positive integer."""
+    factors: list[sp.Expr] = []
+    for f in sp.Mul.make_args(product):
+        base, ex = f.as_base_exp()
+        if not (ex.is_Integer and int(ex) >= 1):
+            raise ValueError(f"cannot lower the power {f} (only positive integer exponents)")
+        factors += [base] * int(ex)
+    return factors
+
+
 class _Lowering:
     """sympy expressions → Dag nodes, memoised per expression (shared subexpressions become one node)."""
 
@@ -168,12 +192,8 @@ class _Lowering:
             raise ValueError(f"free symbol {e} has no node")
         if e.is_Add:
             # terms with the same constant factor (up to sign) share one multiply: c·(m1 − m2) not c·m1 − c·m2
-            groups: dict[float, list[sp.Expr]] = {}
-            for term in sp.Add.make_args(e):
-                c, rest = term.as_coeff_Mul()
-                groups.setdefault(abs(float(c)), []).append(rest if c > 0 else -rest)
             pos, neg = [], []
-            for c, members in groups.items():
+            for c, members in constant_factor_groups(e).items():
                 if c == 1.0 or len(members) == 1:
                     for m in members:
                         t = m * sp.Float(c) if c != 1.0 else m
@@ -198,12 +218,7 @@ class _Lowering:
             c, rest = e.as_coeff_Mul()
             if c < 0:
                 return d.neg(self(-e))
-            factors = []
-            for f in sp.Mul.make_args(rest):
-                base, ex = f.as_base_exp()
-                if not (ex.is_Integer and int(ex) >= 1):
-                    raise ValueError(f"cannot lower the power {f} (only positive integer exponents)")
-                factors += [base] * int(ex)
+            factors = unit_factors(rest)
             acc = self(factors[0])
             for f in factors[1:]:
                 acc = d.mul(acc, self(f))
@@ -249,7 +264,7 @@ def _declare_inputs(dag: Dag, n: int) -> dict[str, list[int]]:
 def _model_torque(dag: Dag, robot: str, trig: str, q_nodes: list[int], qd_nodes: list[int],
                   acc_nodes: list[int], model: str = "paper") -> list[int]:
     """Nodes of M̂(q)·acc + Ĉ(q, q̇)·q̇ + Ĝ(q) (N·m), one per joint, of ``model`` (``trig``: the paper model's)."""
-    if check_model(model) == "plant":
+    if check_controller_model(model) == "plant":
         from .plant_model import plant_inverse_dynamics
 
         return plant_inverse_dynamics(dag, robot, q_nodes, qd_nodes, acc_nodes)
@@ -304,31 +319,25 @@ def _scale(dag: Dag, a: int, k: float) -> int:
     return dag.mul(a, dag.const(k))
 
 
-def check_model(model: str) -> str:
-    """``model`` if it is one of :data:`armbench.envs.dynamics.CONTROLLER_MODELS` (``ValueError`` otherwise)."""
-    from armbench.envs.dynamics import check_controller_model
-
-    return check_controller_model(model)
-
-
 def nominal_model(robot: str, model: str):
     """The :class:`~armbench.envs.dynamics.RobotModel` a model-based law of ``robot`` is built on for ``model``:
     the URDF model of the PyBullet plant ("plant") or the seed paper's closed form ("paper")."""
     from armbench.envs.dynamics import controller_model
 
-    return controller_model(robot, check_model(model), backend="pybullet")
+    return controller_model(robot, model, backend="pybullet")
 
 
 def model_description(model: str) -> str:
     """The header's words for ``model``."""
-    return ("plant (the URDF model of the PyBullet plant, rotor inertia included)" if check_model(model) == "plant"
-            else "paper (the seed paper's closed form)")
+    if check_controller_model(model) == "plant":
+        return "plant (the URDF model of the PyBullet plant, rotor inertia included)"
+    return "paper (the seed paper's closed form)"
 
 
 def model_suffix(model: str) -> str:
     """The suffix of a design's name for ``model``: "_plant" for the plant's model, none for the paper's (the
     names of the designs built before the plant model was lowered)."""
-    return "_plant" if check_model(model) == "plant" else ""
+    return "_plant" if check_controller_model(model) == "plant" else ""
 
 
 def gravity_torque(dag: Dag, robot: str, trig: str, q_nodes: Sequence[int], joints: int,
@@ -340,7 +349,7 @@ def gravity_torque(dag: Dag, robot: str, trig: str, q_nodes: Sequence[int], join
     from armbench.envs.dynamics import load_model
 
     _check_joints(load_model(robot), joints)
-    if check_model(model) == "plant":
+    if check_controller_model(model) == "plant":
         from .plant_model import plant_gravity
 
         return plant_gravity(dag, robot, q_nodes)
@@ -531,6 +540,6 @@ def reference_inputs(robot: str, n_samples: int, seed: int = 0, *, error: float 
     return out
 
 
-__all__ = ["JOINT_INPUTS", "TRIG_FORMS", "build_ctc_dag", "build_dag", "check_model", "computed_torque_dag",
+__all__ = ["JOINT_INPUTS", "TRIG_FORMS", "build_ctc_dag", "build_dag", "computed_torque_dag",
            "dynamics_dag", "gravity_torque", "model_description", "model_suffix", "nominal_model", "op_summary",
            "reference_inputs", "sliding_mode_dag"]
