@@ -3,11 +3,12 @@
 Entry points (for ``armbench export-hdl --controller policy:PATH``)::
 
     qmlp = armbench.hdl.mlp.quantise_mlp(spec, observations, ...)     # per-layer formats from range analysis
-    ints = qmlp.quantise_obs(obs)                                       # raw observations → input integers
+    ints, _ = qmlp.quantise_obs(obs)                                    # raw observations → input integers
     out  = armbench.hdl.mlp.golden_mlp(qmlp, ints)                      # integers of the actions (bit-exact)
     acts = qmlp.actions(out)                                            # → float actions
     emitted = armbench.hdl.mlp.emit_mlp_vhdl(qmlp, reuse=R, out_dir=...)  # writes policy_mlp.vhd → EmittedMlp
     qmlp.report(observations)                                           # bits per signal, SQNR, overflow counts
+    run = armbench.hdl.mlp.simulate_mlp_handshake(qmlp, emitted, ints, build_dir)  # GHDL: outputs and status
 
 Arithmetic (the same in :func:`golden_mlp` and the VHDL). Stage 0 normalises the raw observation as VecNormalize
 does (a diagonal layer: weight 1/σ, bias −μ/σ, saturated at ±clip_obs); then each dense layer computes, for every
@@ -29,6 +30,17 @@ read per output (the ROM exists once) and 2 cycles. Latency of a layer (:func:`l
 ``C + 10 + n_out`` with a table; the whole net: their sum, from the clock edge that samples ``start = '1'`` to the
 one after which ``done = '1'`` (one cycle) and the outputs hold the result.
 
+Handshake and status, as in every generated controller (:func:`~armbench.hdl.vhdl.entity_declaration`), with
+start/done for strobe/valid: one sample in flight; a start before the done cycle (fewer than latency + 1 cycles
+after the last accepted one) is ignored (inputs not sampled, the sample in flight undisturbed) and counted in
+``missed_count``; ``overflow`` (with ``done``) is :func:`golden_mlp`'s ``overflow_per_sample``: some stage saturated
+an output at a bound that is not the law's own (:attr:`QLayer.law_bounds`). The law's bounds: a ReLU's zero, the
+VecNormalize clip at ±clip_obs, the PPO action clip, and a tanh or squash table's address range ±table_range (the
+activation as built is f(clip(a, ±table_range)); at the default 4, tanh is within 6.7e-4 of ±1 there); the
+others (a ReLU's upper bound, both bounds of an identity hidden layer, a clip bound that does not fit its format
+and so is the format's limit) are overflows. ``overflow_count`` counts samples with ``overflow`` since reset; a
+synchronous ``rst`` at any time drops the sample in flight and clears the outputs and the status.
+
 What is shared with the graph path (:mod:`.fixed`, :mod:`.golden`, :mod:`.vhdl`, :mod:`.sim`) and what is not:
 formats, rounding and saturation of values are :class:`~armbench.hdl.fixed.FixedFormat`'s and
 :func:`~armbench.hdl.fixed.shift_right`/:func:`~armbench.hdl.fixed.clip_ints`; formats from ranges are
@@ -42,9 +54,8 @@ their weights from a block-RAM ROM with a start/done handshake instead of strobe
 from __future__ import annotations
 
 import dataclasses
-import datetime
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +66,7 @@ from .frontends.policy import ACTIVATIONS, MlpSpec
 from .golden import sqnr_db
 from .ranges import width_format
 from .synth import ECP5_45F_MULT18
-from .vhdl import bit_string, dsp_blocks
+from .vhdl import COUNTER_BITS, bit_string, dsp_blocks, status_reset_lines, status_signal_lines, status_update_lines
 
 #: MULT18X18D blocks of the ECP5 LFE5U-45F (the synthesis target)
 ECP5_45F_MULTIPLIERS = ECP5_45F_MULT18
@@ -68,7 +79,10 @@ MAC_PIPELINE = 5
 @dataclasses.dataclass
 class QLayer:
     """One quantised stage: ``acc = b + W x`` (or ``b + w ⊙ x`` when ``diagonal``), re-aligned to ``out_fmt``,
-    saturated to ``[lo, hi]``, then looked up in ``table`` (ints of ``table_fmt``) when it has one."""
+    saturated to ``[lo, hi]``, then looked up in ``table`` (ints of ``table_fmt``) when it has one.
+
+    ``law_bounds`` (at lo, at hi): saturating at that bound is the policy's own limit (a ReLU's zero, the
+    VecNormalize or PPO clip, a table's address range), not an overflow; every other saturation is one."""
 
     name: str
     weight: np.ndarray  # int64 (n_out, n_in); for a diagonal stage (n,) on the diagonal
@@ -82,6 +96,7 @@ class QLayer:
     table: np.ndarray | None = None
     table_fmt: FixedFormat | None = None
     diagonal: bool = False
+    law_bounds: tuple[bool, bool] = (False, False)
 
     @property
     def n_out(self) -> int:
@@ -143,8 +158,9 @@ class QuantisedMlp:
         return self.out_fmt.to_float(out_ints)
 
     def report(self, observations: np.ndarray) -> dict:
-        """Quantisation report on ``observations`` (N, n_obs): bits per signal, overflow counts, SQNR (dB) and
-        max |error| of the actions against the float policy."""
+        """Quantisation report on ``observations`` (N, n_obs): bits per signal, overflow counts (a stage's outputs
+        saturated at a bound that is not the law's, :attr:`QLayer.law_bounds`; samples with an overflow), SQNR (dB)
+        and max |error| of the actions against the float policy."""
         obs = np.asarray(observations, dtype=np.float64)
         ints, n_in_over = self.quantise_obs(obs)
         out, trace = golden_mlp(self, ints, trace=True)
@@ -156,11 +172,12 @@ class QuantisedMlp:
             signals.append(dict(signal=f"{layer.name}.acc", format=f"s{layer.acc_width}.{layer.acc_frac}",
                                 overflows=0))
             signals.append(dict(signal=f"{layer.name}.out", format=str(layer.out_fmt), overflows=over,
-                                saturation=[layer.lo, layer.hi]))
+                                saturation=[layer.lo, layer.hi], law_bounds=list(layer.law_bounds)))
             if layer.table is not None:
                 signals.append(dict(signal=f"{layer.name}.table", format=str(layer.table_fmt), overflows=0,
                                     entries=len(layer.table)))
-        return dict(samples=int(obs.shape[0]), sqnr_db=sqnr_db(ref, got),
+        return dict(samples=int(obs.shape[0]), overflow_samples=int(np.count_nonzero(trace["overflow_per_sample"])),
+                    sqnr_db=sqnr_db(ref, got),
                     max_abs_error=float(np.max(np.abs(got - ref))), signals=signals)
 
 
@@ -212,6 +229,14 @@ def _table(fn, addr: FixedFormat, fmt: FixedFormat, name: str) -> np.ndarray:
     return np.asarray(ints, dtype=np.int64)
 
 
+def _clip_bounds(fmt: FixedFormat, lo: float, hi: float) -> tuple[int, int, tuple[bool, bool]]:
+    """The clip [lo, hi] as integers of ``fmt`` (nearest, saturating) and, per side, whether that is the clip itself
+    (it fits ``fmt``) rather than the format's limit (then saturating there is an overflow)."""
+    (lo_i, hi_i), _ = fmt.quantise([lo, hi], "nearest")
+    fits = [fmt.quantise([v], "nearest")[1] == 0 for v in (lo, hi)]
+    return int(lo_i), int(hi_i), (fits[0], fits[1])
+
+
 def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_width: int = 16,
                  weight_width: int = 16, act_width: int = 16, table_bits: int = 10, table_range: float = 4.0,
                  table_width: int = 16, margin_bits: int = 1, rounding: Rounding = "nearest",
@@ -260,9 +285,9 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
         y = spec.normalise(obs)
         out_fmt = _act_format(min(float(y.min()), -c), max(float(y.max()), c), act_width, margin_bits, name,
                               overrides)
-        lo, hi = out_fmt.quantise([-c, c], "nearest")[0]
+        lo, hi, law = _clip_bounds(out_fmt, -c, c)
         layer = QLayer(name, _quantise_weights(w, w_fmt, name), _bias_ints(b, fmt.frac + w_fmt.frac, name), fmt,
-                       w_fmt, out_fmt, int(lo), int(hi), "clip", diagonal=True)
+                       w_fmt, out_fmt, lo, hi, "clip", diagonal=True, law_bounds=law)
         layers.append(layer)
         fmt, x = out_fmt, y
     addr = FixedFormat(table_bits, table_bits - 1 - math.ceil(math.log2(table_range)))
@@ -284,32 +309,32 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
             table_fmt = width_format(lo_v, hi_v, table_width, 0)
             table = _table(lambda v, lo_v=lo_v, hi_v=hi_v: lo_v + (np.tanh(v) + 1.0) * 0.5 * (hi_v - lo_v),
                            out_fmt, table_fmt, name)
-            lo, hi, act = out_fmt.min_int, out_fmt.max_int, "squash"
+            lo, hi, act, law = out_fmt.min_int, out_fmt.max_int, "squash", (True, True)
             y = spec.forward(obs)
         elif sl.activation == "tanh":
             out_fmt = overrides.get(f"{name}.out", addr)
             table_fmt = FixedFormat(table_width, table_width - 2)
             table = _table(np.tanh, out_fmt, table_fmt, name)
-            lo, hi, act = out_fmt.min_int, out_fmt.max_int, "tanh"
+            lo, hi, act, law = out_fmt.min_int, out_fmt.max_int, "tanh", (True, True)
             y = np.tanh(pre)
         elif last:  # PPO: clip to the action box
             a_lo, a_hi = spec.action_low, spec.action_high
             out_fmt = _act_format(float(min(np.min(a_lo), 0.0)), float(max(np.max(a_hi), 0.0)), act_width,
                                   margin_bits, name, overrides)
-            lo_i, hi_i = out_fmt.quantise([np.min(a_lo), np.max(a_hi)], "nearest")[0]
             if np.ptp(a_lo) or np.ptp(a_hi):
                 raise ValueError(f"{name}: the output clip needs the same action bounds on every output; got "
                                  f"low={a_lo.tolist()}, high={a_hi.tolist()}")
-            lo, hi, act = int(lo_i), int(hi_i), "clip"
+            lo, hi, law = _clip_bounds(out_fmt, float(np.min(a_lo)), float(np.max(a_hi)))
+            act = "clip"
             y = np.clip(pre, a_lo, a_hi)
         else:
             y = np.maximum(pre, 0.0) if sl.activation == "relu" else pre
             out_fmt = _act_format(float(y.min()), float(y.max()), act_width, margin_bits, name, overrides)
             lo = 0 if sl.activation == "relu" else out_fmt.min_int
-            hi, act = out_fmt.max_int, sl.activation
+            hi, act, law = out_fmt.max_int, sl.activation, (sl.activation == "relu", False)
         layer = QLayer(name, _quantise_weights(sl.weight, w_fmt, name),
                        _bias_ints(sl.bias, fmt.frac + w_fmt.frac, name), fmt, w_fmt, out_fmt, int(lo), int(hi), act,
-                       table=table, table_fmt=table_fmt)
+                       table=table, table_fmt=table_fmt, law_bounds=law)
         if layer.acc_width > INT64_SAFE_BITS:
             raise ValueError(f"{name}: the accumulator needs {layer.acc_width} bits (> {INT64_SAFE_BITS}); narrow the "
                              "formats")
@@ -322,34 +347,52 @@ def quantise_mlp(spec: MlpSpec, observations: np.ndarray | None = None, *, in_wi
 
 
 # -- golden model ----------------------------------------------------------------------------------------------
-def golden_layer(layer: QLayer, x: np.ndarray, rounding: Rounding) -> tuple[np.ndarray, int]:
-    """One stage on input integers ``x`` (N, n_in): (output integers (N, n_out), number saturated)."""
+def _golden_stage(layer: QLayer, x: np.ndarray, rounding: Rounding) -> tuple[np.ndarray, np.ndarray]:
+    """One stage on input integers ``x`` (N, n_in): (output integers (N, n_out), (N, n_out) bool: saturated at a
+    bound that is not the law's, :attr:`QLayer.law_bounds`)."""
     x = np.asarray(x, dtype=np.int64)
     acc = x * layer.weight + layer.bias if layer.diagonal else x @ layer.weight.T + layer.bias
     y = shift_right(acc, layer.acc_frac - layer.out_fmt.frac, rounding)
-    relu_zeros = int(np.count_nonzero(y < 0)) if layer.activation == "relu" else 0
-    y, over = clip_ints(y, layer.lo, layer.hi)
-    over -= relu_zeros  # the ReLU itself is not an overflow
+    law_lo, law_hi = layer.law_bounds
+    over = np.zeros(y.shape, dtype=bool)
+    if not law_lo:
+        over |= y < layer.lo
+    if not law_hi:
+        over |= y > layer.hi
+    y, _ = clip_ints(y, layer.lo, layer.hi)
     if layer.table is not None:
         y = layer.table[y - layer.out_fmt.min_int]
     return y.astype(np.int64), over
 
 
+def golden_layer(layer: QLayer, x: np.ndarray, rounding: Rounding) -> tuple[np.ndarray, int]:
+    """One stage on input integers ``x`` (N, n_in): (output integers (N, n_out), number of outputs saturated at a
+    bound that is not the law's own, :attr:`QLayer.law_bounds`)."""
+    y, over = _golden_stage(layer, x, rounding)
+    return y, int(np.count_nonzero(over))
+
+
 def golden_mlp(qmlp: QuantisedMlp, obs_ints: np.ndarray, *, trace: bool = False):
     """The bit-exact integer model: input integers (N, n_obs) of ``qmlp.in_fmt`` → output integers (N, n_act) of
-    ``qmlp.out_fmt``; with ``trace``, also ``{"outputs": [per stage], "overflows": [per stage]}``."""
+    ``qmlp.out_fmt``.
+
+    With ``trace``, also ``{"outputs": [per stage], "overflows": [per stage: outputs saturated],
+    "overflow_per_sample": (N,) bool}``: a sample overflows when some stage saturated one of its outputs at a bound
+    that is not the law's (:attr:`QLayer.law_bounds`), the generated design's ``overflow`` port."""
     x = np.asarray(obs_ints, dtype=np.int64)
     if x.ndim != 2 or x.shape[1] != qmlp.spec.n_obs:
         raise ValueError(f"obs_ints must have shape (N, {qmlp.spec.n_obs}), got {x.shape}")
     if x.size and (x.min() < qmlp.in_fmt.min_int or x.max() > qmlp.in_fmt.max_int):
         raise ValueError(f"obs_ints outside the input format {qmlp.in_fmt}")
     outs, overs = [], []
+    per_sample = np.zeros(x.shape[0], dtype=bool)
     for layer in qmlp.layers:
-        x, over = golden_layer(layer, x, qmlp.rounding)
+        x, over = _golden_stage(layer, x, qmlp.rounding)
         outs.append(x)
-        overs.append(over)
+        overs.append(int(np.count_nonzero(over)))
+        per_sample |= over.any(axis=1)
     if trace:
-        return x, {"outputs": outs, "overflows": overs}
+        return x, {"outputs": outs, "overflows": overs, "overflow_per_sample": per_sample}
     return x
 
 
@@ -493,14 +536,18 @@ class _LayerVhdl:
     Then re-align (edge C + 5), saturation compares (C + 6), saturation select (C + 7); with a table, one ROM
     address per output (edges C + 8 + u), the read (C + 9 + u) and the write (C + 10 + u).
 
+    Overflow: ``<L>_sat`` ORs the saturation flags of the bounds that are not the law's (:attr:`QLayer.law_bounds`);
+    they hold from the compare until the stage's next sample, so the last stage's is read on the edge where done
+    rises, and every other stage registers it in ``<L>_ov`` at its select edge (no wide OR on that edge).
+
     Every stage of the pipeline is at most one carry chain or one multiplier deep. Input indices and accumulator
     selects shared by several multipliers are one ROM and one register each. Accumulators, products and
     everything indexed by a counter are scalar signals or 1-D constants: GHDL 2.0's synthesis crashes on 2-D
     ROMs and on arrays written at a computed index.
     """
 
-    def __init__(self, li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding):
-        self.li, self.layer, self.schedule, self.rounding = li, layer, s, rounding
+    def __init__(self, li: int, layer: QLayer, s: LayerSchedule, rounding: Rounding, last: bool):
+        self.li, self.layer, self.schedule, self.rounding, self.last = li, layer, s, rounding, last
         self.m, self.c = s.multipliers, s.cycles
         self.L = f"l{li}"  # the prefix of the stage's names
         self.x = "x_in" if li == 0 else f"l{li - 1}_y"  # its input vector
@@ -513,6 +560,28 @@ class _LayerVhdl:
         self.rw = max(self.aw + 1 + max(0, -self.shift), self.ow + 1)  # the re-aligned value before saturation
         self.word = -(-self.m * self.ww // 4) * 4  # ROM word: the m weights of one cycle, multiplier 0 in the low bits
         self.place = _place_products(layer, self.m, self.c)
+
+    @property
+    def can_overflow(self) -> bool:
+        """Whether a bound of the stage is not the law's (so it has overflow logic)."""
+        return not all(self.layer.law_bounds)
+
+    @property
+    def overflow_flag(self) -> str | None:
+        """The ``std_logic`` this stage contributes to the sample's ``overflow`` on the edge where done rises, or
+        None when it cannot overflow."""
+        if not self.can_overflow:
+            return None
+        return f"{self.L}_sat" if self.last else f"{self.L}_ov"
+
+    def overflow_lines(self) -> list[str]:
+        """The concurrent OR of the saturation flags that are overflows (none when every bound is the law's)."""
+        if not self.can_overflow:
+            return []
+        L = self.L
+        terms = [f"{L}_{side} /= ({L}_{side}'range => '0')"
+                 for side, law in zip(("lo", "hi"), self.layer.law_bounds, strict=True) if not law]
+        return [f"  {L}_sat <= '1' when {' or '.join(terms)} else '0';"]
 
     def weight_rom(self) -> str:
         """The weight ROM's aggregate: word t holds every multiplier's weight of cycle t, in hex."""
@@ -530,9 +599,9 @@ class _LayerVhdl:
         la, L, c = self.layer, self.L, self.c
         table = (f", then a {len(la.table)}-entry {la.activation} ROM of {la.table_fmt}, one output per cycle"
                  if la.table is not None else "")
-        return [f"  -- stage {self.li} ({la.name}): {la.n_in} -> {la.n_out}, {self.schedule.products} products on "
+        decl = [f"  -- stage {self.li} ({la.name}): {la.n_in} -> {la.n_out}, {self.schedule.products} products on "
                 f"{self.m} multipliers x {c} cycles; in {la.in_fmt}, weights {la.w_fmt}, acc s{self.aw}.{la.acc_frac}, "
-                f"out {la.out_fmt} saturated to [{la.lo}, {la.hi}]{table}",
+                f"out {la.out_fmt} saturated to [{la.lo}, {la.hi}] (overflow at {_overflow_sides(la)}){table}",
                 f"  type {L}_rom_t is array (0 to {c - 1}) of std_logic_vector({self.word - 1} downto 0);",
                 f"  -- weights: word t holds multiplier i's weight of cycle t in bits {self.ww}*i+{self.ww - 1} downto "
                 f"{self.ww}*i",
@@ -541,6 +610,10 @@ class _LayerVhdl:
                 f"  signal {L}_t : natural range 0 to {self.end} := 0;",
                 f"  signal {L}_busy, {L}_fin, {L}_acc_on, {L}_realign, {L}_compare, {L}_select : std_logic := '0';",
                 f"  signal {L}_w : std_logic_vector({self.word - 1} downto 0);"]
+        if self.can_overflow:
+            decl.append(f"  signal {L}_sat{'' if self.last else f', {L}_ov'} : std_logic;  -- saturated at a bound "
+                        "that is not the law's")
+        return decl
 
     def operand_declarations(self) -> list[str]:
         """The input-index and accumulator-select ROMs with their registers, and each multiplier's registers."""
@@ -663,6 +736,14 @@ class _LayerVhdl:
         L, c, go, end, nl = self.L, self.c, self.go, self.end, "\n"
         biases = nl.join(f'        {L}_acc{j} <= "{bit_string(int(b), self.aw)}";'
                          for j, b in enumerate(self.layer.bias))
+        resets = [f"        {L}_{flag} <= '0';" for flag in ("busy", "acc_on", "compare", "select")]
+        resets += [f"        {L}_a <= 0;", f"        {L}_t <= 0;"]
+        if self.last:  # no stale result on the outputs
+            resets.append(f"        {L}_y <= (others => (others => '0'));")
+        store_ov = []
+        if self.can_overflow and not self.last:
+            resets.append(f"        {L}_ov <= '0';")
+            store_ov.append(f"          {L}_ov <= {L}_sat;")
         return f"""  -- stage {self.li}: edge 0 samples {go} (acc := bias); product t enters at edge t and is \
 accumulated at edge
   -- t + {MAC_PIPELINE} (t < {c}); re-align at edge {c + MAC_PIPELINE}, saturation compare {c + MAC_PIPELINE + 1}, \
@@ -679,10 +760,7 @@ select {c + MAC_PIPELINE + 2}{'; table reads' if self.layer.table is not None el
       {L}_compare <= {L}_realign;
       {L}_select <= {L}_compare;
       if rst = '1' then
-        {L}_busy <= '0';
-        {L}_acc_on <= '0';
-        {L}_a <= 0;
-        {L}_t <= 0;
+{nl.join(resets)}
       elsif {go} = '1' then
 {biases}
         {L}_busy <= '1';
@@ -701,7 +779,7 @@ select {c + MAC_PIPELINE + 2}{'; table reads' if self.layer.table is not None el
 {nl.join(self.saturation_compare())}
         end if;
         if {L}_select = '1' then
-{nl.join(self.saturation_select())}
+{nl.join(self.saturation_select() + store_ov)}
         end if;
         if {L}_t = {end} then
           {L}_fin <= '1';
@@ -716,15 +794,16 @@ select {c + MAC_PIPELINE + 2}{'; table reads' if self.layer.table is not None el
 
 def _mlp_header(qmlp: QuantisedMlp, reuse: int, sched: list[LayerSchedule], latency: int, mults: int, dsp: int,
                 rom_bits: int) -> str:
-    """The comment header: generator and time, the policy, parameters, formats, stages, latency, resources."""
+    """The comment header: generator, the policy, parameters, formats, stages, latency, resources (no date: the
+    same design gives the same text)."""
     spec = qmlp.spec
     stages = "\n".join(
         f"--   {la.name:7s} {la.n_in:4d} -> {la.n_out:4d}  {la.activation:8s} in {str(la.in_fmt):8s} "
         f"w {str(la.w_fmt):8s} out {str(la.out_fmt):8s}{' rom ' + str(la.table_fmt) if la.table is not None else ''}"
-        f"  products {s.products:5d}  multipliers {s.multipliers:3d}  cycles {s.cycles:4d}  latency {s.latency}"
+        f"  products {s.products:5d}  multipliers {s.multipliers:3d}  cycles {s.cycles:4d}  latency {s.latency:4d}"
+        f"  overflow at {_overflow_sides(la)}"
         for la, s in zip(qmlp.layers, sched, strict=True))
-    stamp = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    return f"""-- Generated by armbench.hdl.mlp.emit_mlp_vhdl on {stamp}: do not edit; re-run the generator.
+    return f"""-- Generated by armbench.hdl.mlp.emit_mlp_vhdl: do not edit; re-run the generator.
 -- Policy: {spec.algorithm} from {spec.source or '(in memory)'}; {spec.n_obs} observations -> {spec.n_act} actions,
 --   output {spec.output} to [{float(np.min(spec.action_low)):g}, {float(np.max(spec.action_high)):g}].
 -- Parameters: reuse = {reuse}, rounding = {qmlp.rounding}, {qmlp.params}
@@ -732,21 +811,42 @@ def _mlp_header(qmlp: QuantisedMlp, reuse: int, sched: list[LayerSchedule], late
 --   output act_j: {qmlp.out_fmt}. Overflow saturates; the accumulators never overflow (sized for any input).
 -- Stages:
 {stages}
--- Latency: {latency} clock cycles from the rising edge that samples start = '1' (when idle) to the edge after
---   which done = '1' (one cycle) and act_j hold the result (until the next done). One sample at a time; start is
---   ignored while busy and accepted again in the done cycle (throughput: one sample per {latency} cycles).
+-- Latency: {latency} clock cycles from the rising edge that samples start = '1' to the edge after which done = '1'
+--   (one cycle) and act_j hold the result (until the next done).
+-- One sample in flight at a time: a start fewer than {latency + 1} cycles after the last accepted one (up to and
+--   including the edge where done rises) is ignored: the inputs are not sampled, the sample in flight is not
+--   disturbed, and missed_count counts it. A start in the done cycle is accepted: at most one sample per
+--   {latency + 1} cycles. rst (synchronous, active high) returns the control (the run flags and every stage's
+--   counter), the outputs (act_j = 0, done) and the status registers to their reset values: the sample in flight
+--   is dropped (it never raises done) and the next start works normally; the datapath registers keep values that
+--   the next sample overwrites before it reads them.
+-- Status: overflow (changes with done): some stage of that sample saturated an output at a bound that is not the
+--   law's own (golden_mlp's overflow_per_sample; "overflow at" above): a ReLU layer's upper bound, either bound of
+--   an identity hidden layer, a clip bound that does not fit its stage's format; never a ReLU's zero, the
+--   VecNormalize clip at +-clip_obs, the PPO action clip or a tanh/squash table's address range, which are the
+--   policy's own limits. overflow_count (such samples since reset) and missed_count (starts ignored while a sample
+--   was in flight): unsigned, {COUNTER_BITS} bits, saturating at all ones.
 -- Resources (estimate): {mults} multipliers ({dsp} MULT18X18 blocks), {rom_bits} bits of weight/table ROM.
 """
 
 
+def _overflow_sides(layer: QLayer) -> str:
+    """The bounds at which saturating is an overflow: "lo", "hi", "lo and hi" or "none"."""
+    sides = [name for name, law in zip(("lo", "hi"), layer.law_bounds, strict=True) if not law]
+    return " and ".join(sides) or "none"
+
+
 def _mlp_design(qmlp: QuantisedMlp, layers: list[_LayerVhdl]) -> str:
-    """The entity (clk, rst, start, done, obs_<i>, act_<j>) and its architecture: input registers and run flag,
-    then the stages one after the other."""
+    """The entity (clk, rst, start, done, obs_<i>, act_<j>, the status ports) and its architecture: input
+    registers, run flag and status, then the stages one after the other."""
     n_in, n_out = qmlp.spec.n_obs, qmlp.spec.n_act
     iw, ow = qmlp.in_fmt.width, qmlp.out_fmt.width
-    last, nl = f"l{len(qmlp.layers) - 1}", "\n"
+    last, nl = layers[-1], "\n"
     ports = ";\n".join([f"    obs_{i} : in signed({iw - 1} downto 0)" for i in range(n_in)]
                        + [f"    act_{j} : out signed({ow - 1} downto 0)" for j in range(n_out)])
+    flags = [la.overflow_flag for la in layers if la.overflow_flag is not None]
+    status = status_update_lines("start = '1' and busy = '1'", f"{last.L}_busy = '1' and {last.L}_t = {last.end}",
+                                 " or ".join(flags) or "'0'")
     return f"""library ieee;
 use ieee.std_logic_1164.all;
 use ieee.numeric_std.all;
@@ -757,6 +857,9 @@ entity {MLP_ENTITY} is
     rst : in std_logic;
     start : in std_logic;
     done : out std_logic;
+    overflow : out std_logic;
+    overflow_count : out unsigned({COUNTER_BITS - 1} downto 0);
+    missed_count : out unsigned({COUNTER_BITS - 1} downto 0);
 {ports}
   );
 end entity;
@@ -767,28 +870,41 @@ architecture rtl of {MLP_ENTITY} is
   signal x_in : x_in_t := (others => (others => '0'));
   signal go : std_logic := '0';
   signal running : std_logic := '0';
+  signal busy, accept : std_logic;  -- a sample in flight (not in its done cycle); a start that starts one
+{nl.join(status_signal_lines())}
 {nl.join(layer.declarations() for layer in layers)}
 begin
-  -- input registers and the run flag (start is ignored while a sample is in flight, accepted in the done cycle)
+  busy <= running and not {last.L}_fin;
+  accept <= start and not busy;
+{nl.join(line for layer in layers for line in layer.overflow_lines())}
+  -- input registers, the run flag and the status (a start is ignored while a sample is in flight, accepted in the
+  -- done cycle)
   ctrl : process (clk)
   begin
     if rising_edge(clk) then
       go <= '0';
       if rst = '1' then
         running <= '0';
-      elsif (running = '0' or {last}_fin = '1') and start = '1' then  -- idle, or in the done cycle
-{nl.join(f"        x_in({i}) <= obs_{i};" for i in range(n_in))}
-        go <= '1';
-        running <= '1';
-      elsif {last}_fin = '1' then
-        running <= '0';
+{nl.join(status_reset_lines())}
+      else
+        if accept = '1' then
+{nl.join(f"          x_in({i}) <= obs_{i};" for i in range(n_in))}
+          go <= '1';
+          running <= '1';
+        elsif {last.L}_fin = '1' then
+          running <= '0';
+        end if;
+{nl.join(status)}
       end if;
     end if;
   end process;
 
 {nl.join(layer.process() for layer in layers)}
-  done <= {last}_fin;
-{nl.join(f"  act_{j} <= {last}_y({j});" for j in range(n_out))}
+  done <= {last.L}_fin;
+{nl.join(f"  act_{j} <= {last.L}_y({j});" for j in range(n_out))}
+  overflow <= overflow_r;
+  overflow_count <= overflow_cnt;
+  missed_count <= missed_cnt;
 end architecture;
 """
 
@@ -796,9 +912,13 @@ end architecture;
 def emit_mlp_vhdl(qmlp: QuantisedMlp, reuse: int, out_dir: str | Path) -> EmittedMlp:
     """Write ``<out_dir>/policy_mlp.vhd`` (VHDL-2008, numeric_std only) for ``qmlp`` at reuse factor ``reuse``.
 
-    Ports: ``clk``, ``rst`` (synchronous, active high), ``start`` (sampled when idle; registers ``obs_<i>``,
-    signed, ``qmlp.in_fmt``), ``done`` (one-cycle pulse; ``act_<j>``, signed ``qmlp.out_fmt``, valid from then
-    until the next ``done``). Latency in the header and in the returned :class:`EmittedMlp`.
+    Ports: ``clk``, ``rst`` (synchronous, active high: drops the sample in flight, outputs and status to 0),
+    ``start`` (accepted when no sample is in flight or in the done cycle: registers ``obs_<i>``, signed,
+    ``qmlp.in_fmt``; ignored otherwise and counted in ``missed_count``), ``done`` (one-cycle pulse; ``act_<j>``,
+    signed ``qmlp.out_fmt``, valid from then until the next ``done``), ``overflow`` (with ``done``: the sample's
+    :func:`golden_mlp` ``overflow_per_sample``), ``overflow_count`` and ``missed_count`` (unsigned
+    :data:`~armbench.hdl.vhdl.COUNTER_BITS` bits, saturating, since reset). Latency in the header and in the
+    returned :class:`EmittedMlp`.
 
     :raises ValueError: too many multipliers for the device at this reuse (names the layer and the count).
     """
@@ -808,7 +928,7 @@ def emit_mlp_vhdl(qmlp: QuantisedMlp, reuse: int, out_dir: str | Path) -> Emitte
         len(la.table) * la.table_fmt.width for la in qmlp.layers if la.table is not None)
     mults = sum(s.multipliers for s in sched)
     dsp = sum(s.multipliers * s.dsp_per_multiplier for s in sched)
-    layers = [_LayerVhdl(li, layer, s, qmlp.rounding)
+    layers = [_LayerVhdl(li, layer, s, qmlp.rounding, li == len(sched) - 1)
               for li, (layer, s) in enumerate(zip(qmlp.layers, sched, strict=True))]
     text = _mlp_header(qmlp, reuse, sched, latency, mults, dsp, rom_bits) + _mlp_design(qmlp, layers)
     path = Path(out_dir) / f"{MLP_ENTITY}.vhd"
@@ -837,29 +957,124 @@ def bit_exact_vectors(qmlp: QuantisedMlp, n_random: int, observations: np.ndarra
     return np.concatenate(parts)
 
 
-def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir: str | Path) -> np.ndarray:
-    """Run the generated VHDL in GHDL (cocotb, :mod:`armbench.hdl.sim.tb_mlp`) on input integers (N, n_obs);
-    the output integers (N, n_act) read from the DUT.
+def _write_mlp_vectors(path: Path, emitted: EmittedMlp, inputs: np.ndarray, n_act: int,
+                       early: Mapping[int, Sequence[int]] | None, reset_at: Mapping[int, int] | None) -> None:
+    """The stimuli for :mod:`armbench.hdl.sim.tb_mlp` (too-early starts and mid-run resets as in
+    :func:`simulate_mlp_handshake`).
 
-    :raises RuntimeError: GHDL missing, a compile error, or a DUT whose done/latency is wrong (with the log).
-    """
-    from .sim.runner import run_cocotb
+    :raises ValueError: an offset outside 1..latency or twice for one sample, a sample index out of range."""
     from .sim.tb_vectors import CLOCK_NS
+
+    inputs = np.asarray(inputs, dtype=np.int64)
+    n, latency = inputs.shape[0], emitted.latency
+    early, reset_at = dict(early or {}), dict(reset_at or {})
+    bad = [k for k in (*early, *reset_at) if not 0 <= k < n]
+    bad += [c for c in (*(c for v in early.values() for c in v), *reset_at.values()) if not 1 <= c <= latency]
+    bad += [list(v) for v in early.values() if len(set(v)) != len(v)]
+    if bad:
+        raise ValueError(f"start and reset offsets must be distinct and in 1..{latency} (the latency), at sample "
+                         f"indices in 0..{n - 1}; got {bad}")
+    early_arr = np.full((n, max((len(v) for v in early.values()), default=0) or 1), -1, dtype=np.int64)
+    reset_arr = np.zeros(n, dtype=np.int64)
+    for k, offsets in early.items():
+        early_arr[k, :len(offsets)] = sorted(offsets)
+    for k, c in reset_at.items():
+        reset_arr[k] = c
+    np.savez(path, inputs=inputs, latency=latency, period_ns=CLOCK_NS, n_act=n_act, early=early_arr,
+             reset_at=reset_arr)
+
+
+def _run_tb_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir: str | Path,
+                early: Mapping[int, Sequence[int]] | None = None, reset_at: Mapping[int, int] | None = None):
+    """Run :mod:`armbench.hdl.sim.tb_mlp` on ``emitted``: (the simulation result, the results ``.npz`` loaded, or
+    None when the test wrote none)."""
+    from .sim.runner import run_cocotb
 
     build_dir = Path(build_dir).resolve()  # the simulator runs in its own directory
     build_dir.mkdir(parents=True, exist_ok=True)
     vectors = build_dir / "mlp_vectors.npz"
     results = build_dir / "mlp_results.npz"
-    np.savez(vectors, inputs=np.asarray(inputs, dtype=np.int64), latency=emitted.latency, period_ns=CLOCK_NS,
-             n_act=n_act)
+    _write_mlp_vectors(vectors, emitted, inputs, n_act, early, reset_at)
     results.unlink(missing_ok=True)
     res = run_cocotb([emitted.path], emitted.entity, "armbench.hdl.sim.tb_mlp", build_dir / "sim",
                      extra_env={"ARMBENCH_MLP_VECTORS": str(vectors), "ARMBENCH_MLP_RESULTS": str(results)})
-    if not res.passed:
+    return res, (dict(np.load(results)) if results.exists() else None)
+
+
+def simulate_mlp(emitted: EmittedMlp, inputs: np.ndarray, n_act: int, build_dir: str | Path) -> np.ndarray:
+    """Run the generated VHDL in GHDL (cocotb, :mod:`armbench.hdl.sim.tb_mlp`) on input integers (N, n_obs);
+    the output integers (N, n_act) read from the DUT (:func:`simulate_mlp_handshake` also checks the status).
+
+    :raises RuntimeError: GHDL missing, a compile error, or a DUT whose done/latency is wrong (with the log).
+    """
+    res, results = _run_tb_mlp(emitted, inputs, n_act, build_dir)
+    if not res.passed or results is None:
         raise RuntimeError(f"GHDL simulation of {emitted.path} failed:\n{res.log[-4000:]}")
-    return np.load(results)["outputs"]
+    return results["outputs"]
 
 
-__all__ = ["ECP5_45F_MULTIPLIERS", "MAC_PIPELINE", "MLP_ENTITY", "EmittedMlp", "LayerSchedule", "QLayer",
+@dataclasses.dataclass
+class MlpRun:
+    """A :func:`simulate_mlp_handshake` run: the simulation, and per accepted sample the expected and the read-back
+    outputs (N, n_act), ``overflow`` flags (N,) and counters (N, 2: ``overflow_count``, ``missed_count``, read with
+    the sample's outputs). ``got*`` are None when the simulation wrote no results."""
+
+    sim: object  # armbench.hdl.sim.runner.SimResult
+    expected: np.ndarray
+    expected_overflow: np.ndarray
+    expected_counts: np.ndarray
+    got: np.ndarray | None
+    got_overflow: np.ndarray | None
+    got_counts: np.ndarray | None
+
+    @property
+    def outputs_differing(self) -> int | None:
+        return None if self.got is None else int(np.sum(self.got != self.expected))
+
+    @property
+    def overflow_differing(self) -> int | None:
+        return None if self.got_overflow is None else int(np.sum(self.got_overflow != self.expected_overflow))
+
+    @property
+    def counts_differing(self) -> int | None:
+        return None if self.got_counts is None else int(np.sum(np.any(self.got_counts != self.expected_counts, 1)))
+
+    @property
+    def passed(self) -> bool:
+        """The testbench passed (timing, reset values) and outputs, flags and counters all match."""
+        return bool(self.sim.passed) and self.outputs_differing == 0 and self.overflow_differing == 0 \
+            and self.counts_differing == 0
+
+
+def simulate_mlp_handshake(qmlp: QuantisedMlp, emitted: EmittedMlp, inputs: np.ndarray, build_dir: str | Path, *,
+                           early: Mapping[int, Sequence[int]] | None = None,
+                           reset_at: Mapping[int, int] | None = None) -> MlpRun:
+    """The generated VHDL in GHDL on input integers (N, n_obs) with its status ports checked against
+    :func:`golden_mlp`: outputs, ``overflow`` and both counters after every sample.
+
+    :param early: sample index → offsets (cycles, 1..latency) after its start edge of too-early starts (with the
+        inputs bitwise inverted): each must be ignored and counted in ``missed_count``.
+    :param reset_at: sample index k → c: before sample k, a sample (inverted inputs) interrupted by ``rst`` for the
+        one edge c cycles (1..latency) after its start edge; right after it, outputs, done and the status must be 0,
+        it must never raise done, and the counters restart.
+    :raises ValueError: bad offsets (the testbench's own failures are in ``MlpRun.sim``).
+    """
+    want, tr = golden_mlp(qmlp, inputs, trace=True)
+    flags = tr["overflow_per_sample"]
+    full = (1 << COUNTER_BITS) - 1
+    counts = np.zeros((len(flags), 2), dtype=np.int64)
+    n_over = n_missed = 0
+    for k, flag in enumerate(flags):
+        if k in (reset_at or {}):
+            n_over = n_missed = 0
+        n_over = min(n_over + int(flag), full)
+        n_missed = min(n_missed + len((early or {}).get(k, ())), full)
+        counts[k] = n_over, n_missed
+    res, results = _run_tb_mlp(emitted, inputs, qmlp.spec.n_act, build_dir, early, reset_at)
+    got = None if results is None else (results["outputs"], results["overflow"].astype(bool), results["counts"])
+    return MlpRun(res, want, flags, counts, *(got or (None, None, None)))
+
+
+__all__ = ["ECP5_45F_MULTIPLIERS", "MAC_PIPELINE", "MLP_ENTITY", "EmittedMlp", "LayerSchedule", "MlpRun", "QLayer",
            "QuantisedMlp", "bit_exact_vectors", "emit_mlp_vhdl", "golden_layer", "golden_mlp", "layer_latency",
-           "quantise_mlp", "schedule_mlp", "simulate_mlp"]
+           "quantise_mlp", "schedule_mlp", "simulate_mlp", "simulate_mlp_handshake"]

@@ -147,15 +147,18 @@ def test_golden_model_matches_its_definition(tmp_path):
     ints = mlp.bit_exact_vectors(q, 2000, seed=1)
     out, trace = mlp.golden_mlp(q, ints, trace=True)
     x = q.in_fmt.to_float(ints)
+    saturated = 0
     for layer, got in zip(q.layers, trace["outputs"], strict=True):
         w = layer.w_fmt.to_float(layer.dense_weight())
         acc = x @ w.T + np.ldexp(layer.bias.astype(np.float64), -layer.acc_frac)
-        y = np.clip(np.floor(np.ldexp(acc, layer.out_fmt.frac) + 0.5), layer.lo, layer.hi).astype(np.int64)
+        raw = np.floor(np.ldexp(acc, layer.out_fmt.frac) + 0.5)
+        saturated += int(np.count_nonzero((raw < layer.lo) | (raw > layer.hi)))
+        y = np.clip(raw, layer.lo, layer.hi).astype(np.int64)
         if layer.table is not None:
             y = layer.table[y - layer.out_fmt.min_int]
         np.testing.assert_array_equal(got, y)
         x = layer.result_fmt.to_float(got)
-    assert sum(trace["overflows"]) > 0  # the extreme vectors do saturate somewhere
+    assert saturated > 0  # the extreme vectors do saturate somewhere
 
 
 def test_reuse_too_small_for_the_device_names_the_layer(tmp_path):
