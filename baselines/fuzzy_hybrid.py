@@ -81,6 +81,19 @@ CORIOLIS = ("measured", "reference")
 _UNIT = np.array([-1.0, 0.0, 1.0])
 
 
+def memberships(u: np.ndarray) -> np.ndarray:
+    """The three normalised memberships (N, Z, P) of ``u`` = x/a, the input in units of its sets' spacing a:
+    μ_c = exp(−(u − c)²) / Σ_c' exp(−(u − c')²) for the centres c = −1, 0, +1 (widths 1); shape ``u.shape + (3,)``.
+    The controller saturates u at ±2 first (module docstring)."""
+    mu = np.exp(-np.square(np.asarray(u, dtype=np.float64)[..., None] - _UNIT))
+    return mu / mu.sum(axis=-1, keepdims=True)
+
+
+def membership(u: np.ndarray, index: int) -> np.ndarray:
+    """Membership ``index`` (0: N, 1: Z, 2: P) of :func:`memberships`, shape of ``u``."""
+    return memberships(u)[..., index]
+
+
 class FuzzyHybridController(Controller):
     """Seed 003's fuzzy hybrid switching-CTC / sliding-mode controller (module docstring).
 
@@ -139,11 +152,10 @@ class FuzzyHybridController(Controller):
         self.qd_scale = gain_vector("qd_scale", qd_scale, n, "rad/s", positive=True)
         self.acc_scale = gain_vector("acc_scale", acc_scale, n, "rad/s²", positive=True)
         self.acc_filter = gain_vector("acc_filter", acc_filter, n, "rad/s", positive=True)
-        # precomputed: inputs z = (q, q̇, q̈_r, q̈) of shape (4, n), their centres (4, n, 3), inverse widths
-        # (4, n, 1) and saturation bounds ±2a (4, n)
+        # precomputed: inputs z = (q, q̇, q̈_r, q̈) of shape (4, n), their inverse set spacings 1/a (4, n) and
+        # saturation bounds ±2a (4, n)
         scales = np.stack([self.q_scale, self.qd_scale, self.acc_scale, self.acc_scale])
-        self._centres = scales[:, :, None] * _UNIT
-        self._inv_width = 1.0 / scales[:, :, None]
+        self._inv_width = 1.0 / scales
         self._zmax = 2.0 * scales
         self._zmin = -self._zmax
         self._bound = np.broadcast_to(self.theta_max[None, :, None, None], (3, n, 3, 3)).copy()
@@ -181,12 +193,7 @@ class FuzzyHybridController(Controller):
         """
         np.maximum(z, self._zmin, out=z)
         np.minimum(z, self._zmax, out=z)
-        mu = z[:, :, None] - self._centres  # (4, n, 3)
-        mu *= self._inv_width
-        np.square(mu, out=mu)
-        np.negative(mu, out=mu)
-        np.exp(mu, out=mu)
-        mu /= mu.sum(axis=2, keepdims=True)
+        mu = memberships(z * self._inv_width)  # (4, n, 3)
         return mu[0][None, :, :, None] * mu[1:, :, None, :]
 
     def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: Ref) -> np.ndarray:

@@ -5,9 +5,9 @@
         [--controllers smc-cf,pd,smc-full,ctc-pd,pid,ctc-pid,smc] [--robot puma560] [--model paper]
         [--synth] [--no-pipeline] [--bit-exact N] [--out build/bench_hdl_sequential]
 
-``--model`` is the model of the model-based laws (smc-full, ctc-pd, ctc-pid, smc, dob-ismc): "paper" (default:
-the figures of docs/hdl.md) or "plant" (the URDF model of the PyBullet plant, as the study uses); the range run
-is on the PyBullet plant either way.
+``--model`` is the model of the model-based laws (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, fuzzy-hybrid): "paper"
+(default: the figures of docs/hdl.md) or "plant" (the URDF model of the PyBullet plant, as the study uses); the range
+run is on the PyBullet plant either way.
 
 Targets: smc-cf (6 joints, gains to 4 signed digits) ≤ 1,000 LUT4-equivalents and 0 MULT18X18D within the budget;
 smc-full and dob-ismc (6 joints) fit an LFE5U-25F (24,288 LUT4, 28 MULT18X18D, 56 DP16KD) within the budget.
@@ -36,7 +36,7 @@ from armbench.hdl.synth import ECP5_45F_MULT18, synthesise
 from armbench.hdl.vhdl import generate_vhdl
 
 CONTROLLERS = ("smc-cf", "pd", "smc-full", "ctc-pd", "pid", "ctc-pid", "smc")
-MODEL_BASED = ("smc-full", "ctc-pd", "ctc-pid", "smc", "dob-ismc")  # the laws with a model (--model)
+MODEL_BASED = ("smc-full", "ctc-pd", "ctc-pid", "smc", "dob-ismc", "fuzzy-hybrid")  # the laws with a model (--model)
 LFE5U_25F = {"luts": 24_288, "mult18": 28, "dp16kd": 56}
 SMC_CF_MAX_LUT4 = 1_000
 

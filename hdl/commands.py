@@ -31,12 +31,13 @@ def register(sub: Any) -> None:
     p.add_argument("--robot", default="puma560", choices=["puma560", "prob"])
     p.add_argument("--controller", default="smc-cf",
                    help="smc-cf (seed 000's model-free FPGA law) | smc-full (with τ_eq) | pd | pid | ctc-pd | ctc-pid "
-                        "| smc (sign or sat switching) | dob-ismc (observer, LDLT solves) | policy:PATH | "
-                        "best:STUDY_DIR (default smc-cf)")
+                        "| smc (sign or sat switching) | dob-ismc (observer, LDLT solves) | fuzzy-hybrid (adaptive "
+                        "fuzzy weights, membership tables) | policy:PATH | best:STUDY_DIR (default smc-cf)")
     p.add_argument("--model", default="plant", choices=list(CONTROLLER_MODELS),
-                   help="the model of a model-based law (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, pid with gravity "
-                        "compensation): plant (the URDF model of the PyBullet plant) or paper (the seed paper's "
-                        "closed form); unused by smc-cf, pd and policies; best: takes the study's (default plant)")
+                   help="the model of a model-based law (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, fuzzy-hybrid, pid "
+                        "with gravity compensation): plant (the URDF model of the PyBullet plant) or paper (the seed "
+                        "paper's closed form); unused by smc-cf, pd and policies; best: takes the study's (default "
+                        "plant)")
     p.add_argument("--state-samples", type=non_negative_int, default=None,
                    help="random states (joint ranges, speed limits, errors up to 0.05 rad and 0.5 rad/s) added to "
                         "the range run, so that the formats hold the model over the state space (default: 2000 for "

@@ -15,6 +15,8 @@ Nodes (``Node.op``; ``args`` are node ids, ``param`` an op's constant data):
 | ``neg`` | −a | — |
 | ``clamp`` | min(max(a, lo), hi) | (lo, hi) |
 | ``sin``, ``cos``, ``tanh``, ``relu`` | the function of a (rad for sin/cos) | — |
+| ``fuzzy_n``, ``fuzzy_z``, ``fuzzy_p`` | the normalised Gaussian membership of a in the set N, Z or P | — |
+| | (:func:`armbench.baselines.fuzzy_hybrid.memberships`; a in units of the sets' spacing) | |
 | ``cast`` | a (identity: where the fixed-point back end may narrow a signal to its own format) | — |
 | ``delay`` | a at the previous sample (0 before the first) | — |
 | ``state`` | a register with feedback: its next value x at the previous sample (``init`` before the first) | init |
@@ -34,13 +36,22 @@ state with init 0 and next a, built after a.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections import Counter
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from armbench.baselines.fuzzy_hybrid import LABELS, membership
 
-UNARY = ("neg", "sin", "cos", "tanh", "relu", "delay", "clamp", "cast", "sign", "output")
+#: the functions of one argument that the fixed-point back end builds as ROMs (:mod:`armbench.hdl.golden`), and
+#: the interval each one's values lie in
+TABLE_FUNCTIONS = {"sin": np.sin, "cos": np.cos, "tanh": np.tanh,
+                   **{f"fuzzy_{label.lower()}": functools.partial(membership, index=k)
+                      for k, label in enumerate(LABELS)}}
+TABLE_BOUNDS = {"sin": (-1.0, 1.0), "cos": (-1.0, 1.0), "tanh": (-1.0, 1.0),
+                **{f"fuzzy_{label.lower()}": (0.0, 1.0) for label in LABELS}}
+UNARY = ("neg", *TABLE_FUNCTIONS, "relu", "delay", "clamp", "cast", "sign", "output")
 BINARY = ("add", "sub", "mul")
 TERNARY = ("select",)
 OPS = ("input", "const", "state", *BINARY, *UNARY, *TERNARY)
@@ -122,6 +133,12 @@ class Dag:
 
     def relu(self, a: int) -> int:
         return self._add("relu", (a,))
+
+    def table(self, function: str, a: int) -> int:
+        """``function`` of ``a``, one of :data:`TABLE_FUNCTIONS` (a ROM in hardware)."""
+        if function not in TABLE_FUNCTIONS:
+            raise ValueError(f"unknown table function {function!r}; accepted: {', '.join(TABLE_FUNCTIONS)}")
+        return self._add(function, (a,))
 
     def cast(self, a: int) -> int:
         """``a`` unchanged in float; the fixed-point back end gives it its own (usually narrower) format."""
@@ -307,12 +324,8 @@ class Dag:
             return -a[0]
         if node.op == "clamp":
             return np.clip(a[0], *node.param)
-        if node.op == "sin":
-            return np.sin(a[0])
-        if node.op == "cos":
-            return np.cos(a[0])
-        if node.op == "tanh":
-            return np.tanh(a[0])
+        if node.op in TABLE_FUNCTIONS:
+            return TABLE_FUNCTIONS[node.op](a[0])
         if node.op == "relu":
             return np.maximum(a[0], 0.0)
         if node.op == "delay":
@@ -336,4 +349,4 @@ def node_label(dag: Dag, i: int) -> str:
     return f"n{i}_{node.op}"
 
 
-__all__ = ["BINARY", "OPS", "TERNARY", "UNARY", "Dag", "Node", "node_label"]
+__all__ = ["BINARY", "OPS", "TABLE_BOUNDS", "TABLE_FUNCTIONS", "TERNARY", "UNARY", "Dag", "Node", "node_label"]

@@ -34,7 +34,7 @@ from .ranges import assign_formats, log_closed_loop, node_ranges
 from .synth import ECP5_45F_MULT18
 from .vhdl import VhdlDesign, generate_vhdl
 
-CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "dob-ismc", "policy:PATH",
+CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "dob-ismc", "fuzzy-hybrid", "policy:PATH",
                "best:STUDY_DIR")
 ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
 PLANTS = ("pybullet", "analytic")
@@ -56,7 +56,8 @@ class ExportConfig:
 
     robot: str = "puma560"
     controller: str = "smc-cf"
-    #: the model of a model-based law (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, pid with gravity compensation):
+    #: the model of a model-based law (smc-full, ctc-pd, ctc-pid, smc, dob-ismc, fuzzy-hybrid, pid with gravity
+    #: compensation):
     #: "plant" (the URDF model of the PyBullet plant, frontends.plant_model) or "paper" (the seed paper's closed
     #: form; armbench.envs.dynamics.CONTROLLER_MODELS). The model-free laws (smc-cf, pd) and policies use no
     #: model. best:STUDY_DIR takes the study's.
@@ -208,6 +209,13 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         overrides = dob_ismc.format_overrides(dag, cfg.robot, gains, width=cfg.width, margin_bits=cfg.margin_bits,
                                               model=model)
         return dag, overrides, dob_ismc.header_parameters(cfg.robot, cfg.joints, model=model)
+    if spec == "fuzzy-hybrid":
+        from .frontends import fuzzy_hybrid
+
+        dag = fuzzy_hybrid.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
+        overrides = fuzzy_hybrid.format_overrides(dag, gains, cfg.robot, model, width=cfg.width,
+                                                  margin_bits=cfg.margin_bits)
+        return dag, overrides, fuzzy_hybrid.header_parameters(cfg.robot, cfg.joints, model, gains)
     if spec in ("ctc-pd", "smc-full"):
         from .frontends import smc_full
 
@@ -343,7 +351,8 @@ def reference_dag(cfg: ExportConfig, dag: Dag) -> Dag:
 def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | None, str]:
     """(HDL controller spec, gains, controller model) of ``robot``'s best controller in ``study_dir/best.json``,
     with the study's gains and model: the study's "smc-cf" (:mod:`armbench.baselines.smc`, with τ_eq) is the HDL's
-    "smc-full"; "pd", "pid", "ctc-pd", "ctc-pid", "smc" and "dob-ismc" are themselves; a residual/rl agent is
+    "smc-full"; "pd", "pid", "ctc-pd", "ctc-pid", "smc", "dob-ismc" and "fuzzy-hybrid" are themselves; a residual/rl
+    agent is
     ``policy:RUN``. A best.json written before the study recorded the model gives ``"paper"`` (the model those
     studies used)."""
     path = study_dir / "best.json"
@@ -361,13 +370,14 @@ def resolve_best(study_dir: Path, robot: str) -> tuple[str, dict[str, Any] | Non
     name, kind, run = entry.get("controller"), entry.get("kind"), entry.get("run")
     model = entry.get("model", "paper")
     hdl_names = {"smc-cf": "smc-full", "pd": "pd", "pid": "pid", "ctc-pd": "ctc-pd", "ctc-pid": "ctc-pid",
-                 "smc": "smc", "dob-ismc": "dob-ismc"}
+                 "smc": "smc", "dob-ismc": "dob-ismc", "fuzzy-hybrid": "fuzzy-hybrid"}
     if name in hdl_names and kind not in ("residual", "rl"):
         return hdl_names[name], dict(entry.get("gains") or {}) or None, model
     if kind in ("residual", "rl") and run:
         return f"policy:{run}", None, model
     raise ValueError(f"best:{study_dir}: the best controller of {robot} is {name!r} (kind {kind!r}), which the HDL "
                      "generator cannot map; mapped: smc-cf (as smc-full), pd, pid, ctc-pd, ctc-pid, smc, dob-ismc, "
+                     "fuzzy-hybrid, "
                      "and residual/rl policies with a run directory")
 
 
@@ -604,12 +614,13 @@ def export_policy(cfg: ExportConfig, path: str, progress: Callable[[str], None] 
     if cfg.simulate:
         progress(f"[4/5] GHDL: bit-exact on {cfg.vectors} random vectors plus the corner cases")
         vecs = mlp.bit_exact_vectors(qmlp, cfg.vectors, seed=cfg.seed)
-        expected = mlp.golden_mlp(qmlp, vecs)
-        got = mlp.simulate_mlp(emitted, vecs, spec.n_act, out / "sim")
-        differing = int(np.sum(np.asarray(got) != np.asarray(expected)))
-        report["bit_exact"] = {"passed": differing == 0, "vectors": int(len(vecs)),
-                               "outputs_compared": int(np.asarray(expected).size), "outputs_differing": differing}
-        progress(f"      passed: {differing == 0}")
+        run = mlp.simulate_mlp_handshake(qmlp, emitted, vecs, out / "sim")
+        report["bit_exact"] = {"passed": run.passed, "vectors": int(len(vecs)),
+                               "outputs_compared": int(run.expected.size), "outputs_differing": run.outputs_differing,
+                               "overflow_flags_differing": run.overflow_differing,
+                               "golden_overflow_samples": int(np.count_nonzero(run.expected_overflow)),
+                               "counters_differing": run.counts_differing}
+        progress(f"      passed: {run.passed} (outputs, overflow flags and counters)")
     if cfg.synth:
         progress("[5/5] synthesis: ghdl --synth → yosys synth_ecp5 → nextpnr-ecp5 (LFE5U-45F)")
         report["synthesis"] = _synthesis(emitted.path, emitted.entity, emitted.latency,

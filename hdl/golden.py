@@ -12,7 +12,7 @@ to the node's format with the design's rounding and saturated (:func:`~armbench.
 | ``clamp`` | a clipped to the bounds quantised (nearest, saturating) in a's format |
 | ``relu`` | max(a, 0) |
 | ``cast``, ``output`` | a (re-aligned to the node's format) |
-| ``sin``/``cos``/``tanh`` | a ROM of 2^A entries, A = min(table_bits, wa), addressed by the top A bits of |
+| a table op | a ROM of 2^A entries, A = min(table_bits, wa), addressed by the top A bits of |
 | | a − min_int(a); entry k: f(centre of its bin) quantised to the node's format |
 | ``delay`` | the argument's integer at the previous sample (0 after reset); its format is the argument's |
 | ``state`` | its next value's integer at the previous sample (``init`` quantised, nearest, after reset); a state |
@@ -31,14 +31,15 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
-from .dag import Dag, node_label
+from .dag import TABLE_FUNCTIONS, Dag, node_label
 from .fixed import INT64_SAFE_BITS, FixedFormat, Rounding, as_ints, check_rounding, clip_ints, rescale_flags
 
-TABLE_OPS = {"sin": np.sin, "cos": np.cos, "tanh": np.tanh}
+TABLE_OPS = TABLE_FUNCTIONS
 DEFAULT_TABLE_BITS = 10
 
 
@@ -63,7 +64,7 @@ class QuantisedDag:
     :param formats: node id → format, for every node (``delay`` nodes: the argument's format; ``state`` nodes: their
         next value's format).
     :param rounding: the rounding of every re-alignment (``"nearest"`` = round half up, or ``"truncate"``).
-    :param table_bits: address bits of the sin/cos/tanh tables.
+    :param table_bits: address bits of the tables (sin, cos, tanh, the fuzzy memberships).
     :raises ValueError: a node without a format, a delay whose format differs from its argument's (a state: from its
         next value's), a state without a next value, a constant or state init that does not fit its format, an
         unknown op.
@@ -76,6 +77,7 @@ class QuantisedDag:
             raise ValueError(f"table_bits must be an int in 1..16, got {table_bits!r}")
         self.dag, self.rounding, self.table_bits = dag, rounding, table_bits
         self._partition = dag.state_partition()  # raises for a state without a next value
+        self._core_function: tuple[Callable, list[int], list[int], list[int]] | None = None
         missing = [i for i in range(len(dag.nodes)) if i not in formats]
         if missing:
             raise ValueError(f"graph {dag.name!r}: no fixed-point format for nodes {missing[:10]}")
@@ -137,8 +139,8 @@ class QuantisedDag:
                 self.raw[i] = f
             else:
                 raise ValueError(f"node {node_label(dag, i)}: op {node.op!r} has no fixed-point mapping; supported: "
-                                 "input const add sub mul neg clamp relu cast sin cos tanh delay state select sign "
-                                 "output")
+                                 "input const add sub mul neg clamp relu cast delay state select sign output and the "
+                                 f"tables {' '.join(TABLE_OPS)}")
         self.wide = max(r.width for r in self.raw.values()) > INT64_SAFE_BITS
         self.bounds, self.saturates = self._static_bounds()
 
@@ -251,25 +253,31 @@ class QuantisedDag:
 
         for i in before:
             values[i], saturated[i] = self._node_int(i, values, arrays, length, bits, first(i))
-        if core:  # the feedback loop, one sample at a time (the same integer operations on one sample)
-            samples: dict[int, list[int]] = {i: [] for i in core}
-            flags: dict[int, list[bool]] = {i: [] for i in core}
-            current: dict[int, np.ndarray] = {}
+        if core:  # the feedback loop, one sample at a time: the same integer operations, compiled (_compile)
+            sample, ext_ids, reg_ids, flag_ids = self._compiled_core()
+            position = {i: k for k, i in enumerate(core)}
+            ext_columns = [values[j].tolist() for j in ext_ids]
+            # a register's first value, then each sample's from the previous one's source: inside the core from the
+            # previous call's results, outside it from the source's column one sample back
+            sources = [nexts[i] if self.dag.nodes[i].op == "state" else self.dag.nodes[i].args[0] for i in reg_ids]
+            inner = [position.get(x) for x in sources]
+            outer = [values[x].tolist() if at is None else None for x, at in zip(sources, inner, strict=True)]
+            regs = [first(i) for i in reg_ids]
+            rows: list[tuple[int, ...]] = []
+            flag_rows: list[tuple[bool, ...]] = []
             for k in range(length):
-                for i in core:
-                    node = self.dag.nodes[i]
-                    if node.op in ("state", "delay"):
-                        x = nexts[i] if node.op == "state" else node.args[0]
-                        prev = first(i) if k == 0 else (samples[x][k - 1] if x in samples else values[x][k - 1])
-                        v, over = as_ints(np.array([int(prev)], dtype=object), bits), np.zeros(1, dtype=bool)
-                    else:
-                        step = {j: current[j] if j in current else values[j][k:k + 1] for j in node.args}
-                        v, over = self._node_int(i, step, {}, 1, bits, 0)
-                    current[i] = v
-                    samples[i].append(v[0])
-                    flags[i].append(bool(over[0]))
-            values.update({i: as_ints(np.array(samples[i], dtype=object), bits) for i in core})
-            saturated.update({i: np.array(flags[i], dtype=bool) for i in core})
+                if k:
+                    last = rows[-1]
+                    regs = [last[at] if at is not None else outer[m][k - 1] for m, at in enumerate(inner)]
+                out, over = sample([col[k] for col in ext_columns], regs)
+                rows.append(out)
+                flag_rows.append(over)
+            by_node = list(zip(*rows, strict=True))
+            for i, col in zip(core, by_node, strict=True):
+                values[i] = as_ints(np.array(col, dtype=object), bits)
+                saturated[i] = np.zeros(length, dtype=bool)
+            for i, col in zip(flag_ids, zip(*flag_rows, strict=True), strict=True):
+                saturated[i] = np.array(col, dtype=bool)
         for i in rest:
             if self.dag.nodes[i].op == "state":
                 head = as_ints(np.array([first(i)], dtype=object), bits)
@@ -289,6 +297,79 @@ class QuantisedDag:
         return GoldenResult({i: values[i] for i in range(len(self.dag.nodes))},
                             {i: int(np.count_nonzero(saturated[i])) for i in range(len(self.dag.nodes))}, new_state,
                             per_sample)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the compiled core (a function made by ``exec``); it is rebuilt on first use."""
+        return {**self.__dict__, "_core_function": None}
+
+    def _compiled_core(self) -> tuple[Callable, list[int], list[int], list[int]]:
+        """:meth:`_compile` of the feedback core, built once."""
+        if self._core_function is None:
+            self._core_function = self._compile(self._partition[1])
+        return self._core_function
+
+    def _compile(self, nodes: list[int]) -> tuple[Callable, list[int], list[int], list[int]]:
+        """One sample of ``nodes`` (in build order) as straight-line Python on ints: the operations of
+        :meth:`_node_int` on one sample, without numpy's per-call cost (the feedback core runs sample by sample).
+
+        :returns: (``sample(ext, regs) -> (values of nodes, saturated flags)``, the ids whose values ``ext`` holds
+            (arguments from outside ``nodes``, constants excepted), the register (delay, state) ids among ``nodes``
+            whose values ``regs`` holds, the ids whose flags come back, in that order).
+        """
+        inside = set(nodes)
+        ext_ids = sorted({j for i in nodes for j in self.dag.nodes[i].args
+                          if j not in inside and self.dag.nodes[j].op != "const"})
+        names = {j: f"e[{k}]" for k, j in enumerate(ext_ids)}
+        reg_ids = [i for i in nodes if self.dag.nodes[i].op in ("delay", "state")]
+        namespace: dict[str, Any] = {}
+        lines = ["def sample(e, r):"]
+        flag_ids = []
+        for i in nodes:
+            node, f = self.dag.nodes[i], self.formats[i]
+            a = [names.get(j) or str(self.const_ints[j]) for j in node.args]
+            fa = [self.formats[j] for j in node.args]
+            names[i] = f"v{i}"
+            if node.op in ("delay", "state"):
+                lines.append(f"    v{i} = r[{reg_ids.index(i)}]")
+                continue
+            if node.op in TABLE_OPS:
+                namespace[f"T{i}"] = [int(v) for v in self.tables[i]]
+                lines.append(f"    v{i} = T{i}[({a[0]} - ({fa[0].min_int})) >> {self.table_shift[i]}]")
+                continue
+            if node.op in ("add", "sub", "select"):
+                frac = self.raw[i].frac
+                x, y = (f"({a[k]} << {frac - fa[k].frac})" for k in ((0, 1) if node.op != "select" else (1, 2)))
+                raw = (f"{x} + {y}" if node.op == "add" else f"{x} - {y}" if node.op == "sub"
+                       else f"{x} if {a[0]} >= 0 else {y}")
+            elif node.op == "mul":
+                frac, raw = self.raw[i].frac, f"{a[0]} * {a[1]}"
+            elif node.op == "neg":
+                frac, raw = fa[0].frac, f"-{a[0]}"
+            elif node.op == "clamp":
+                lo, hi = self.clamp_ints[i]
+                frac, raw = fa[0].frac, f"({lo} if {a[0]} < {lo} else {hi} if {a[0]} > {hi} else {a[0]})"
+            elif node.op == "relu":
+                frac, raw = fa[0].frac, f"({a[0]} if {a[0]} > 0 else 0)"
+            elif node.op == "sign":
+                frac, raw = 0, f"(({a[0]} > 0) - ({a[0]} < 0))"
+            elif node.op in ("output", "cast"):
+                frac, raw = fa[0].frac, a[0]
+            else:  # pragma: no cover - inputs and constants are never inside, other ops are rejected in __init__
+                raise AssertionError(node.op)
+            shift = frac - f.frac
+            if shift > 0:
+                half = f" + {1 << (shift - 1)}" if self.rounding == "nearest" else ""
+                raw = f"(({raw}){half}) >> {shift}"
+            elif shift < 0:
+                raw = f"({raw}) << {-shift}"
+            lo, hi = f.min_int, f.max_int
+            lines += [f"    t = {raw}", f"    o{i} = t < {lo} or t > {hi}",
+                      f"    v{i} = ({lo} if t < {lo} else {hi}) if o{i} else t"]
+            flag_ids.append(i)
+        lines.append(f"    return ({''.join(f'v{i}, ' for i in nodes)}), ({''.join(f'o{i}, ' for i in flag_ids)})")
+        code = compile("\n".join(lines) + "\n", f"<golden {self.dag.name}: {len(nodes)} nodes>", "exec")
+        exec(code, namespace)  # noqa: S102
+        return namespace["sample"], ext_ids, reg_ids, flag_ids
 
     def _node_int(self, i: int, values: Mapping[int, np.ndarray], arrays: Mapping[str, np.ndarray], length: int,
                   bits: int, first: int) -> tuple[np.ndarray, np.ndarray]:
@@ -355,13 +436,46 @@ class GoldenStepper:
 
     def __init__(self, qdag: QuantisedDag):
         self.qdag = qdag
+        #: register (delay, state) id → the integer it holds at the next sample (absent: its value after reset)
         self.state: dict[int, int] = {}
+        self._compiled: tuple | None = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the compiled sample function; it is rebuilt on first use."""
+        return {**self.__dict__, "_compiled": None}
 
     def step_int(self, input_ints: Mapping[str, int]) -> dict[str, int]:
-        """Output integers for one sample of input integers (input name → int); the registers advance."""
-        res = self.qdag.evaluate_int({k: [v] for k, v in input_ints.items()}, self.state)
-        self.state = res.state
-        return {name: int(res.values[i][0]) for name, i in self.qdag.dag.outputs.items()}
+        """Output integers for one sample of input integers (input name → int); the registers advance.
+
+        The whole graph runs as one compiled function of the sample (:meth:`QuantisedDag._compile`), the same
+        integer operations as :meth:`QuantisedDag.evaluate_int`.
+
+        :raises ValueError: a missing or unknown input, or an integer outside its input's format."""
+        qdag = self.qdag
+        qdag._check_names(input_ints)
+        if self._compiled is None:
+            nodes = [i for i, n in enumerate(qdag.dag.nodes) if n.op not in ("input", "const")]
+            sample, ext_ids, reg_ids, _ = qdag._compile(nodes)
+            position = {i: k for k, i in enumerate(nodes)}
+            nexts = qdag.dag.state_next
+            sources = [nexts[i] if qdag.dag.nodes[i].op == "state" else qdag.dag.nodes[i].args[0] for i in reg_ids]
+            self._compiled = (sample, ext_ids, reg_ids, [position.get(x, x) for x in sources],
+                              [x in position for x in sources],
+                              {name: position[i] for name, i in qdag.dag.outputs.items()})
+        sample, ext_ids, reg_ids, source_at, inside, outputs = self._compiled
+        ext = []
+        for j in ext_ids:
+            name, f = qdag.dag.nodes[j].param, qdag.formats[j]
+            v = int(input_ints[name])
+            if not f.min_int <= v <= f.max_int:
+                raise ValueError(f"input {name!r}: integers outside its format {f} [{f.min_int}, {f.max_int}]")
+            ext.append(v)
+        regs = [int(self.state[i]) if i in self.state else qdag.init_ints.get(i, 0) for i in reg_ids]
+        out, _ = sample(ext, regs)
+        given = dict(zip(ext_ids, ext, strict=True))
+        self.state = {i: out[at] if within else given.get(at, qdag.const_ints.get(at))
+                      for i, at, within in zip(reg_ids, source_at, inside, strict=True)}
+        return {name: out[at] for name, at in outputs.items()}
 
     def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
         """:meth:`step_int` on float samples: the inputs quantised to their formats (saturating), the output

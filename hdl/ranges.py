@@ -12,7 +12,8 @@ format per node:
   override of it applies) from the union of their logged ranges and the init, the other takes it;
 - ``sign`` is s2.0 (−1, 0, 1); ``select``, like ``clamp``, ``relu``, ``cast``, ``neg`` and ``output``, keeps no
   more fraction bits than its arguments have;
-- ``clamp`` and table ops (sin, cos, tanh) use their static bounds ([lo, hi], [−1, 1]), not the log;
+- ``clamp`` and table ops (:data:`~armbench.hdl.dag.TABLE_FUNCTIONS`) use their static bounds ([lo, hi],
+  :data:`~armbench.hdl.dag.TABLE_BOUNDS`), not the log;
 - ``overrides``: node label / input or output name / node id → a :class:`FixedFormat` or a width;
 - a format wider than ``max_width`` → ``ValueError`` naming the signal.
 """
@@ -24,7 +25,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from .dag import Dag, node_label
+from .dag import TABLE_BOUNDS, Dag, node_label
 from .fixed import FixedFormat, format_for_range
 
 RANGE_FLOOR = 2.0**-12  # a signal that never left 0 in the log is given this magnitude
@@ -151,8 +152,8 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
                 lo = max(node.param[0], arg.min_value)
                 hi = min(node.param[1], arg.max_value)
                 margin = 0
-            elif node.op in ("sin", "cos", "tanh"):
-                lo, hi, margin = -1.0, 1.0, 0
+            elif node.op in TABLE_BOUNDS:
+                (lo, hi), margin = TABLE_BOUNDS[node.op], 0
             elif node.op == "output":
                 arg_node = dag.nodes[node.args[0]]
                 if arg_node.op == "clamp":

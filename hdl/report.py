@@ -111,7 +111,10 @@ def policy_markdown_report(report: Mapping[str, Any], source: str) -> str:
     if "bit_exact" in report:
         be = report["bit_exact"]
         lines.append(f"- bit-exact vs the golden model: **{'pass' if be['passed'] else 'FAIL'}**, {be['vectors']} "
-                     f"vectors, {be['outputs_differing']} of {be['outputs_compared']} outputs differing.")
+                     f"vectors, {be['outputs_differing']} of {be['outputs_compared']} outputs differing, "
+                     f"{be.get('overflow_flags_differing', 0)} overflow flags and {be.get('counters_differing', 0)} "
+                     f"counter readings differing (the golden model's overflow on "
+                     f"{be.get('golden_overflow_samples', 0)} samples).")
     lines.append("- closed loop: not run for policies (the policy observes the env, not the plant-signal ports).")
     return "\n".join(lines) + "\n"
 

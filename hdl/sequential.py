@@ -21,7 +21,7 @@ Micro-operations
     shifting one of them (``l``); a product by a constant with at most two non-zero signed digits (2^p ± 2^q, a
     power of two) is ``x ± (x << (p−q))`` with the rest of the constant folded into ``s``, so it takes no
     multiplier (smc-cf's and pd's shift-add gains need none at all); every other product goes to the unit's
-    multiplier. A sin/cos/tanh node adds 2^(w−1) (the constant 1 shifted)
+    multiplier. A table node (sin, cos, tanh, a fuzzy membership) adds 2^(w−1) (the constant 1 shifted)
     to its argument and shifts it right by the golden model's table shift (no rounding): that is the address in the
     node's table; all tables are one ROM (block RAM), read only by unit 0.
 
@@ -90,6 +90,7 @@ import dataclasses
 import heapq
 import math
 import re
+import weakref
 from collections.abc import Callable, Mapping
 
 from .dag import node_label
@@ -441,20 +442,25 @@ def _list_schedule(ops: list[MicroOp], preds: list[list[tuple[int, int]]], units
     waiting = [len(p) for p in preds]
     earliest = [0] * n
     issue, unit = [-1] * n, [-1] * n
+    # ops whose predecessors have all issued: ``ready`` (by priority) once their operands arrive, ``pending`` (by
+    # arrival cycle) before; each cycle pops in priority order only what can issue then
     ready = [key[k] + (k,) for k in range(n) if waiting[k] == 0]
     heapq.heapify(ready)
+    pending: list[tuple[int, tuple]] = []
     done, cycle = 0, 0
     while done < n:
+        while pending and pending[0][0] <= cycle:
+            heapq.heappush(ready, heapq.heappop(pending)[1])
         used, tab_used, deferred = 0, False, []
         while ready and used < units:
             item = heapq.heappop(ready)
             k = item[-1]
-            blocked = (limit is not None and live + delta(ops[k]) > limit * units and delta(ops[k]) > 0
-                       and cycle - last_issue <= UNIT_LATENCY)
-            if earliest[k] > cycle or (ops[k].op == "TAB" and tab_used) or blocked:
+            d = delta(ops[k])
+            blocked = limit is not None and live + d > limit * units and d > 0 and cycle - last_issue <= UNIT_LATENCY
+            if (ops[k].op == "TAB" and tab_used) or blocked:
                 deferred.append(item)
                 continue
-            live += delta(ops[k])
+            live += d
             for v in {ops[k].a, ops[k].b} & produced:
                 reads[v] -= 1
             last_issue = cycle
@@ -465,7 +471,10 @@ def _list_schedule(ops: list[MicroOp], preds: list[list[tuple[int, int]]], units
                 earliest[c] = max(earliest[c], cycle + lat)
                 waiting[c] -= 1
                 if waiting[c] == 0:
-                    heapq.heappush(ready, key[c] + (c,))
+                    if earliest[c] <= cycle:
+                        heapq.heappush(ready, key[c] + (c,))
+                    else:
+                        heapq.heappush(pending, (earliest[c], key[c] + (c,)))
         for item in deferred:
             heapq.heappush(ready, item)
         cycle += 1
@@ -516,6 +525,19 @@ def _ram_blocks(sch: Schedule) -> int:
     return sum(-(-size // SLOT_LIMIT) for size in sch.bank_sizes)
 
 
+#: per golden model: its micro-ops, their dependencies and the list schedules made so far (choosing the units and
+#: building the design schedule one graph many times over)
+_PROGRAMS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _program(qdag: QuantisedDag) -> tuple[list[MicroOp], list[list[tuple[int, int]]], dict[tuple, tuple]]:
+    """(micro-ops, dependencies, list schedules by (units, priority, limit)) of ``qdag``, kept while it lives."""
+    if qdag not in _PROGRAMS:
+        ops, _ = lower(qdag)
+        _PROGRAMS[qdag] = (ops, _dependencies(ops), {})
+    return _PROGRAMS[qdag]
+
+
 def schedule(qdag: QuantisedDag, units: int = 1, max_cycles: int | None = None) -> Schedule:
     """The program of ``qdag`` on at most ``units`` ALUs (see the module docstring).
 
@@ -527,13 +549,14 @@ def schedule(qdag: QuantisedDag, units: int = 1, max_cycles: int | None = None) 
 
     :raises ValueError: ``units`` not an int ≥ 1; an op the datapath does not map."""
     _check_units(units)
-    ops, _ = lower(qdag)
-    preds = _dependencies(ops)
+    ops, preds, done = _program(qdag)
     candidates = []
     for k in range(1, units + 1):
         for priority in PRIORITIES:
             for limit in (None, SLOT_LIMIT):
-                issue, unit = _list_schedule(ops, preds, k, priority, limit)
+                if (k, priority, limit) not in done:
+                    done[k, priority, limit] = _list_schedule(ops, preds, k, priority, limit)
+                issue, unit = done[k, priority, limit]
                 used = max(unit, default=0) + 1
                 slots, sizes = _allocate(ops, issue, unit, used)
                 name = priority + ("" if limit is None else f", at most {limit} live values per bank")
@@ -573,7 +596,7 @@ def choose_units(qdag: QuantisedDag, latency_budget_us: float = 10.0, clock_mhz:
     if latency_budget_us is None:
         raise ValueError("latency_budget_us must be a finite number > 0, got None")
     budget = _budget_cycles(latency_budget_us, clock_mhz)
-    ops, _ = lower(qdag)
+    ops = _program(qdag)[0]
     units, previous = 1, None
     while True:
         lat = sequential_latency(qdag, units)
@@ -947,7 +970,7 @@ def generate_sequential_vhdl(qdag: QuantisedDag, entity: str | None = None, *, c
     if tables:
         depth = len(tables) << p.table_bits
         lines += [f"  type trom_t is array (0 to {depth - 1}) of signed({p.table_width - 1} downto 0);",
-                  "  constant TROM : trom_t := (  -- the sin/cos/tanh tables, 2^" + str(p.table_bits) + " words each"]
+                  "  constant TROM : trom_t := (  -- the tables, 2^" + str(p.table_bits) + " words each"]
         entries = [f"\"{bit_string(int(v), p.table_width)}\"" for t in tables
                    for v in (*t, *([0] * ((1 << p.table_bits) - len(t))))]
         lines += ["    " + ", ".join(entries[j:j + 8]) + ("," if j + 8 < len(entries) else "")

@@ -81,7 +81,7 @@ class TimingModel:
     carry_base: float = 0.9     # its entry and exit
     mul18: float = 4.65         # one MULT18X18D (operands ≤ 18 bits), combinational (yosys packs no registers)
     mul_wide: float = 9.0       # a multiplier split over several DSPs plus the adders of the partial products
-    table: float = 6.0          # a sin/cos/tanh ROM: yosys maps large ones to block RAM (5.6 ns clock-to-out)
+    table: float = 6.0          # a table ROM: yosys maps large ones to block RAM (5.6 ns clock-to-out)
     saturate: float = 2.8       # sign-extension check of the top bits (LUT tree) and the 18-bit output mux
     mux: float = 2.6            # a clamp's compare LUT and select LUT, with their routing
     operand_mux: float = 3.6    # the operand select of a shared multiplier (reuse > 1): LUT, PFUMX, L6MUX levels
@@ -769,7 +769,7 @@ def _sign_expression(p: _Pipeline, i: int) -> _Realign:
 
 
 def _table_expression(p: _Pipeline, i: int) -> str:
-    """sin/cos/tanh: the ROM read at the argument's top bits, offset by its minimum (the sign bit inverted)."""
+    """A table op: the ROM read at the argument's top bits, offset by its minimum (the sign bit inverted)."""
     j = p.dag.nodes[i].args[0]
     a, width, low = p.ref(j, i), p.qdag.formats[j].width, p.qdag.table_shift[i]
     top = width - 1

@@ -8,11 +8,11 @@ import math
 
 import numpy as np
 import pytest
-from armbench.baselines import make_controller
 from armbench.envs.dynamics import load_model
 from armbench.hdl.dag import Dag
 from armbench.hdl.frontends import dob_ismc, smc_full
 from armbench.hdl.sim.runner import ghdl_available
+from replay_helpers import replay
 
 needs_ghdl = pytest.mark.skipif(not ghdl_available(), reason="ghdl is not on PATH (sudo apt-get install ghdl)")
 ROBOTS = ("puma560", "prob")
@@ -103,34 +103,8 @@ def test_ldl_solve_equals_numpy(model_name):
 @functools.cache
 def _closed_loop(robot: str, scenario: str, seconds: float, gains: tuple = (), model_name: str = "paper"
                  ) -> tuple[dict, np.ndarray]:
-    """(input log, the Python controller's torques clipped at the limits (T, 6)) of "dob-ismc" on ``model_name``
-    controlling ``robot`` in ``scenario``; the controller is replayed on the log from a reset, called at
-    t = k·1 ms."""
-    from armbench.hdl.sim.plant import JOINT_SIGNALS, run_loop
-
-    model = smc_full.nominal_model(robot, model_name)
-    lim = model.limits.torque
-    ctrl = make_controller("dob-ismc", model, **dict(gains))
-
-    def torque(k: int, x: dict) -> np.ndarray:
-        v = {s: np.array([x[f"{s}{i + 1}"] for i in range(6)]) for s in JOINT_SIGNALS}
-        return np.clip(ctrl.compute(k * 1e-3, v["q"], v["qd"], (v["q_d"], v["qd_d"], v["qdd_d"])), -lim, lim)
-
-    calls = []
-
-    def step(x: dict) -> dict:
-        tau = torque(len(calls), x)
-        calls.append(None)
-        return {f"tau{i + 1}": tau[i] for i in range(6)}
-
-    ctrl.reset()
-    names = [f"{s}{i + 1}" for s in JOINT_SIGNALS for i in range(6)]
-    # the plant the controller's model describes: the observer then sees the disturbance, not a model mismatch
-    source = "seed" if model_name == "paper" else "urdf"
-    _, log = run_loop(step, names, robot=robot, scenario=scenario, seconds=seconds, joints=6, model_source=source)
-    log = {k: np.asarray(v) for k, v in log.items()}
-    ctrl.reset()
-    want = np.array([torque(k, {name: v[k] for name, v in log.items()}) for k in range(len(log["q1"]))])
+    """(input log, the Python controller's torques clipped at the limits (T, 6)) of "dob-ismc" (replay_helpers)."""
+    log, want, _ = replay("dob-ismc", robot, scenario, seconds, gains, model_name)
     return log, want
 
 

@@ -206,3 +206,19 @@ def test_ghdl_mlp_is_bit_exact(tmp_path, monkeypatch, algo, net_arch, reuse, n_r
     assert bad.size == 0, f"{bad.size} of {len(vectors)} vectors differ, first {vectors[bad[:3]]}: " \
                           f"GHDL {got[bad[:3]]} vs golden {want[bad[:3]]}"
     assert len(vectors) >= n_random + 200
+
+
+@pytest.mark.skipif(not ghdl_available(), reason=GHDL_MISSING)
+def test_export_policy_checks_outputs_flags_and_counters(tmp_path):
+    """``export-hdl --controller policy:RUN`` end to end without synthesis: its GHDL check compares the outputs,
+    the overflow flags and both counters with the golden model, and the reports say so (the flag logic itself, with
+    saturating vectors and broken copies, is tested in test_hdl_mlp_handshake)."""
+    from armbench.hdl.export import ExportConfig, export
+
+    run, _, _ = _save_run(tmp_path, "TD3", net_arch=(6, 6), n_obs=4, n_act=2)
+    report = export(ExportConfig(controller=f"policy:{run}", out=str(tmp_path / "hdl"), reuse=8, vectors=64,
+                                 synth=False), progress=lambda _: None)
+    be = report["bit_exact"]
+    assert be["passed"] and be["outputs_differing"] == 0 and be["outputs_compared"] >= 64 * 2
+    assert be["overflow_flags_differing"] == 0 and be["counters_differing"] == 0
+    assert "overflow flags" in (tmp_path / "hdl" / "report.md").read_text()

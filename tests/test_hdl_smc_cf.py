@@ -245,9 +245,9 @@ def test_bad_input_names_the_cause(tmp_path):
         build_dag(gains={"switching": "sign"})
     with pytest.raises(ValueError, match="unknown controller"):
         build_controller(ExportConfig(controller="lqr"))
-    (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": "fuzzy-hybrid", "kind": "classical",
+    (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": "mpc", "kind": "classical",
                                                                 "gains": {}, "run": None}}))
-    with pytest.raises(ValueError, match="fuzzy-hybrid"):
+    with pytest.raises(ValueError, match="'mpc'"):
         build_controller(ExportConfig(controller=f"best:{tmp_path}"))
     (tmp_path / "best.json").write_text(json.dumps({"puma560": {"controller": "smc-cf", "kind": "classical",
                                                                 "gains": {}, "run": None}}))
