@@ -12,6 +12,10 @@ format per node:
   override of it applies) from the union of their logged ranges and the init, the other takes it;
 - ``sign`` is s2.0 (−1, 0, 1); ``select``, like ``clamp``, ``relu``, ``cast``, ``neg`` and ``output``, keeps no
   more fraction bits than its arguments have;
+- an ``add``, ``sub`` or ``mul`` whose logged values stay below its operands' rounding (a difference of nearly
+  equal terms, a product of a near-zero signal) holds :data:`NOISE_LSBS` times that rounding
+  (:func:`rounding_noise`): in fixed point it carries that much, and a format fitted to the float values alone
+  would saturate on it;
 - ``clamp`` and table ops (:data:`~armbench.hdl.dag.TABLE_FUNCTIONS`) use their static bounds ([lo, hi],
   :data:`~armbench.hdl.dag.TABLE_BOUNDS`), not the log;
 - ``overrides``: node label / input or output name / node id → a :class:`FixedFormat` or a width;
@@ -29,6 +33,8 @@ from .dag import TABLE_BOUNDS, Dag, node_label
 from .fixed import FixedFormat, format_for_range
 
 RANGE_FLOOR = 2.0**-12  # a signal that never left 0 in the log is given this magnitude
+#: an add, sub or mul gets at least this many LSBs of its operands' rounding (module docstring)
+NOISE_LSBS = 4
 
 
 def node_ranges(dag: Dag, inputs: Mapping[str, object]) -> dict[int, tuple[float, float]]:
@@ -67,6 +73,21 @@ def width_format(lo: float, hi: float, width: int, margin_bits: int) -> FixedFor
     while format_for_range(lo, hi, frac + 1, margin_bits).width <= width:
         frac += 1
     return FixedFormat(width, frac)
+
+
+def rounding_noise(dag: Dag, i: int, formats: Mapping[int, FixedFormat],
+                   ranges: Mapping[int, tuple[float, float]]) -> float:
+    """The magnitude an add, sub or mul node ``i`` takes from its operands' rounding alone, :data:`NOISE_LSBS` ×
+    (the larger operand LSB for add/sub; |a|·lsb_b + |b|·lsb_a for a product, |·| the logged peak); 0 otherwise."""
+    node = dag.nodes[i]
+    if node.op not in ("add", "sub", "mul"):
+        return 0.0
+    fa, fb = (formats[j] for j in node.args)
+    if node.op != "mul":
+        return NOISE_LSBS * max(fa.lsb, fb.lsb)
+    peak_a, peak_b = (max(abs(v) for v in ranges.get(j, (f.min_value, f.max_value)))
+                      for j, f in zip(node.args, (fa, fb), strict=True))
+    return NOISE_LSBS * (peak_a * fb.lsb + peak_b * fa.lsb)
 
 
 def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width: int = 18,
@@ -147,6 +168,9 @@ def assign_formats(dag: Dag, ranges: Mapping[int, tuple[float, float]], *, width
                 raise ValueError(f"no range for signal {label!r}")
             lo, hi = ranges[i]
             margin = margin_bits
+            noise = rounding_noise(dag, i, formats, ranges) if frac is None else 0.0
+            if max(abs(lo), abs(hi)) < noise:
+                lo, hi = min(lo, -noise), max(hi, noise)
             if node.op == "clamp":
                 arg = formats[node.args[0]]
                 lo = max(node.param[0], arg.min_value)
@@ -244,4 +268,5 @@ def log_closed_loop(dag: Dag, robot: str = "puma560", scenario: str = "nominal",
     return {k: np.asarray(v) for k, v in log.items()}
 
 
-__all__ = ["RANGE_FLOOR", "assign_formats", "const_format", "log_closed_loop", "node_ranges", "width_format"]
+__all__ = ["NOISE_LSBS", "RANGE_FLOOR", "assign_formats", "const_format", "log_closed_loop", "node_ranges",
+           "rounding_noise", "width_format"]

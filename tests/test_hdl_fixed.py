@@ -140,3 +140,31 @@ def test_width_format_of_a_signal_that_never_left_zero():
     f = width_format(0.0, 0.0, 18, 1)
     assert f.width == 18 and f.max_value >= RANGE_FLOOR and f.max_value < 8 * RANGE_FLOOR
     assert width_format(-RANGE_FLOOR, RANGE_FLOOR, 18, 1) == f
+
+
+def test_a_difference_of_nearly_equal_terms_holds_its_operands_rounding():
+    """3.1·x − (1.3·x + 1.8·x): the float difference is round-off (~1e-15 of the terms), far below their 18-bit
+    rounding, which differs between the two sides. Its format holds NOISE_LSBS of the operands' LSBs (rounding_noise), so the golden model does not
+    saturate there, and the difference stays within those LSBs of the float one; a format fitted to the float values
+    alone saturates on a third of the samples."""
+    from armbench.hdl.dag import Dag
+    from armbench.hdl.golden import QuantisedDag
+    from armbench.hdl.ranges import NOISE_LSBS, assign_formats, node_ranges
+
+    dag = Dag("cancel")
+    x = dag.input("x")
+    p, q = dag.mul(x, dag.const(3.1)), dag.add(dag.mul(x, dag.const(1.3)), dag.mul(x, dag.const(1.8)))
+    d = dag.sub(p, q)
+    dag.output("d", d)
+    xs = {"x": np.random.default_rng(0).uniform(-40.0, 40.0, 500)}
+    ranges = node_ranges(dag, xs)
+    assert max(abs(v) for v in ranges[d]) < 1e-9
+    formats = assign_formats(dag, ranges, width=18, input_width=18)
+    lsb = max(formats[p].lsb, formats[q].lsb)
+    assert formats[d].max_value >= 2 * lsb and NOISE_LSBS >= 2
+    out, res = QuantisedDag(dag, formats).evaluate(xs)
+    assert res.overflows[d] == 0 and 0 < np.max(np.abs(out["d"])) <= NOISE_LSBS * lsb
+    narrow = dict(formats)
+    narrow[d] = FixedFormat(18, 17 - int(np.floor(np.log2(max(abs(v) for v in ranges[d])))) - 2)
+    narrow[dag.outputs["d"]] = narrow[d]
+    assert QuantisedDag(dag, narrow).evaluate(xs)[1].overflows[d] > 100
