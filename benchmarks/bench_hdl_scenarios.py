@@ -4,7 +4,7 @@ of the range run (``ExportConfig.state_samples``).
 
     .venv/bin/python benchmarks/bench_hdl_scenarios.py [--robot puma560] [--controller dob-ismc] [--model plant]
         [--range-scenario nominal] [--scenarios nominal,time-varying,constant] [--state-samples 0,2000]
-        [--seconds 2] [--plant pybullet]
+        [--seconds 2] [--plant pybullet] [--width W]
 
 Target (the export's closed-loop check): the golden model's RMS tracking error within 5 % of the float law's, in
 nominal and in a disturbed scenario the range run did not see. Prints one row per (state samples, scenario).
@@ -36,13 +36,14 @@ def main() -> None:
     ap.add_argument("--state-samples", default="0,2000", help="random states added to the range run, per row")
     ap.add_argument("--seconds", type=float, default=2.0, help="closed-loop length, s (default 2)")
     ap.add_argument("--plant", default="pybullet", choices=["pybullet", "analytic"])
+    ap.add_argument("--width", type=int, default=None, help="internal signal bits (default: the export's)")
     args = ap.parse_args()
     print("| state samples | scenario | float RMS (rad) | golden RMS (rad) | golden / float − 1 | within 5 % |")
     print("|---|---|---|---|---|---|")
     for samples in (int(s) for s in args.state_samples.split(",")):
         cfg = ExportConfig(robot=args.robot, controller=args.controller, model=args.model,
                            scenario=args.range_scenario, plant=args.plant, state_samples=samples,
-                           simulate=False, synth=False)
+                           width=args.width, simulate=False, synth=False)
         dag, overrides, _ = build_controller(cfg)
         t0 = time.perf_counter()
         qdag, _, _ = quantise(dag, cfg, overrides)

@@ -55,7 +55,8 @@ def register(sub: Any) -> None:
                         "sequential, 150 for pipeline and carry-save)")
     width = int_at_least(MIN_WIDTH, f"a number of bits >= {MIN_WIDTH}")
     p.add_argument("--input-width", type=width, default=26, help="bits of every input port (default 26)")
-    p.add_argument("--width", type=width, default=18, help="bits of internal signals (default 18)")
+    p.add_argument("--width", type=width, default=None,
+                   help="bits of internal signals (default 18; fuzzy-hybrid 20)")
     p.add_argument("--output-width", type=width, default=18, help="bits of every output port (default 18)")
     p.add_argument("--max-width", type=width, default=48, help="widest signal allowed (default 48)")
     p.add_argument("--rounding", default=None, choices=["nearest", "truncate"],

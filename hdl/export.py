@@ -38,6 +38,9 @@ CONTROLLERS = ("smc-cf", "smc-full", "pd", "pid", "ctc-pd", "ctc-pid", "smc", "d
                "best:STUDY_DIR")
 ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
 PLANTS = ("pybullet", "analytic")
+#: bits of the internal signals when ExportConfig.width is None (:func:`width_of`): one MULT18X18D per product
+DEFAULT_WIDTH = 18
+FUZZY_HYBRID_WIDTH = 20
 #: random states added to the range run of a law on the plant model by default (ExportConfig.state_samples)
 STATE_SAMPLES = 2000
 #: the target clock of each architecture when ``ExportConfig.clock_mhz`` is None, MHz: the sequential designs
@@ -66,7 +69,8 @@ class ExportConfig:
     joints: int = 6
     scenario: str = "nominal"
     input_width: int = 26
-    width: int = 18
+    #: bits of the internal signals; None = the controller's default (:func:`width_of`: 18, fuzzy-hybrid 20)
+    width: int | None = None
     output_width: int = 18
     margin_bits: int = 1
     max_width: int = 48
@@ -127,7 +131,9 @@ class ExportConfig:
              f"one of {', '.join(CONTROLLERS)}"),
             ("joints", is_integer(self.joints) and 1 <= self.joints <= n_dof, f"an integer from 1 to {n_dof}"),
             *((name, is_integer(getattr(self, name)) and getattr(self, name) >= 2, "a number of bits >= 2")
-              for name in ("input_width", "width", "output_width", "max_width")),
+              for name in ("input_width", "output_width", "max_width")),
+            ("width", self.width is None or (is_integer(self.width) and self.width >= 2),
+             "None (the controller's default) or a number of bits >= 2"),
             ("margin_bits", is_integer(self.margin_bits) and self.margin_bits >= 0, "an integer >= 0"),
             ("rounding", self.rounding is None or self.rounding in ROUNDINGS, f"None or one of {ROUNDINGS}"),
             ("gain_digits", self.gain_digits is None or (is_integer(self.gain_digits) and self.gain_digits >= 1),
@@ -206,14 +212,15 @@ def build_controller(cfg: ExportConfig) -> tuple[Dag, dict[str, int], dict[str, 
         from .frontends import dob_ismc
 
         dag = dob_ismc.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
-        overrides = dob_ismc.format_overrides(dag, cfg.robot, gains, width=cfg.width, margin_bits=cfg.margin_bits,
+        overrides = dob_ismc.format_overrides(dag, cfg.robot, gains, width=width_of(cfg, dag),
+                                              margin_bits=cfg.margin_bits,
                                               model=model)
         return dag, overrides, dob_ismc.header_parameters(cfg.robot, cfg.joints, model=model)
     if spec == "fuzzy-hybrid":
         from .frontends import fuzzy_hybrid
 
         dag = fuzzy_hybrid.build_dag(cfg.robot, gains, joints=cfg.joints, model=model)
-        overrides = fuzzy_hybrid.format_overrides(dag, gains, cfg.robot, model, width=cfg.width,
+        overrides = fuzzy_hybrid.format_overrides(dag, gains, cfg.robot, model, width=width_of(cfg, dag),
                                                   margin_bits=cfg.margin_bits)
         return dag, overrides, fuzzy_hybrid.header_parameters(cfg.robot, cfg.joints, model, gains)
     if spec in ("ctc-pd", "smc-full"):
@@ -332,6 +339,15 @@ def generate(qdag: QuantisedDag, cfg: ExportConfig, parameters: Mapping[str, Any
     return generate_vhdl(qdag, qdag.dag.name, clock_mhz=clock, reuse=cfg.reuse, parameters=parameters)
 
 
+def width_of(cfg: ExportConfig, dag: Dag) -> int:
+    """The internal signal width of ``cfg``'s design of ``dag``: ``cfg.width``, or when None :data:`DEFAULT_WIDTH`
+    (one MULT18X18D per product), 20 bits for fuzzy-hybrid (at 18 its plant-model torques and sliding variable put
+    the PUMA's nominal closed loop 6 % over the float law's; 3.6 % at 20; docs/hdl.md)."""
+    if cfg.width is not None:
+        return int(cfg.width)
+    return FUZZY_HYBRID_WIDTH if dag.name.startswith("fuzzy_hybrid") else DEFAULT_WIDTH
+
+
 def rounding_of(cfg: ExportConfig, dag: Dag | None = None) -> str:
     """The rounding of ``cfg``'s design of ``dag``: ``cfg.rounding``, or the default when None ("truncate" for the
     shift-add forms of smc-cf and pd, where dropping bits is a wire; "nearest" for everything else)."""
@@ -412,7 +428,7 @@ def quantise(dag: Dag, cfg: ExportConfig, overrides: Mapping[str, int] | None = 
         log = {k: np.concatenate([v, np.asarray(states[k], dtype=np.float64)]) for k, v in log.items()}
     ranges = node_ranges(dag, log)
     max_width = CARRY_SAVE_GOLDEN_MAX_WIDTH if _explicit_architecture(cfg) == "carry-save" else cfg.max_width
-    formats = assign_formats(dag, ranges, width=cfg.width, input_width=cfg.input_width,
+    formats = assign_formats(dag, ranges, width=width_of(cfg, dag), input_width=cfg.input_width,
                              output_width=cfg.output_width, margin_bits=cfg.margin_bits, max_width=max_width,
                              exact_products=cfg.exact_products,
                              overrides={**dict(overrides or {}), **dict(cfg.overrides)})
@@ -555,7 +571,7 @@ def export(cfg: ExportConfig, progress: Callable[[str], None] = print) -> dict[s
     clock = clock_of(cfg, arch)
     progress(f"[4/6] VHDL, {arch} architecture{' (auto)' if cfg.architecture == 'auto' else ''}, for {clock:g} MHz")
     params = {**params, "scenario": cfg.scenario, "plant": cfg.plant, "input_width": cfg.input_width,
-              "width": cfg.width, "output_width": cfg.output_width, "margin_bits": cfg.margin_bits,
+              "width": width_of(cfg, dag), "output_width": cfg.output_width, "margin_bits": cfg.margin_bits,
               "rounding": qdag.rounding}
     resolved = dataclasses.replace(cfg, architecture=arch, clock_mhz=clock)  # auto decided once
     design = generate(qdag, resolved, params)

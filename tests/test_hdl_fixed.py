@@ -144,9 +144,9 @@ def test_width_format_of_a_signal_that_never_left_zero():
 
 def test_a_difference_of_nearly_equal_terms_holds_its_operands_rounding():
     """3.1·x − (1.3·x + 1.8·x): the float difference is round-off (~1e-15 of the terms), far below their 18-bit
-    rounding, which differs between the two sides. Its format holds NOISE_LSBS of the operands' LSBs (rounding_noise), so the golden model does not
-    saturate there, and the difference stays within those LSBs of the float one; a format fitted to the float values
-    alone saturates on a third of the samples."""
+    rounding, which differs between the two sides. Its format holds NOISE_LSBS of the operands' LSBs
+    (rounding_noise), so the golden model does not saturate there, and the difference stays within those LSBs of
+    the float one; a format fitted to the float values alone saturates on a third of the samples."""
     from armbench.hdl.dag import Dag
     from armbench.hdl.golden import QuantisedDag
     from armbench.hdl.ranges import NOISE_LSBS, assign_formats, node_ranges

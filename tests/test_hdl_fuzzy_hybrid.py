@@ -98,10 +98,21 @@ def test_export_registers_fuzzy_hybrid(tmp_path):
     the compensation's formats from θ_max) and best:STUDY_DIR with the study's gains."""
     import json
 
-    from armbench.hdl.export import CONTROLLERS, ExportConfig, build_controller
+    from armbench.hdl.export import (
+        CONTROLLERS,
+        DEFAULT_WIDTH,
+        FUZZY_HYBRID_WIDTH,
+        ExportConfig,
+        build_controller,
+        width_of,
+    )
 
     assert "fuzzy-hybrid" in CONTROLLERS
     dag, overrides, params = build_controller(ExportConfig(controller="fuzzy-hybrid", model="paper"))
+    assert width_of(ExportConfig(), dag) == FUZZY_HYBRID_WIDTH > DEFAULT_WIDTH  # its default width
+    assert width_of(ExportConfig(width=18), dag) == 18
+    other, _, _ = build_controller(ExportConfig(controller="ctc-pd", model="paper"))
+    assert width_of(ExportConfig(), other) == DEFAULT_WIDTH
     assert params["controller"].startswith("fuzzy-hybrid") and dag.name == "fuzzy_hybrid_puma560"
     bound = make_controller("fuzzy-hybrid", smc_full.nominal_model("puma560", "paper")).theta_max
     arguments = {overrides[name] for name in dag.labels.values() if name.startswith(("uq", "ux"))}

@@ -120,14 +120,15 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
         for k, (xk, xs) in enumerate(inputs, start=1):
             mu_x = _memberships(dag, xk, float(xs), f"ux{j}_{k}")
             gamma = float(ctrl.gamma[k - 1, i])
-            gain = dag.set_label(dag.select(first, scale(dag, s, gamma * ts), zero), f"gs{j}_{k}")
+            gain = dag.set_label(dag.select(first, dag.set_label(scale(dag, s, gamma * ts), f"gsm{j}_{k}"), zero),
+                                 f"gs{j}_{k}")
             terms = []
             for a, la in enumerate(LABELS):
                 for b, lb in enumerate(LABELS):
                     name = f"{j}_{k}{la}{lb}"
                     eps = dag.set_label(dag.mul(mu_q[a], mu_x[b]), f"eps{name}")
                     theta = dag.set_label(dag.state(0.0), f"th{name}")
-                    step = dag.add(theta, dag.mul(gain, eps))
+                    step = dag.add(theta, dag.set_label(dag.mul(gain, eps), f"stp{name}"))
                     if leak > 0:
                         step = dag.sub(step, scale(dag, dag.set_label(dag.cast(theta), f"thl{name}"),
                                                    gamma * leak * ts))
