@@ -212,6 +212,15 @@ class Dag:
         """State node id → the node it loads at the end of each sample (its next value), in build order."""
         return dict(self._next)
 
+    def loads(self, register: int) -> int:
+        """The node a register loads at the end of each sample: a state's next value, a delay's argument."""
+        node = self.nodes[register]
+        if node.op == "state":
+            return self._next[register]
+        if node.op == "delay":
+            return node.args[0]
+        raise ValueError(f"loads: node {node_label(self, register)} is a {node.op}, not a state or delay")
+
     def check_states(self) -> None:
         """``ValueError`` naming every state whose next value was never set (:meth:`set_next`)."""
         unset = [node_label(self, i) for i, n in enumerate(self.nodes) if n.op == "state" and i not in self._next]
@@ -285,7 +294,7 @@ class Dag:
                 for i in core:
                     node = self.nodes[i]
                     if node.op in ("state", "delay"):  # the previous sample of the next value / argument
-                        x = self._next[i] if node.op == "state" else node.args[0]
+                        x = self.loads(i)
                         first = node.param if node.op == "state" else 0.0
                         prev = first if k == 0 else (samples[x][k - 1] if x in samples else values[x][k - 1])
                         v = np.array([prev])

@@ -40,7 +40,6 @@ ARCHITECTURES = ("auto", "sequential", "carry-save", "pipeline")
 PLANTS = ("pybullet", "analytic")
 #: bits of the internal signals when ExportConfig.width is None (:func:`width_of`): one MULT18X18D per product
 DEFAULT_WIDTH = 18
-FUZZY_HYBRID_WIDTH = 20
 #: random states added to the range run of a law on the plant model by default (ExportConfig.state_samples)
 STATE_SAMPLES = 2000
 #: the target clock of each architecture when ``ExportConfig.clock_mhz`` is None, MHz: the sequential designs
@@ -341,11 +340,13 @@ def generate(qdag: QuantisedDag, cfg: ExportConfig, parameters: Mapping[str, Any
 
 def width_of(cfg: ExportConfig, dag: Dag) -> int:
     """The internal signal width of ``cfg``'s design of ``dag``: ``cfg.width``, or when None :data:`DEFAULT_WIDTH`
-    (one MULT18X18D per product), 20 bits for fuzzy-hybrid (at 18 its plant-model torques and sliding variable put
-    the PUMA's nominal closed loop 6 % over the float law's; 3.6 % at 20; docs/hdl.md)."""
+    (one MULT18X18D per product), except for fuzzy-hybrid: its front end's
+    :data:`~armbench.hdl.frontends.fuzzy_hybrid.SIGNAL_WIDTH`."""
+    from .frontends import fuzzy_hybrid
+
     if cfg.width is not None:
         return int(cfg.width)
-    return FUZZY_HYBRID_WIDTH if dag.name.startswith("fuzzy_hybrid") else DEFAULT_WIDTH
+    return fuzzy_hybrid.SIGNAL_WIDTH if fuzzy_hybrid.is_fuzzy_hybrid(dag) else DEFAULT_WIDTH
 
 
 def rounding_of(cfg: ExportConfig, dag: Dag | None = None) -> str:

@@ -259,7 +259,7 @@ class QuantisedDag:
             ext_columns = [values[j].tolist() for j in ext_ids]
             # a register's first value, then each sample's from the previous one's source: inside the core from the
             # previous call's results, outside it from the source's column one sample back
-            sources = [nexts[i] if self.dag.nodes[i].op == "state" else self.dag.nodes[i].args[0] for i in reg_ids]
+            sources = [self.dag.loads(i) for i in reg_ids]
             inner = [position.get(x) for x in sources]
             outer = [values[x].tolist() if at is None else None for x, at in zip(sources, inner, strict=True)]
             regs = [first(i) for i in reg_ids]
@@ -287,10 +287,8 @@ class QuantisedDag:
                 values[i], saturated[i] = self._node_int(i, values, arrays, length, bits, first(i))
         new_state: dict[int, int] = {}
         for i, node in enumerate(self.dag.nodes):
-            if node.op == "delay":
-                new_state[i] = int(values[node.args[0]][-1])
-            elif node.op == "state":
-                new_state[i] = int(values[nexts[i]][-1])
+            if node.op in ("delay", "state"):
+                new_state[i] = int(values[self.dag.loads(i)][-1])
         per_sample = np.zeros(length, dtype=bool)
         for i in self.dag.live_nodes():
             per_sample |= saturated[i]
@@ -313,12 +311,14 @@ class QuantisedDag:
         :meth:`_node_int` on one sample, without numpy's per-call cost (the feedback core runs sample by sample).
 
         :returns: (``sample(ext, regs) -> (values of nodes, saturated flags)``, the ids whose values ``ext`` holds
-            (arguments from outside ``nodes``, constants excepted), the register (delay, state) ids among ``nodes``
-            whose values ``regs`` holds, the ids whose flags come back, in that order).
+            (the inputs among ``nodes`` and the arguments from outside them, constants excepted), the register
+            (delay, state) ids among ``nodes`` whose values ``regs`` holds, the ids whose flags come back, in that
+            order).
         """
         inside = set(nodes)
         ext_ids = sorted({j for i in nodes for j in self.dag.nodes[i].args
-                          if j not in inside and self.dag.nodes[j].op != "const"})
+                          if j not in inside and self.dag.nodes[j].op != "const"}
+                         | {i for i in nodes if self.dag.nodes[i].op == "input"})
         names = {j: f"e[{k}]" for k, j in enumerate(ext_ids)}
         reg_ids = [i for i in nodes if self.dag.nodes[i].op in ("delay", "state")]
         namespace: dict[str, Any] = {}
@@ -328,6 +328,10 @@ class QuantisedDag:
             node, f = self.dag.nodes[i], self.formats[i]
             a = [names.get(j) or str(self.const_ints[j]) for j in node.args]
             fa = [self.formats[j] for j in node.args]
+            if node.op in ("input", "const"):
+                lines.append(f"    v{i} = {names[i] if node.op == 'input' else self.const_ints[i]}")
+                names[i] = f"v{i}"
+                continue
             names[i] = f"v{i}"
             if node.op in ("delay", "state"):
                 lines.append(f"    v{i} = r[{reg_ids.index(i)}]")
@@ -453,16 +457,11 @@ class GoldenStepper:
         :raises ValueError: a missing or unknown input, or an integer outside its input's format."""
         qdag = self.qdag
         qdag._check_names(input_ints)
-        if self._compiled is None:
-            nodes = [i for i, n in enumerate(qdag.dag.nodes) if n.op not in ("input", "const")]
-            sample, ext_ids, reg_ids, _ = qdag._compile(nodes)
-            position = {i: k for k, i in enumerate(nodes)}
-            nexts = qdag.dag.state_next
-            sources = [nexts[i] if qdag.dag.nodes[i].op == "state" else qdag.dag.nodes[i].args[0] for i in reg_ids]
-            self._compiled = (sample, ext_ids, reg_ids, [position.get(x, x) for x in sources],
-                              [x in position for x in sources],
-                              {name: position[i] for name, i in qdag.dag.outputs.items()})
-        sample, ext_ids, reg_ids, source_at, inside, outputs = self._compiled
+        if self._compiled is None:  # every node, so the values come back indexed by node id
+            sample, ext_ids, reg_ids, _ = qdag._compile(list(range(len(qdag.dag.nodes))))
+            sources = [qdag.dag.loads(i) for i in reg_ids]
+            self._compiled = (sample, ext_ids, reg_ids, sources)
+        sample, ext_ids, reg_ids, sources = self._compiled
         ext = []
         for j in ext_ids:
             name, f = qdag.dag.nodes[j].param, qdag.formats[j]
@@ -472,10 +471,8 @@ class GoldenStepper:
             ext.append(v)
         regs = [int(self.state[i]) if i in self.state else qdag.init_ints.get(i, 0) for i in reg_ids]
         out, _ = sample(ext, regs)
-        given = dict(zip(ext_ids, ext, strict=True))
-        self.state = {i: out[at] if within else given.get(at, qdag.const_ints.get(at))
-                      for i, at, within in zip(reg_ids, source_at, inside, strict=True)}
-        return {name: out[at] for name, at in outputs.items()}
+        self.state = {i: out[x] for i, x in zip(reg_ids, sources, strict=True)}
+        return {name: out[i] for name, i in qdag.dag.outputs.items()}
 
     def step(self, inputs: Mapping[str, float]) -> dict[str, float]:
         """:meth:`step_int` on float samples: the inputs quantised to their formats (saturating), the output
@@ -517,7 +514,6 @@ def split_delays(dag: Dag) -> tuple[Dag, dict[int, str], dict[int, str]]:
     out = Dag(dag.name + "_split")
     ids: dict[int, int] = {}
     state_in, state_out = {}, {}
-    nexts = dag.state_next
     for i, node in enumerate(dag.nodes):
         if node.op in ("delay", "state"):
             state_in[i] = f"__{node.op}{i}"
@@ -533,7 +529,7 @@ def split_delays(dag: Dag) -> tuple[Dag, dict[int, str], dict[int, str]]:
     for i, node in enumerate(dag.nodes):
         if node.op in ("delay", "state"):
             state_out[i] = f"__{node.op}{i}_next"
-            out.output(state_out[i], ids[node.args[0] if node.op == "delay" else nexts[i]])
+            out.output(state_out[i], ids[dag.loads(i)])
     return out, state_in, state_out
 
 

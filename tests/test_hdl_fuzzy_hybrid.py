@@ -101,7 +101,6 @@ def test_export_registers_fuzzy_hybrid(tmp_path):
     from armbench.hdl.export import (
         CONTROLLERS,
         DEFAULT_WIDTH,
-        FUZZY_HYBRID_WIDTH,
         ExportConfig,
         build_controller,
         width_of,
@@ -109,7 +108,7 @@ def test_export_registers_fuzzy_hybrid(tmp_path):
 
     assert "fuzzy-hybrid" in CONTROLLERS
     dag, overrides, params = build_controller(ExportConfig(controller="fuzzy-hybrid", model="paper"))
-    assert width_of(ExportConfig(), dag) == FUZZY_HYBRID_WIDTH > DEFAULT_WIDTH  # its default width
+    assert width_of(ExportConfig(), dag) == fuzzy_hybrid.SIGNAL_WIDTH > DEFAULT_WIDTH  # its default width
     assert width_of(ExportConfig(width=18), dag) == 18
     other, _, _ = build_controller(ExportConfig(controller="ctc-pd", model="paper"))
     assert width_of(ExportConfig(), other) == DEFAULT_WIDTH

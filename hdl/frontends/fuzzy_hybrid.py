@@ -53,6 +53,12 @@ from .smc_cf import SAMPLE_TIME
 
 #: bits of each adaptive weight register (state and next value), the default of :func:`format_overrides`
 WEIGHT_WIDTH = 32
+#: bits of the other internal signals when the export is not told (``armbench.hdl.export.width_of``): at 18 the
+#: plant model's torques and the sliding variable's LSB put the PUMA's nominal closed loop 6.1 % over the float
+#: law's, at 20 it is 3.6 % (docs/hdl.md)
+SIGNAL_WIDTH = 20
+#: the start of every graph name this front end builds
+NAME_PREFIX = "fuzzy_hybrid_"
 #: the membership inputs are saturated at this many set spacings (the baseline's ±2a)
 INPUT_BOUND = 2.0
 #: the table op of each set, in the order of :data:`armbench.baselines.fuzzy_hybrid.LABELS`
@@ -89,7 +95,7 @@ def build_dag(robot: str = "puma560", gains: Mapping[str, Any] | None = None, jo
                          "accepted: 'measured' (Ĉ(q, q̇) q̇, the default)")
     switching = ctrl.switch.kind
     limit = np.asarray(robot_model.limits.torque, dtype=np.float64)
-    dag = Dag(f"fuzzy_hybrid_{robot}" + smc_full.model_suffix(model) + ("" if switching == "sign" else f"_{switching}"))
+    dag = Dag(f"{NAME_PREFIX}{robot}" + smc_full.model_suffix(model) + ("" if switching == "sign" else f"_{switching}"))
     x = smc_full._declare_inputs(dag, n)
     scale = smc_full._scale
     ts = float(ts)
@@ -189,6 +195,11 @@ def format_overrides(dag: Dag, gains: Mapping[str, Any] | None = None, robot: st
     return out
 
 
+def is_fuzzy_hybrid(dag: Dag) -> bool:
+    """True when ``dag`` was built by :func:`build_dag`."""
+    return dag.name.startswith(NAME_PREFIX)
+
+
 def header_parameters(robot: str = "puma560", joints: int = 6, model: str = "paper",
                       gains: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """The header's parameters: the law, the model, the weights' registers and the tables."""
@@ -201,4 +212,5 @@ def header_parameters(robot: str = "puma560", joints: int = 6, model: str = "pap
             "Ts": SAMPLE_TIME}
 
 
-__all__ = ["INPUT_BOUND", "TABLES", "WEIGHT_WIDTH", "build_dag", "format_overrides", "header_parameters"]
+__all__ = ["INPUT_BOUND", "NAME_PREFIX", "SIGNAL_WIDTH", "TABLES", "WEIGHT_WIDTH", "build_dag", "format_overrides",
+           "header_parameters", "is_fuzzy_hybrid"]
